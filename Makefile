@@ -1,0 +1,60 @@
+# sadp: one command sets up a fresh machine, one runs the workstation, one runs every test.
+#   make setup   idempotent: Debian packages, the Python venv, the exported text encoder
+#   make run     sadp-tui on its embedded defaults (simulator, built-in planner, shipped policy)
+#   make test    the whole suite, Rust and Python
+
+SHELL := /bin/bash
+VENV := .venv
+PY := $(VENV)/bin/python
+STAMPS := .venv/.stamps
+APT_PACKAGES := pkg-config libudev-dev
+ORT_DYLIB_PATH ?= $(CURDIR)/$(VENV)/lib/python3.11/site-packages/onnxruntime/capi/libonnxruntime.so.1.31.1
+export ORT_DYLIB_PATH
+export PATH := $(CURDIR)/$(VENV)/bin:$(PATH)
+export HF_HUB_OFFLINE := 1
+export TRANSFORMERS_OFFLINE := 1
+TEXT_ENCODER := models/text-encoder
+
+.PHONY: setup apt venv text-encoder run test test-rust test-python bench fmt clippy
+
+setup: apt venv text-encoder
+
+apt:
+	@missing=""; for p in $(APT_PACKAGES); do dpkg -s $$p >/dev/null 2>&1 || missing="$$missing $$p"; done; \
+	if [ -n "$$missing" ]; then echo "installing Debian packages:$$missing"; \
+	  (apt-get update -qq && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq $$missing) || \
+	  (sudo apt-get update -qq && sudo DEBIAN_FRONTEND=noninteractive apt-get install -y -qq $$missing); fi
+
+venv: $(STAMPS)/venv
+
+$(STAMPS)/venv: requirements.txt $(wildcard train/pyproject.toml)
+	@test -x $(PY) || python3 -m venv $(VENV)
+	$(PY) -m pip install -q -r requirements.txt
+	@if [ -f train/pyproject.toml ]; then $(PY) -m pip install -q -e train; fi
+	@mkdir -p $(STAMPS) && touch $@
+
+text-encoder: $(TEXT_ENCODER)/encoder.json
+
+$(TEXT_ENCODER)/encoder.json: $(STAMPS)/venv
+	@if [ -f train/pyproject.toml ]; then $(PY) -m sadp_train export-text-encoder --out $(TEXT_ENCODER); \
+	else echo "text encoder: train/ not present yet, skipped"; fi
+
+run: setup
+	cargo run --release -p sadp-tui --
+
+test: setup test-rust test-python
+
+test-rust:
+	cargo test --workspace
+
+test-python:
+	$(PY) -m pytest -q $(wildcard train/tests) $(wildcard tests/python)
+
+bench:
+	cargo bench --workspace
+
+fmt:
+	cargo fmt --all
+
+clippy:
+	cargo clippy --workspace --all-targets -- -D warnings
