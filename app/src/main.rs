@@ -1,5 +1,50 @@
-//! `sadp-tui`: the SADP operator workstation. Built by issue 8; until then it says so.
+//! `sadp-tui`: the SADP operator workstation.
+//!
+//! With no subcommand it opens the TUI (or runs a headless script); the subcommands generate
+//! demonstrations, evaluate policies, compute continuation metrics, export training sets and train.
 
-fn main() -> anyhow::Result<()> {
-    anyhow::bail!("sadp-tui: the workstation is not built yet (issue 8); see README.md")
+mod cmd;
+mod config;
+
+use clap::{Parser, Subcommand};
+
+/// The SADP operator workstation: plan, run, record, annotate and retrain subgoal-aware policies.
+#[derive(Debug, Parser)]
+#[command(name = "sadp-tui", version, about)]
+struct Cli {
+    #[command(flatten)]
+    global: config::GlobalArgs,
+    #[command(subcommand)]
+    command: Option<Command>,
+}
+
+#[derive(Debug, Subcommand)]
+enum Command {
+    /// Generate scripted, labelled demonstrations in the simulator (paper §III-A).
+    Generate(cmd::generate::GenerateArgs),
+    /// Roll out a policy bundle and print success rates (paper Table I).
+    Eval(cmd::eval::EvalArgs),
+    /// Continuation metrics and the tau sweep on recorded episodes (paper Table III, Fig. 3).
+    Metrics(cmd::metrics::MetricsArgs),
+    /// Export the retraining queue as a training set (safetensors + manifest).
+    Export(cmd::export::ExportArgs),
+    /// Train a policy bundle on an exported training set with sadp-train and register it.
+    Train(cmd::train::TrainArgs),
+}
+
+fn main() {
+    let cli = Cli::parse();
+    let result = match cli.command {
+        Some(Command::Generate(args)) => cmd::generate::run(&cli.global, args),
+        Some(Command::Eval(args)) => cmd::eval::run(&cli.global, args),
+        Some(Command::Metrics(args)) => cmd::metrics::run(&cli.global, args),
+        Some(Command::Export(args)) => cmd::export::run(&cli.global, args),
+        Some(Command::Train(args)) => cmd::train::run(&cli.global, args),
+        None => cmd::workstation::run(&cli.global),
+    };
+    if let Err(err) = result {
+        // One clear line (with its causes) and a non-zero exit.
+        eprintln!("sadp-tui: {err:#}");
+        std::process::exit(1);
+    }
 }

@@ -12,6 +12,7 @@ mod geometry;
 mod labels;
 mod observation;
 mod plan;
+mod sampling;
 mod task;
 mod text;
 
@@ -24,5 +25,6 @@ pub use geometry::{Pose, check_finite};
 pub use labels::{LabelSet, Segment};
 pub use observation::{DepthImage, Observation, PROPRIO_DIM, Proprio, RgbImage};
 pub use plan::{Plan, Primitive, Subgoal};
+pub use sampling::{farthest_point_sample, farthest_point_sample_into};
 pub use task::TaskId;
 pub use text::{HashTestEncoder, TextEncoder, TextEncoderError};

@@ -1,3 +1,6 @@
-//! `sadp-robot`: The Robot trait and its backends: simulator, UR5e over RTDE, kinematics, teleop, perception.
-//!
-//! Not built yet: Built by issue 3 (simulator) and issue 7 (UR5e). This crate exports nothing until then.
+//! `sadp-robot`: the [`Robot`] trait shared by every backend, and the backends themselves
+//! (simulator, UR5e over RTDE), kinematics, teleop and perception.
+
+mod robot;
+
+pub use robot::{ApplyReport, Robot, RobotError, RobotStatus, SceneSpec};

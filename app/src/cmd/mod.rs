@@ -1,0 +1,8 @@
+//! One file per subcommand; each exposes `XArgs` (clap) and `run(&GlobalArgs, XArgs)`.
+
+pub(crate) mod eval;
+pub(crate) mod export;
+pub(crate) mod generate;
+pub(crate) mod metrics;
+pub(crate) mod train;
+pub(crate) mod workstation;

@@ -1,0 +1,69 @@
+//! The one interface every robot backend implements (simulator, UR5e, test doubles) and that
+//! safety limits wrap as decorators.
+
+use sadp_core::{Action, Observation, TaskId};
+
+/// Which scene to reset to: a task family and the seed of its randomised initial placement.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct SceneSpec {
+    pub task: TaskId,
+    pub seed: u64,
+}
+
+/// Where a robot stands, as shown to the operator.
+#[derive(Debug, Clone, PartialEq)]
+#[non_exhaustive]
+pub enum RobotStatus {
+    /// Ready to take actions.
+    Ready,
+    /// Stopped by `stop()` or an e-stop; needs a reset or recovery before moving again.
+    Stopped { reason: String },
+    /// The controller reports a fault (protective stop, dropped connection, …).
+    Fault { reason: String },
+}
+
+/// What happened when an action was applied: clamps are reported, never silent.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct ApplyReport {
+    /// Human-readable notes on every clamp or limit applied to the commanded action.
+    pub clamped: Vec<String>,
+}
+
+/// Why a robot call failed. Messages name the value or connection at fault.
+#[derive(Debug, thiserror::Error)]
+#[non_exhaustive]
+pub enum RobotError {
+    #[error("invalid action: {0}")]
+    InvalidAction(String),
+    #[error("target unreachable: {0}")]
+    Unreachable(String),
+    #[error("robot not ready: {0}")]
+    NotReady(String),
+    #[error("connection to {endpoint} lost: {reason}")]
+    Connection { endpoint: String, reason: String },
+    #[error("robot fault: {0}")]
+    Fault(String),
+    #[error("unknown target object {0:?} in this scene")]
+    UnknownObject(String),
+    #[error("{0}")]
+    Other(String),
+}
+
+/// A robot arm with a parallel gripper, seen through observations and driven by absolute TCP-pose
+/// actions (DESIGN.md §4.1).
+pub trait Robot: Send {
+    /// `sim`, `ur5e`, … (names the proprio layout in the policy bundle).
+    fn kind(&self) -> &str;
+    /// Resets to a scene. Real robots may ignore the seed; they return the first observation.
+    fn reset(&mut self, scene: SceneSpec) -> Result<Observation, RobotError>;
+    /// Names the objects whose points form `Observation::target_points` (the plan's objects).
+    fn set_target_objects(&mut self, names: &[String]) -> Result<(), RobotError>;
+    /// Observes the current state.
+    fn observe(&mut self) -> Result<Observation, RobotError>;
+    /// Moves towards the action's target pose and gripper command for one control step.
+    fn apply(&mut self, action: &Action) -> Result<ApplyReport, RobotError>;
+    /// Stops all motion now (e-stop from the operator's side).
+    fn stop(&mut self) -> Result<(), RobotError>;
+    /// Current status.
+    fn status(&self) -> RobotStatus;
+}
