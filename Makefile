@@ -47,8 +47,10 @@ test: setup test-rust test-python
 test-rust:
 	cargo test --workspace
 
+PY_TEST_DIRS = $(wildcard train/tests tests/python)
+
 test-python:
-	$(PY) -m pytest -q $(wildcard train/tests) $(wildcard tests/python)
+	@if [ -n "$(PY_TEST_DIRS)" ]; then $(PY) -m pytest -q $(PY_TEST_DIRS); else echo "no Python tests yet"; fi
 
 bench:
 	cargo bench --workspace
