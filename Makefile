@@ -35,7 +35,7 @@ $(STAMPS)/venv: requirements.txt $(wildcard train/pyproject.toml)
 
 text-encoder: $(TEXT_ENCODER)/encoder.json
 
-$(TEXT_ENCODER)/encoder.json: $(STAMPS)/venv
+$(TEXT_ENCODER)/encoder.json: $(STAMPS)/venv $(wildcard train/sadp_train/text_encoder.py)
 	@if [ -f train/pyproject.toml ]; then $(PY) -m sadp_train export-text-encoder --out $(TEXT_ENCODER); \
 	else echo "text encoder: train/ not present yet, skipped"; fi
 
