@@ -60,7 +60,12 @@ def _parser() -> argparse.ArgumentParser:
     fit.add_argument("--max-steps", type=int, default=None, help="stop after this many steps (testing)")
     fit.add_argument("--tiny", action="store_true", help="a tiny network (tests, smoke runs)")
     fit.add_argument("--no-export", action="store_true", help="skip writing the bundle at the end")
-    fit.add_argument("--no-progress", action="store_true", help="no tqdm bar (plain log lines)")
+    fit.add_argument(
+        "--progress",
+        choices=("tqdm", "log", "jsonl", "none"),
+        default="tqdm",
+        help="tqdm bar (stderr), plain log lines, JSON lines on stdout (for sadp-tui train), or none",
+    )
     fit.add_argument("--device", default=None, help="torch device (default: cuda if available, else cpu)")
 
     ex = sub.add_parser("export", help="write a policy bundle from a checkpoint")

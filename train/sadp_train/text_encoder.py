@@ -14,6 +14,7 @@ from __future__ import annotations
 import json
 import os
 import shutil
+import warnings
 from pathlib import Path
 
 import numpy as np
@@ -151,7 +152,9 @@ def export_text_encoder(out: Path, clip_dir: Path | None = None, opset: int = 17
 
     out.mkdir(parents=True, exist_ok=True)
     tmp = out / ".model.onnx.tmp"
-    with torch.no_grad():
+    with torch.no_grad(), warnings.catch_warnings():
+        warnings.simplefilter("ignore", DeprecationWarning)
+        warnings.simplefilter("ignore", torch.jit.TracerWarning)
         torch.onnx.export(
             model,
             (torch.from_numpy(ids), torch.from_numpy(mask)),

@@ -1,0 +1,91 @@
+"""Bundle export: layout, policy.json, and the parity fixtures reproduced the way the Rust
+runtime will (policy.json + the two ONNX graphs + numpy DDIM from policy.json's schedule)."""
+
+import json
+
+import numpy as np
+import onnxruntime as ort
+import pytest
+import torch
+from safetensors.numpy import load_file
+
+from sadp_train.dataset import TrainingSet
+from sadp_train.export import write_bundle
+from sadp_train.model import VARIANTS, ModelConfig, SADPPolicy
+
+
+def runtime_step(bundle, fx, case):
+    """A from-the-contract control step: normalise, encode, 10 DDIM steps, un-normalise."""
+    pj = json.loads((bundle / "policy.json").read_text())
+    nz = pj["normaliser"]
+
+    def norm(x, key):
+        lo, hi = np.asarray(nz[key]["min"], np.float32), np.asarray(nz[key]["max"], np.float32)
+        return (2 * (x - lo) / (hi - lo) - 1).astype(np.float32)
+
+    enc = ort.InferenceSession(str(bundle / pj["graphs"]["encoder"]["file"]), providers=["CPUExecutionProvider"])
+    den = ort.InferenceSession(str(bundle / pj["graphs"]["denoiser"]["file"]), providers=["CPUExecutionProvider"])
+    feeds = {"points": norm(fx["points"][case : case + 1], "points"), "proprio": norm(fx["proprio"][case : case + 1], "proprio"),
+             "task_emb": fx["task_emb"][case : case + 1]}
+    for name in pj["graphs"]["encoder"]["inputs"][3:]:
+        feeds[name] = fx[name][case : case + 1]
+    assert sorted(i.name for i in enc.get_inputs()) == sorted(feeds)
+    outs = dict(zip(pj["graphs"]["encoder"]["outputs"], enc.run(None, feeds)))
+    sch = pj["scheduler"]
+    acp = np.asarray(sch["alphas_cumprod"], np.float64)
+    ratio = sch["num_train_timesteps"] // sch["num_inference_steps"]
+    x = fx["noise"][case : case + 1].astype(np.float64)
+    for t in sch["timesteps"]:
+        eps = den.run(["eps"], {"sample": x.astype(np.float32), "timestep": np.array([t], np.int64), "cond": outs["cond"]})[0].astype(np.float64)
+        a_t = acp[t]
+        a_prev = acp[t - ratio] if t - ratio >= 0 else 1.0
+        x0 = np.clip((x - np.sqrt(1 - a_t) * eps) / np.sqrt(a_t), -1, 1)
+        x = np.sqrt(a_prev) * x0 + np.sqrt(1 - a_prev) * eps
+    lo, hi = np.asarray(nz["action"]["min"]), np.asarray(nz["action"]["max"])
+    return (x + 1) / 2 * (hi - lo) + lo, outs.get("continuation"), outs["cond"]
+
+
+@pytest.fixture(scope="module")
+def data512(set512):
+    return TrainingSet(set512)
+
+
+@pytest.mark.parametrize("variant", VARIANTS)
+def test_bundle_parity(variant, data512, tmp_path):
+    torch.manual_seed(3)
+    policy = SADPPolicy(ModelConfig.tiny(variant=variant, n_points=512))
+    bundle = write_bundle(policy, data512, tmp_path / "bundle", {"epochs": 0, "seed": 0, "dataset_manifest_sha256": data512.manifest_sha256})
+    names = sorted(p.name for p in bundle.iterdir())
+    assert names == ["denoiser.onnx", "encoder.onnx", "parity.json", "parity.safetensors", "policy.json"]
+    pj = json.loads((bundle / "policy.json").read_text())
+    assert pj["variant"] == variant and pj["tau"] == 0.2
+    assert pj["horizons"] == {"n_obs": 2, "horizon": 4, "n_act": 1}
+    assert pj["dims"]["proprio"] == 20 and pj["dims"]["action"] == 8 and pj["dims"]["text"] == 384
+    assert pj["scheduler"]["timesteps"] == list(range(90, -1, -10))
+    assert pj["text_encoder"] == {"id": "synthetic-random", "dim": 384}
+    assert pj["provenance"]["dataset_manifest_sha256"] == data512.manifest_sha256 and pj["provenance"]["git_revision"]
+    fx = load_file(str(bundle / "parity.safetensors"))
+    spec = json.loads((bundle / "parity.json").read_text())
+    assert fx["points"].shape == (spec["cases"], 2, 512, 3) and fx["noise"].shape == (spec["cases"], 4, 8)
+    assert ("continuation" in fx) == pj["has_continuation_head"]
+    tol = spec["tolerance"]
+    for case in range(spec["cases"]):
+        action, cont, cond = runtime_step(bundle, fx, case)
+        np.testing.assert_allclose(cond[0], fx["cond"][case], atol=tol["cond"]["atol"])
+        np.testing.assert_allclose(action[0], fx["action"][case], atol=tol["action"]["atol"], rtol=tol["action"]["rtol"])
+        if cont is not None:
+            assert abs(float(cont[0]) - float(fx["continuation"][case])) <= tol["continuation"]["atol"]
+            assert 0.0 < float(cont[0]) < 1.0
+    # The references are not trivial: cases differ from each other.
+    assert np.abs(fx["action"][0] - fx["action"][-1]).max() > 1e-4
+
+
+def test_graph_inputs_are_static_except_batch(data512, tmp_path):
+    policy = SADPPolicy(ModelConfig.tiny(n_points=512))
+    bundle = write_bundle(policy, data512, tmp_path / "b", {})
+    enc = ort.InferenceSession(str(bundle / "encoder.onnx"), providers=["CPUExecutionProvider"])
+    shapes = {i.name: i.shape for i in enc.get_inputs()}
+    assert shapes["points"][1:] == [2, 512, 3] and shapes["proprio"][1:] == [2, 20] and shapes["subgoal_emb"][1:] == [384]
+    den = ort.InferenceSession(str(bundle / "denoiser.onnx"), providers=["CPUExecutionProvider"])
+    types = {i.name: i.type for i in den.get_inputs()}
+    assert types == {"sample": "tensor(float)", "timestep": "tensor(int64)", "cond": "tensor(float)"}
