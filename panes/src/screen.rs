@@ -1,0 +1,111 @@
+//! The whole screen: a tab bar, the current tab's panes and the status line.
+
+use ratatui::buffer::Buffer;
+use ratatui::layout::{Constraint, Layout, Rect};
+use ratatui::style::{Modifier, Style};
+use ratatui::text::{Line, Span};
+use ratatui::widgets::Widget;
+
+use crate::annotation::AnnotationState;
+use crate::episodes::EpisodesState;
+use crate::plan::PlanState;
+use crate::queue::QueueState;
+use crate::rollout::RolloutState;
+use crate::status::StatusState;
+use crate::task::TaskState;
+use crate::teleop::TeleopState;
+
+/// The tabs of the workstation, in order.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub enum Screen {
+    /// Task entry and plan review.
+    #[default]
+    Plan,
+    /// Rollout (with the plan beside it).
+    Rollout,
+    Teleop,
+    Episodes,
+    Annotate,
+    Queue,
+}
+
+impl Screen {
+    pub const ALL: [Screen; 6] = [
+        Self::Plan,
+        Self::Rollout,
+        Self::Teleop,
+        Self::Episodes,
+        Self::Annotate,
+        Self::Queue,
+    ];
+
+    /// Tab title.
+    pub fn title(self) -> &'static str {
+        match self {
+            Self::Plan => "Plan",
+            Self::Rollout => "Rollout",
+            Self::Teleop => "Teleop",
+            Self::Episodes => "Episodes",
+            Self::Annotate => "Annotate",
+            Self::Queue => "Queue",
+        }
+    }
+}
+
+/// Everything the screen shows: one state per pane.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct ScreenState {
+    pub screen: Screen,
+    pub task: TaskState,
+    pub plan: PlanState,
+    pub rollout: RolloutState,
+    pub teleop: TeleopState,
+    pub episodes: EpisodesState,
+    pub annotation: AnnotationState,
+    pub queue: QueueState,
+    pub status: StatusState,
+}
+
+/// Draws the whole screen.
+pub fn render(state: &ScreenState, area: Rect, buf: &mut Buffer) {
+    let [tabs, body, status] = Layout::vertical([
+        Constraint::Length(1),
+        Constraint::Min(3),
+        Constraint::Length(2),
+    ])
+    .areas(area);
+    render_tabs(state.screen, tabs, buf);
+    match state.screen {
+        Screen::Plan => {
+            let [task, plan] =
+                Layout::vertical([Constraint::Length(8), Constraint::Min(3)]).areas(body);
+            crate::task::render(&state.task, task, buf);
+            crate::plan::render(&state.plan, plan, buf);
+        }
+        Screen::Rollout => {
+            let [rollout, plan] =
+                Layout::horizontal([Constraint::Percentage(62), Constraint::Percentage(38)])
+                    .areas(body);
+            crate::rollout::render(&state.rollout, rollout, buf);
+            crate::plan::render(&state.plan, plan, buf);
+        }
+        Screen::Teleop => crate::teleop::render(&state.teleop, body, buf),
+        Screen::Episodes => crate::episodes::render(&state.episodes, body, buf),
+        Screen::Annotate => crate::annotation::render(&state.annotation, body, buf),
+        Screen::Queue => crate::queue::render(&state.queue, body, buf),
+    }
+    crate::status::render(&state.status, status, buf);
+}
+
+fn render_tabs(current: Screen, area: Rect, buf: &mut Buffer) {
+    let mut spans = vec![Span::raw("sadp ")];
+    for (i, s) in Screen::ALL.iter().enumerate() {
+        let label = format!(" {}:{} ", i + 1, s.title());
+        spans.push(if *s == current {
+            Span::styled(label, Style::default().add_modifier(Modifier::REVERSED))
+        } else {
+            Span::raw(label)
+        });
+    }
+    Line::from(spans).render(area, buf);
+}
