@@ -1,3 +1,11 @@
-//! `sadp-planner`: Instruction to Plan (LLM or built-in) and the scripted executor for demonstrations.
-//!
-//! Not built yet: Built by issue 4. This crate exports nothing until then.
+//! `sadp-planner`: an instruction to a [`sadp_core::Plan`] (the built-in planner for the nine
+//! task families, or an LLM over an OpenAI-compatible endpoint), and the scripted executor that
+//! turns a plan into labelled demonstrations in the simulator (paper §III-A).
+
+mod builtin;
+mod families;
+mod planner;
+
+pub use builtin::BuiltinPlanner;
+pub use families::{OBJECT_NAMES, plan_for_task, task_objects};
+pub use planner::{PlanError, Planner, check_scene_objects};
