@@ -1,6 +1,7 @@
 //! `sadp-robot`: the [`Robot`] trait shared by every backend, and the backends themselves
 //! (simulator, UR5e over RTDE), kinematics, teleop and perception.
 
+pub mod kinematics;
 mod robot;
 
 pub use robot::{ApplyReport, Robot, RobotError, RobotStatus, SceneSpec};
