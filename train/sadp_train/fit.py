@@ -286,6 +286,8 @@ def fit(
 
 def fit_from_args(args) -> FitResult:
     """The `fit` subcommand."""
+    if args.epochs is not None and args.epochs < 1:
+        raise SadpTrainError(f"--epochs must be at least 1 (got {args.epochs})")
     cfg = TrainConfig(variant=args.variant, epochs=args.epochs or DEFAULT_EPOCHS, seed=args.seed, bf16=args.bf16)
     for name in ("lambda_max", "batch_size", "lr", "checkpoint_every", "max_steps"):
         val = getattr(args, name)
