@@ -3,5 +3,7 @@
 
 pub mod kinematics;
 mod robot;
+pub mod ur5e;
+pub mod ursim;
 
 pub use robot::{ApplyReport, Robot, RobotError, RobotStatus, SceneSpec};

@@ -1,0 +1,118 @@
+//! `sadp-ursim`: the UR5e controller emulator (see `sadp_robot::ursim`).
+//!
+//! Prints one `sadp-ursim listening …` line once every port is bound, then serves until killed.
+//! Faults are injected over the control port (`echo protective_stop | nc 127.0.0.1 30005`).
+
+use std::io::Write;
+use std::net::IpAddr;
+use std::process::ExitCode;
+
+use sadp_robot::ursim::{UrSim, UrSimConfig};
+
+const HELP: &str = "sadp-ursim: UR5e controller emulator (RTDE, dashboard, script ports)
+
+USAGE: sadp-ursim [OPTIONS]
+
+OPTIONS:
+  --bind ADDR            address to listen on (default 127.0.0.1)
+  --port-base N          dashboard N, primary N+2, secondary N+3, real-time N+4, RTDE N+5,
+                         control N+6 (default 29999: the real UR ports; 0 = free ports)
+  --powered              start powered on with brakes released (a real arm boots powered off)
+  --unlock-delay S       seconds a protective stop refuses unlocking (default 5)
+  --initial-q Q1,..,Q6   joint positions at start, radians (default home pose)
+  -h, --help             this text
+
+CONTROL PORT (one command per line): protective_stop | estop | release_estop | drop |
+  late <ms> | malformed size|type | status";
+
+fn parse(args: &[String]) -> Result<UrSimConfig, String> {
+    let mut cfg = UrSimConfig {
+        port_base: Some(29999),
+        ..UrSimConfig::default()
+    };
+    let mut it = args.iter();
+    while let Some(a) = it.next() {
+        let mut value = |name: &str| {
+            it.next()
+                .cloned()
+                .ok_or_else(|| format!("{name} needs a value"))
+        };
+        match a.as_str() {
+            "--bind" => {
+                let v = value("--bind")?;
+                cfg.bind = v
+                    .parse::<IpAddr>()
+                    .map_err(|_| format!("--bind: {v:?} is not an IP address"))?;
+            }
+            "--port-base" => {
+                let v = value("--port-base")?;
+                let n: u16 = v
+                    .parse()
+                    .map_err(|_| format!("--port-base: {v:?} is not a port number"))?;
+                cfg.port_base = (n != 0).then_some(n);
+            }
+            "--powered" => cfg.powered = true,
+            "--unlock-delay" => {
+                let v = value("--unlock-delay")?;
+                cfg.unlock_delay_s = v
+                    .parse::<f64>()
+                    .ok()
+                    .filter(|s| s.is_finite() && *s >= 0.0)
+                    .ok_or_else(|| format!("--unlock-delay: {v:?} is not a number of seconds"))?;
+            }
+            "--initial-q" => {
+                let v = value("--initial-q")?;
+                let q: Vec<f64> = v
+                    .split(',')
+                    .map(|s| s.trim().parse::<f64>())
+                    .collect::<Result<_, _>>()
+                    .map_err(|_| format!("--initial-q: {v:?} is not 6 comma-separated numbers"))?;
+                let q: [f64; 6] = q
+                    .try_into()
+                    .map_err(|_| format!("--initial-q: {v:?} is not 6 comma-separated numbers"))?;
+                if q.iter().any(|x| !x.is_finite()) {
+                    return Err(format!("--initial-q: {v:?} has a non-finite value"));
+                }
+                cfg.initial_q = q;
+            }
+            other => return Err(format!("unknown argument {other:?} (try --help)")),
+        }
+    }
+    Ok(cfg)
+}
+
+fn main() -> ExitCode {
+    let args: Vec<String> = std::env::args().skip(1).collect();
+    if args.iter().any(|a| a == "-h" || a == "--help") {
+        println!("{HELP}");
+        return ExitCode::SUCCESS;
+    }
+    let cfg = match parse(&args) {
+        Ok(c) => c,
+        Err(e) => {
+            eprintln!("sadp-ursim: {e}");
+            return ExitCode::from(2);
+        }
+    };
+    let sim = match UrSim::start(cfg) {
+        Ok(s) => s,
+        Err(e) => {
+            eprintln!("sadp-ursim: {e}");
+            return ExitCode::from(1);
+        }
+    };
+    let p = sim.ports();
+    let a = |port| sim.addr(port);
+    println!(
+        "sadp-ursim listening: dashboard {} primary {} secondary {} realtime {} rtde {} control {}",
+        a(p.dashboard),
+        a(p.primary),
+        a(p.secondary),
+        a(p.realtime),
+        a(p.rtde),
+        a(p.control)
+    );
+    let _ = std::io::stdout().flush();
+    sim.wait();
+    ExitCode::SUCCESS
+}
