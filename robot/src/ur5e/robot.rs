@@ -77,6 +77,9 @@ pub struct Ur5eConfig {
     pub power_on: bool,
     /// Joint positions `reset` moves to (moveJ); `None` leaves the arm where it is.
     pub home_q: Option<[f64; 6]>,
+    /// After a gripper command changes, `apply` waits this long in controller time (a
+    /// digital-output gripper reports no position).
+    pub gripper_settle: Duration,
 }
 
 impl Default for Ur5eConfig {
@@ -100,6 +103,7 @@ impl Default for Ur5eConfig {
             unlock_timeout: Duration::from_secs(10),
             power_on: true,
             home_q: Some(crate::ursim::HOME_Q),
+            gripper_settle: Duration::from_millis(900),
         }
     }
 }
@@ -566,6 +570,20 @@ impl Robot for Ur5eRobot {
         let goal = pose_to_wire(&Pose { position, ..pose });
         let far = distance(&goal, &arm.tcp) > self.config.move_threshold;
         let gripper = action.gripper.clamp(0.0, 1.0);
+        let grip_changed = link::lock(&self.link)
+            .command
+            .is_some_and(|c| (c.gripper >= 0.5) != (gripper >= 0.5));
+        if grip_changed {
+            self.set_command(script::MODE_SERVO_POSE, arm.tcp, Some(gripper));
+            let until = arm.timestamp + self.config.gripper_settle.as_secs_f64();
+            let wait = self.config.gripper_settle + self.config.connect_timeout;
+            self.link.wait_until(wait, |s| {
+                s.fault.is_some() || s.arm.is_some_and(|a| a.timestamp >= until)
+            });
+            if let Some(f) = self.fault() {
+                return Err(RobotError::Fault(f));
+            }
+        }
         if far {
             report.clamped.push(format!(
                 "target {:.3} m away: moved by moveL at {} m/s",

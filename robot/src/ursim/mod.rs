@@ -13,6 +13,7 @@ mod faults;
 mod motion;
 mod programs;
 mod rtde_server;
+mod scene;
 mod script_server;
 mod state;
 
@@ -23,6 +24,7 @@ use std::thread::JoinHandle;
 use std::time::{Duration, Instant};
 
 pub use faults::{Fault, Malformation};
+pub use scene::{EmulatedScene, UrSimPoints};
 
 use programs::Program;
 use state::{CYCLE, Controller};
@@ -132,6 +134,8 @@ pub(crate) struct Shared {
     pub(crate) malformed: Mutex<Vec<(u64, Malformation)>>,
     pub(crate) rtde_clients: AtomicU64,
     pub(crate) version: [u32; 4],
+    /// The world the arm acts in, if one is embedded (see [`EmulatedScene`]).
+    pub(crate) scene: Mutex<Option<Box<dyn EmulatedScene>>>,
 }
 
 pub(crate) fn lock<T>(m: &Mutex<T>) -> MutexGuard<'_, T> {
@@ -218,8 +222,10 @@ impl Shared {
         {
             loaded.program.step(c, event);
         }
+        let (q, opening, time) = (c.q, c.gripper_opening, c.time);
         drop(program);
         drop(ctl);
+        scene::step(self, &q, opening, time);
         *lock(&self.tick_count) += 1;
         self.tick.notify_all();
     }
@@ -295,6 +301,7 @@ impl UrSim {
             malformed: Mutex::new(Vec::new()),
             rtde_clients: AtomicU64::new(0),
             version: config.version,
+            scene: Mutex::new(None),
         });
         let mut threads = Vec::new();
         let mut it = listeners.into_iter();
@@ -329,6 +336,17 @@ impl UrSim {
     /// Injects a fault.
     pub fn inject(&self, fault: Fault) {
         inject(&self.shared, fault);
+    }
+
+    /// Embeds a world for the arm to act in: it is stepped with the arm every 10 ms of emulated
+    /// time and serves target points through [`UrSim::point_source`].
+    pub fn set_scene(&self, scene: Box<dyn EmulatedScene>) {
+        *lock(&self.shared.scene) = Some(scene);
+    }
+
+    /// A [`crate::ur5e::TargetPointSource`] reading the embedded scene (for `Ur5eRobot`).
+    pub fn point_source(&self) -> UrSimPoints {
+        UrSimPoints::new(self.shared.clone())
     }
 
     /// The controller's state now.
