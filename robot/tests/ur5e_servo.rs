@@ -106,3 +106,22 @@ fn workspace_clamp_is_reported_and_stop_refuses_further_actions() {
     assert!(err.contains("stopped by the operator"), "{err}");
     wait_for(&sim, "program stopped", |s| !s.program_running);
 }
+
+#[test]
+fn tcp_offset_moves_the_reported_tcp_along_the_flange_axis() {
+    use sadp_robot::ursim::{UrSim, UrSimConfig};
+    let flange = UrSim::start(UrSimConfig::default()).unwrap().snapshot().tcp;
+    let tool = UrSim::start(UrSimConfig {
+        tcp_offset: [0.0, 0.0, 0.15],
+        ..UrSimConfig::default()
+    })
+    .unwrap()
+    .snapshot()
+    .tcp;
+    // At the home pose the flange z axis points down.
+    assert!((dist(&flange, &tool) - 0.15).abs() < 1e-9);
+    assert!(
+        (flange[2] - tool[2] - 0.15).abs() < 1e-9,
+        "{flange:?} {tool:?}"
+    );
+}

@@ -20,6 +20,7 @@ OPTIONS:
   --powered              start powered on with brakes released (a real arm boots powered off)
   --unlock-delay S       seconds a protective stop refuses unlocking (default 5)
   --initial-q Q1,..,Q6   joint positions at start, radians (default home pose)
+  --tcp-offset X,Y,Z     TCP relative to the flange, metres (default 0,0,0 = flange)
   -h, --help             this text
 
 CONTROL PORT (one command per line): protective_stop | estop | release_estop | drop |
@@ -74,6 +75,21 @@ fn parse(args: &[String]) -> Result<UrSimConfig, String> {
                     return Err(format!("--initial-q: {v:?} has a non-finite value"));
                 }
                 cfg.initial_q = q;
+            }
+            "--tcp-offset" => {
+                let v = value("--tcp-offset")?;
+                let t: Vec<f64> = v
+                    .split(',')
+                    .map(|s| s.trim().parse::<f64>())
+                    .collect::<Result<_, _>>()
+                    .map_err(|_| format!("--tcp-offset: {v:?} is not 3 comma-separated numbers"))?;
+                let t: [f64; 3] = t
+                    .try_into()
+                    .map_err(|_| format!("--tcp-offset: {v:?} is not 3 comma-separated numbers"))?;
+                if t.iter().any(|x| !x.is_finite() || x.abs() > 1.0) {
+                    return Err(format!("--tcp-offset: {v:?} must be finite and within 1 m"));
+                }
+                cfg.tcp_offset = t;
             }
             other => return Err(format!("unknown argument {other:?} (try --help)")),
         }

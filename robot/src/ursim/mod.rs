@@ -44,6 +44,9 @@ pub struct UrSimConfig {
     pub version: [u32; 4],
     /// Power on and release the brakes at start (a real arm boots powered off).
     pub powered: bool,
+    /// The TCP relative to the flange, as set on the pendant (the simulator's gripper uses
+    /// 0.15 m along the flange z axis); zero reports the flange.
+    pub tcp_offset: [f64; 3],
 }
 
 impl Default for UrSimConfig {
@@ -55,6 +58,7 @@ impl Default for UrSimConfig {
             unlock_delay_s: 5.0,
             version: [5, 21, 0, 0],
             powered: false,
+            tcp_offset: [0.0; 3],
         }
     }
 }
@@ -283,6 +287,9 @@ impl UrSim {
             control: port_of(&listeners[5]),
         };
         let mut ctl = Controller::new(config.initial_q, config.unlock_delay_s);
+        ctl.kin = crate::kinematics::Ur5eKinematics::new().with_tool(
+            crate::kinematics::Transform::from_translation(config.tcp_offset),
+        );
         if config.powered {
             ctl.robot_mode = state::robot_mode::RUNNING;
         }
