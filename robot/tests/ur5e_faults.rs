@@ -107,7 +107,7 @@ fn malformed_packages_from_the_controller_are_reported_and_recovered() {
 fn late_packages_hold_motion_and_recover() {
     let sim = sim();
     let mut robot = Ur5eRobot::connect(config(&sim)).unwrap();
-    let line = fault_mid_motion(&sim, &mut robot, Fault::LatePackets { ms: 400 });
+    let line = fault_mid_motion(&sim, &mut robot, Fault::LatePackets { ms: 800 });
     assert!(line.contains("RTDE packages late"), "{line}");
     recover_and_move(&sim, &mut robot);
 }

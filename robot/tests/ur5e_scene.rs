@@ -30,7 +30,7 @@ impl EmulatedScene for BlockScene {
         }
     }
 
-    fn target_points(&self, objects: &[String]) -> Result<Vec<[f32; 3]>, RobotError> {
+    fn target_points(&mut self, objects: &[String]) -> Result<Vec<[f32; 3]>, RobotError> {
         if let Some(o) = objects.iter().find(|o| o.as_str() != "block") {
             return Err(RobotError::UnknownObject(o.clone()));
         }

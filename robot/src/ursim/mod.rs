@@ -24,7 +24,7 @@ use std::thread::JoinHandle;
 use std::time::{Duration, Instant};
 
 pub use faults::{Fault, Malformation};
-pub use scene::{EmulatedScene, UrSimPoints};
+pub use scene::{EmulatedScene, RobotScene, UrSimPoints};
 
 use programs::Program;
 use state::{CYCLE, Controller};

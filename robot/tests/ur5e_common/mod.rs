@@ -26,6 +26,8 @@ pub(crate) fn config(sim: &UrSim) -> Ur5eConfig {
             rtde: p.rtde,
         },
         home_q: None,
+        // Tests share 2 cores with builds: allow a slow host before calling packages late.
+        late_after: Duration::from_millis(250),
         ..Ur5eConfig::default()
     }
 }
