@@ -125,7 +125,7 @@ def test_receive_interface_reads_state(ursim):
         r.disconnect()
 
 
-def test_control_interface_movej_and_servol(ursim):
+def test_control_interface_movej_movel_and_servol(ursim):
     power_up()
     c = rtde_control.RTDEControlInterface("127.0.0.1")
     r = rtde_receive.RTDEReceiveInterface("127.0.0.1")
@@ -137,6 +137,13 @@ def test_control_interface_movej_and_servol(ursim):
         goal[5] -= 0.2
         assert c.moveJ(goal, 1.0, 2.0)
         assert r.getActualQ() == pytest.approx(goal, abs=1e-6)
+
+        # moveL: a straight 5 cm line in z, same orientation.
+        pose = r.getActualTCPPose()
+        up = list(pose)
+        up[2] += 0.05
+        assert c.moveL(up, 0.25, 1.2)
+        assert math.dist(r.getActualTCPPose()[:3], up[:3]) < 1e-4
 
         # servoL streams poses at 500 Hz; the emulator solves IK like the real script does.
         start = r.getActualTCPPose()
