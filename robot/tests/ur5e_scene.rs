@@ -6,7 +6,7 @@ mod ur5e_common;
 
 use sadp_core::{Action, Pose, TaskId};
 use sadp_robot::kinematics::Ur5eKinematics;
-use sadp_robot::ur5e::Ur5eRobot;
+use sadp_robot::ur5e::{RemoteScenePoints, TargetPointSource, Ur5eRobot};
 use sadp_robot::ursim::EmulatedScene;
 use sadp_robot::{Robot, RobotError, SceneSpec};
 use ur5e_common::{config, dist, sim};
@@ -94,5 +94,30 @@ fn observations_carry_scene_points_and_the_scene_follows_the_arm() {
         .set_target_objects(&["bin".to_owned()])
         .and_then(|_| robot.observe())
         .unwrap_err();
+    assert!(err.to_string().contains("bin"), "{err}");
+}
+
+#[test]
+fn another_process_reads_the_scene_points_over_the_control_channel() {
+    let sim = sim();
+    let control = sim.addr(sim.ports().control);
+    let timeout = std::time::Duration::from_secs(2);
+    let mut remote = RemoteScenePoints::new(control, timeout);
+    let err = remote.target_points(&["block".to_owned()]).unwrap_err();
+    assert!(err.to_string().contains("no scene embedded"), "{err}");
+    let centre = [0.3, -0.2, 0.1];
+    sim.set_scene(Box::new(BlockScene {
+        centre,
+        held: false,
+        kin: Ur5eKinematics::new(),
+    }));
+    let local = sim
+        .point_source()
+        .target_points(&["block".to_owned()])
+        .unwrap();
+    let far = remote.target_points(&["block".to_owned()]).unwrap();
+    assert_eq!(far, local);
+    assert_eq!(far.len(), 9);
+    let err = remote.target_points(&["bin".to_owned()]).unwrap_err();
     assert!(err.to_string().contains("bin"), "{err}");
 }

@@ -28,6 +28,17 @@ pub struct Ur5ePorts {
     pub rtde: u16,
 }
 
+impl Ur5ePorts {
+    /// The ports of `sadp-ursim --port-base B` (B = 29999 gives the real controller's).
+    pub fn from_base(base: u16) -> Self {
+        Self {
+            dashboard: base,
+            script: base.saturating_add(4),
+            rtde: base.saturating_add(5),
+        }
+    }
+}
+
 impl Default for Ur5ePorts {
     fn default() -> Self {
         Self {
@@ -43,6 +54,38 @@ impl Default for Ur5ePorts {
 pub trait TargetPointSource: Send {
     /// Points of the named objects in the robot base frame (metres), observed now.
     fn target_points(&mut self, objects: &[String]) -> Result<Vec<[f32; 3]>, RobotError>;
+}
+
+/// Target points fetched from a `sadp-ursim` control channel (`points a,b` → one line of
+/// `x,y,z` triples): the emulator's embedded scene seen from another process.
+#[derive(Debug, Clone)]
+pub struct RemoteScenePoints {
+    addr: SocketAddr,
+    timeout: Duration,
+}
+
+impl RemoteScenePoints {
+    /// Points from the control channel at `addr` (port base + 6).
+    pub fn new(addr: SocketAddr, timeout: Duration) -> Self {
+        Self { addr, timeout }
+    }
+}
+
+impl TargetPointSource for RemoteScenePoints {
+    fn target_points(&mut self, objects: &[String]) -> Result<Vec<[f32; 3]>, RobotError> {
+        use std::io::{BufRead, BufReader, Write};
+        let io = |e: std::io::Error| RobotError::Connection {
+            endpoint: self.addr.to_string(),
+            reason: e.to_string(),
+        };
+        let mut s = std::net::TcpStream::connect_timeout(&self.addr, self.timeout).map_err(io)?;
+        s.set_read_timeout(Some(self.timeout)).map_err(io)?;
+        s.write_all(format!("points {}\n", objects.join(",")).as_bytes())
+            .map_err(io)?;
+        let mut line = String::new();
+        BufReader::new(s).read_line(&mut line).map_err(io)?;
+        crate::ursim::parse_points_reply(&line)
+    }
 }
 
 /// How to reach and drive the arm.

@@ -1,6 +1,6 @@
 //! The emulator's dashboard server (29999, one line per command) and its fault-injection control
 //! channel (port base + 6: `protective_stop`, `estop`, `release_estop`, `drop`, `late <ms>`,
-//! `malformed size|type`, `status`).
+//! `malformed size|type`, `status`, and `points a,b` for the embedded scene's target points).
 
 use std::io::{BufRead, BufReader, Write};
 use std::net::{TcpListener, TcpStream};
@@ -232,6 +232,9 @@ fn serve_control(stream: TcpStream, shared: Arc<Shared>) {
                 s.q,
                 s.last_stop_reason.as_deref().unwrap_or("-")
             ));
+        }
+        if let Some(names) = cmd.strip_prefix("points") {
+            return Some(super::scene::points_reply(&shared, names));
         }
         Some(match Fault::parse(cmd) {
             Ok(f) => {

@@ -24,7 +24,7 @@ use std::thread::JoinHandle;
 use std::time::{Duration, Instant};
 
 pub use faults::{Fault, Malformation};
-pub use scene::{EmulatedScene, RobotScene, UrSimPoints};
+pub use scene::{EmulatedScene, RobotScene, UrSimPoints, parse_points_reply};
 
 use programs::Program;
 use state::{CYCLE, Controller};

@@ -92,6 +92,50 @@ pub(super) fn step(shared: &Shared, q: &[f64; 6], opening: f64, time: f64) {
     }
 }
 
+/// The control channel's answer to `points a,b`: `points x,y,z x,y,z …` or `error <why>`.
+pub(super) fn points_reply(shared: &Shared, names: &str) -> String {
+    let objects: Vec<String> = names
+        .split(',')
+        .map(str::trim)
+        .filter(|n| !n.is_empty())
+        .map(str::to_owned)
+        .collect();
+    match scene_points(shared, &objects) {
+        Ok(pts) => {
+            let mut out = String::from("points");
+            for p in pts {
+                out.push_str(&format!(" {},{},{}", p[0], p[1], p[2]));
+            }
+            out
+        }
+        Err(e) => format!("error {e}"),
+    }
+}
+
+/// Parses a `points …` reply; `error …` becomes the error it names.
+pub fn parse_points_reply(line: &str) -> Result<Vec<[f32; 3]>, RobotError> {
+    let line = line.trim();
+    if let Some(why) = line.strip_prefix("error ") {
+        return Err(RobotError::NotReady(format!("sadp-ursim scene: {why}")));
+    }
+    let Some(rest) = line.strip_prefix("points") else {
+        return Err(RobotError::Other(format!(
+            "unexpected points reply {line:?}"
+        )));
+    };
+    rest.split_whitespace()
+        .map(|t| {
+            let v: Vec<f32> = t.split(',').filter_map(|x| x.parse().ok()).collect();
+            match v[..] {
+                [x, y, z] if v.iter().all(|c| c.is_finite()) => Ok([x, y, z]),
+                _ => Err(RobotError::Other(format!(
+                    "bad point {t:?} in points reply"
+                ))),
+            }
+        })
+        .collect()
+}
+
 /// Target points served by an emulator's embedded scene.
 #[derive(Debug, Clone)]
 pub struct UrSimPoints {
@@ -104,14 +148,18 @@ impl UrSimPoints {
     }
 }
 
+fn scene_points(shared: &Shared, objects: &[String]) -> Result<Vec<[f32; 3]>, RobotError> {
+    match lock(&shared.scene).as_mut() {
+        Some(s) => s.target_points(objects),
+        None => Err(RobotError::NotReady(
+            "sadp-ursim has no scene embedded: no target points".into(),
+        )),
+    }
+}
+
 impl TargetPointSource for UrSimPoints {
     fn target_points(&mut self, objects: &[String]) -> Result<Vec<[f32; 3]>, RobotError> {
-        match lock(&self.shared.scene).as_mut() {
-            Some(s) => s.target_points(objects),
-            None => Err(RobotError::NotReady(
-                "sadp-ursim has no scene embedded: no target points".into(),
-            )),
-        }
+        scene_points(&self.shared, objects)
     }
 }
 
