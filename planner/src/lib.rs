@@ -4,8 +4,10 @@
 
 mod builtin;
 mod families;
+mod llm;
 mod planner;
 
 pub use builtin::BuiltinPlanner;
 pub use families::{OBJECT_NAMES, plan_for_task, task_objects};
+pub use llm::{DEFAULT_MODEL, DEFAULT_URL, LlmConfig, LlmPlanner};
 pub use planner::{PlanError, Planner, check_scene_objects};
