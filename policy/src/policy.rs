@@ -1,0 +1,102 @@
+//! The `Policy` trait the rollout worker calls once per control step, and what a step returns.
+
+use std::path::PathBuf;
+use std::time::Duration;
+
+use sadp_core::{Action, Observation, PolicyRef};
+
+use crate::{EncoderSpec, PolicyError, Variant};
+
+/// Where a step's time went (wall clock, this thread).
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+#[non_exhaustive]
+pub struct StepTimings {
+    /// Farthest point sampling of the history's clouds (cached clouds cost nothing).
+    pub fps: Duration,
+    /// Text embeddings (zero when cached).
+    pub text: Duration,
+    /// `encoder.onnx` (observation encoder + continuation head).
+    pub encoder: Duration,
+    /// The DDIM loop: all denoiser calls and steps.
+    pub denoise: Duration,
+    /// The whole step.
+    pub total: Duration,
+}
+
+/// The result of one control step.
+#[derive(Debug, Clone, Default, PartialEq)]
+#[non_exhaustive]
+pub struct PolicyOutput {
+    /// The action chunk (H actions, the first is executed); quaternions normalised, gripper
+    /// clamped to [0, 1].
+    pub actions: Vec<Action>,
+    /// The same chunk as the network gave it (un-normalised, H × A values, row-major).
+    pub chunk: Vec<f32>,
+    /// The continuation score p_t (None for variants without a head).
+    pub p_t: Option<f32>,
+    pub timings: StepTimings,
+}
+
+/// What the recorder and the TUI show about the loaded policy.
+#[derive(Debug, Clone, PartialEq)]
+#[non_exhaustive]
+pub struct PolicyInfo {
+    pub variant: Variant,
+    /// Switching threshold from `policy.json` (0.2 by default).
+    pub tau: f32,
+    pub n_obs: usize,
+    pub horizon: usize,
+    pub n_points: usize,
+    pub proprio_dim: usize,
+    pub action_dim: usize,
+    pub text_encoder: EncoderSpec,
+    /// Bundle id: `policy.json` `id`, or the folder name.
+    pub bundle_id: String,
+    /// SHA-256 (hex) over policy.json, encoder.onnx and denoiser.onnx.
+    pub bundle_hash: String,
+    pub bundle_dir: PathBuf,
+}
+
+impl PolicyInfo {
+    /// The episode metadata's `policy` field.
+    pub fn policy_ref(&self) -> PolicyRef {
+        PolicyRef {
+            id: self.bundle_id.clone(),
+            hash: self.bundle_hash.clone(),
+        }
+    }
+}
+
+/// A visuomotor policy: history of observations + task and subgoal → action chunk (+ p_t).
+/// Implementations are `Send` so a rollout worker thread can own one.
+pub trait Policy: Send {
+    /// One control step into `out` (its buffers are reused: no allocation in steady state).
+    /// `history` is oldest first; fewer than N_obs observations are edge-padded with the oldest.
+    fn step_into(
+        &mut self,
+        history: &[Observation],
+        task: &str,
+        subgoal: &str,
+        subgoal_index: usize,
+        out: &mut PolicyOutput,
+    ) -> Result<(), PolicyError>;
+
+    /// One control step, returning a fresh [`PolicyOutput`].
+    fn step(
+        &mut self,
+        history: &[Observation],
+        task: &str,
+        subgoal: &str,
+        subgoal_index: usize,
+    ) -> Result<PolicyOutput, PolicyError> {
+        let mut out = PolicyOutput::default();
+        self.step_into(history, task, subgoal, subgoal_index, &mut out)?;
+        Ok(out)
+    }
+
+    /// Starts a new episode: reseeds the DDIM noise and forgets cached point clouds.
+    fn reset(&mut self, seed: u64);
+
+    /// Variant, tau, dims, bundle id and hash.
+    fn info(&self) -> &PolicyInfo;
+}

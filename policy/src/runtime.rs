@@ -1,0 +1,135 @@
+//! The process-wide ONNX Runtime environment, loaded dynamically from `libonnxruntime.so`.
+//!
+//! `ort` allows one environment per process, so it is created once and shared by every session
+//! (text encoder, bundle graphs). The library path comes from the caller (config) or from
+//! `ORT_DYLIB_PATH`.
+
+use std::path::{Path, PathBuf};
+use std::sync::{Mutex, OnceLock};
+
+use ort::environment::Environment;
+use ort::session::Session;
+use ort::session::builder::GraphOptimizationLevel;
+
+use crate::PolicyError;
+use crate::error::one_line;
+
+/// Environment variable naming the ONNX Runtime shared library.
+pub const ORT_DYLIB_ENV: &str = "ORT_DYLIB_PATH";
+
+static ENV: OnceLock<Environment> = OnceLock::new();
+static INIT: Mutex<()> = Mutex::new(());
+
+/// How sessions are built: threads and graph optimisation.
+#[derive(Debug, Clone, PartialEq, Eq)]
+#[non_exhaustive]
+pub struct SessionOptions {
+    /// Intra-op threads per session (default 1: the control loop runs beside a simulator).
+    pub intra_threads: usize,
+    /// ONNX Runtime graph optimisation: 0 disable, 1 basic, 2 extended, 3 all (layout).
+    pub optimization_level: u8,
+}
+
+impl Default for SessionOptions {
+    fn default() -> Self {
+        Self {
+            intra_threads: 1,
+            optimization_level: 3,
+        }
+    }
+}
+
+impl SessionOptions {
+    /// Options with `intra_threads` threads and full graph optimisation.
+    pub fn with_threads(intra_threads: usize) -> Self {
+        Self {
+            intra_threads: intra_threads.max(1),
+            ..Self::default()
+        }
+    }
+}
+
+impl SessionOptions {
+    /// Sets the graph optimisation level (0 disable … 3 all).
+    pub fn with_optimization_level(mut self, level: u8) -> Self {
+        self.optimization_level = level;
+        self
+    }
+}
+
+/// Resolves the library path: `explicit` (from config) first, then `ORT_DYLIB_PATH`.
+pub fn resolve_dylib(explicit: Option<&Path>) -> Result<PathBuf, PolicyError> {
+    let path = match explicit {
+        Some(p) => p.to_path_buf(),
+        None => match std::env::var_os(ORT_DYLIB_ENV) {
+            Some(p) if !p.is_empty() => PathBuf::from(p),
+            _ => {
+                return Err(PolicyError::Runtime(format!(
+                    "libonnxruntime not configured: set {ORT_DYLIB_ENV} (e.g. .venv/lib/python3.11/site-packages/onnxruntime/capi/libonnxruntime.so.1.31.1, installed by `make setup`)"
+                )));
+            }
+        },
+    };
+    if !path.is_file() {
+        return Err(PolicyError::Runtime(format!(
+            "{} does not exist (run `make setup`, or point {ORT_DYLIB_ENV} at libonnxruntime.so)",
+            path.display()
+        )));
+    }
+    Ok(path)
+}
+
+/// The shared environment, initialised on first use from `explicit` or `ORT_DYLIB_PATH`.
+pub fn environment(explicit: Option<&Path>) -> Result<&'static Environment, PolicyError> {
+    if let Some(env) = ENV.get() {
+        return Ok(env);
+    }
+    let _guard = INIT
+        .lock()
+        .map_err(|_| PolicyError::Runtime("init lock poisoned".into()))?;
+    if let Some(env) = ENV.get() {
+        return Ok(env);
+    }
+    let path = resolve_dylib(explicit)?;
+    let builder = ort::init_from(&path).map_err(|e| {
+        PolicyError::Runtime(format!("{}: {}", path.display(), one_line(&e.to_string())))
+    })?;
+    let env = builder
+        .with_name("sadp")
+        .build()
+        .map_err(|e| PolicyError::Runtime(one_line(&e.to_string())))?;
+    Ok(ENV.get_or_init(|| env))
+}
+
+/// Loads one ONNX graph with `options`; a missing or corrupted file is a one-line error.
+pub(crate) fn load_session(
+    env: &Environment,
+    path: &Path,
+    options: &SessionOptions,
+) -> Result<Session, PolicyError> {
+    if !path.is_file() {
+        return Err(PolicyError::File {
+            path: path.to_path_buf(),
+            reason: "missing".into(),
+        });
+    }
+    let graph_err = |e: &dyn std::fmt::Display| PolicyError::Graph {
+        path: path.to_path_buf(),
+        reason: one_line(&e.to_string()),
+    };
+    let level = match options.optimization_level {
+        0 => GraphOptimizationLevel::Disable,
+        1 => GraphOptimizationLevel::Level1,
+        2 => GraphOptimizationLevel::Level2,
+        _ => GraphOptimizationLevel::All,
+    };
+    let mut builder = Session::builder(env)
+        .map_err(|e| graph_err(&e))?
+        .with_optimization_level(level)
+        .map_err(|e| graph_err(&e))?
+        .with_intra_threads(options.intra_threads.max(1))
+        .map_err(|e| graph_err(&e))?
+        .with_inter_threads(1)
+        .map_err(|e| graph_err(&e))?;
+    builder.commit_from_file(path).map_err(|e| graph_err(&e))
+}
