@@ -14,6 +14,9 @@ pub mod script;
 
 pub use dashboard::{DashboardClient, DashboardError};
 pub use gripper::{DigitalOutputGripper, GripperAdapter};
-pub use robot::{RemoteScenePoints, TargetPointSource, Ur5eConfig, Ur5ePorts, Ur5eRobot};
+pub use robot::{
+    PointsFrom, RemoteScenePoints, TargetPointSource, Ur5eConfig, Ur5ePorts, Ur5eRobot,
+    connect_from_env,
+};
 pub use rtde_client::{ControllerVersion, DataPackage, Recipe, RtdeClient, RtdeError, RtdeEvent};
 pub use safety::{ArmState, Workspace, gate};

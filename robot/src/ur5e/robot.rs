@@ -151,6 +151,63 @@ impl Default for Ur5eConfig {
     }
 }
 
+/// Where `connect_from_env` takes target points from.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum PointsFrom {
+    /// No perception configured: observations carry no target points.
+    None,
+    /// `sadp-ursim`'s embedded scene, over its control channel (port base + 6).
+    Ursim,
+}
+
+impl Ur5eConfig {
+    /// The config `--robot ur5e` uses, from variables: `SADP_UR_HOST` (default 127.0.0.1),
+    /// `SADP_UR_PORT_BASE` (default 29999: the controller's real ports), `SADP_UR_POINTS`
+    /// (`ursim` or `none`, default `none`). Errors name the variable and value.
+    pub fn from_vars(
+        var: impl Fn(&str) -> Option<String>,
+    ) -> Result<(Ur5eConfig, u16, PointsFrom), RobotError> {
+        let bad =
+            |k: &str, v: &str, why: &str| RobotError::InvalidAction(format!("{k}={v:?}: {why}"));
+        let mut cfg = Ur5eConfig::default();
+        if let Some(h) = var("SADP_UR_HOST") {
+            cfg.host = h
+                .parse()
+                .map_err(|_| bad("SADP_UR_HOST", &h, "not an IP address"))?;
+        }
+        let base = match var("SADP_UR_PORT_BASE") {
+            Some(b) => b
+                .parse::<u16>()
+                .ok()
+                .filter(|b| *b > 0 && *b <= u16::MAX - 6)
+                .ok_or_else(|| bad("SADP_UR_PORT_BASE", &b, "not a port base (1..65529)"))?,
+            None => 29999,
+        };
+        cfg.ports = Ur5ePorts::from_base(base);
+        let points = match var("SADP_UR_POINTS").as_deref() {
+            None | Some("none") => PointsFrom::None,
+            Some("ursim") => PointsFrom::Ursim,
+            Some(other) => return Err(bad("SADP_UR_POINTS", other, "expected ursim or none")),
+        };
+        Ok((cfg, base, points))
+    }
+}
+
+/// Connects as `--robot ur5e` does, configured by the environment (see
+/// [`Ur5eConfig::from_vars`]).
+pub fn connect_from_env() -> Result<Ur5eRobot, RobotError> {
+    let (cfg, base, points) = Ur5eConfig::from_vars(|k| std::env::var(k).ok())?;
+    let control = SocketAddr::new(cfg.host, base.saturating_add(6));
+    let timeout = cfg.connect_timeout;
+    let robot = Ur5eRobot::connect(cfg)?;
+    Ok(match points {
+        PointsFrom::None => robot,
+        PointsFrom::Ursim => {
+            robot.with_target_points(Box::new(RemoteScenePoints::new(control, timeout)))
+        }
+    })
+}
+
 /// A UR5e (or `sadp-ursim`) driven over its real interfaces.
 pub struct Ur5eRobot {
     config: Ur5eConfig,
@@ -690,5 +747,43 @@ impl Robot for Ur5eRobot {
 impl Drop for Ur5eRobot {
     fn drop(&mut self) {
         self.close_link();
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn config_from_variables_names_bad_values() {
+        let vars = |pairs: &'static [(&'static str, &'static str)]| {
+            move |k: &str| {
+                pairs
+                    .iter()
+                    .find(|(n, _)| *n == k)
+                    .map(|(_, v)| v.to_string())
+            }
+        };
+        let (cfg, base, points) = Ur5eConfig::from_vars(vars(&[])).unwrap();
+        assert_eq!((base, points), (29999, PointsFrom::None));
+        assert_eq!(
+            cfg.ports,
+            Ur5ePorts {
+                dashboard: 29999,
+                script: 30003,
+                rtde: 30004
+            }
+        );
+        let (cfg, _, points) = Ur5eConfig::from_vars(vars(&[
+            ("SADP_UR_PORT_BASE", "40000"),
+            ("SADP_UR_POINTS", "ursim"),
+        ]))
+        .unwrap();
+        assert_eq!(cfg.ports.rtde, 40005);
+        assert_eq!(points, PointsFrom::Ursim);
+        let err = Ur5eConfig::from_vars(vars(&[("SADP_UR_HOST", "robot!")])).unwrap_err();
+        assert!(err.to_string().contains("SADP_UR_HOST=\"robot!\""), "{err}");
+        let err = Ur5eConfig::from_vars(vars(&[("SADP_UR_PORT_BASE", "0")])).unwrap_err();
+        assert!(err.to_string().contains("SADP_UR_PORT_BASE"), "{err}");
     }
 }
