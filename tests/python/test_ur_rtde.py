@@ -125,7 +125,7 @@ def test_receive_interface_reads_state(ursim):
         r.disconnect()
 
 
-def test_control_interface_movej_movel_and_servol(ursim):
+def test_control_interface_movej_movel_speedl_and_servol(ursim):
     power_up()
     c = rtde_control.RTDEControlInterface("127.0.0.1")
     r = rtde_receive.RTDEReceiveInterface("127.0.0.1")
@@ -144,6 +144,15 @@ def test_control_interface_movej_movel_and_servol(ursim):
         up[2] += 0.05
         assert c.moveL(up, 0.25, 1.2)
         assert math.dist(r.getActualTCPPose()[:3], up[:3]) < 1e-4
+
+        # speedL: 5 cm/s up for 0.4 s, then speedStop.
+        before = r.getActualTCPPose()
+        assert c.speedL([0, 0, 0.05, 0, 0, 0], 0.5, 0.0)
+        assert wait_until(lambda: r.getActualTCPPose()[2] > before[2] + 0.01)
+        c.speedStop()
+        assert wait_until(lambda: all(v == 0.0 for v in r.getActualQd()))
+        after = r.getActualTCPPose()
+        assert math.dist(after[:2], before[:2]) < 1e-3
 
         # servoL streams poses at 500 Hz; the emulator solves IK like the real script does.
         start = r.getActualTCPPose()

@@ -28,6 +28,11 @@ pub(crate) enum Motion {
     MoveJ { path: Path<[f64; 6]> },
     /// A straight-line tool move with a trapezoidal profile.
     MoveL { path: Path<Transform> },
+    /// Joint velocities (speedj), reached at `accel` rad/s².
+    SpeedJ { qd: [f64; 6], accel: f64 },
+    /// A tool twist in the base frame (speedl: m/s and rad/s), through the Jacobian; the joint
+    /// rates ramp at `accel` rad/s² (the tool acceleration itself is not modelled).
+    SpeedL { xd: [f64; 6], accel: f64 },
 }
 
 /// A move from `start` to `goal` along a path of `length` (rad or m), timed by a trapezoid.
@@ -140,6 +145,8 @@ impl Motion {
                 let tau = (*lookahead * 100.0 / *gain).clamp(dt, 0.5);
                 std::array::from_fn(|i| q[i] + (target[i] - q[i]) * (dt / tau).min(1.0))
             }
+            Motion::SpeedJ { qd: want, accel } => ramp(q, qd, want, *accel, dt),
+            Motion::SpeedL { xd, accel } => ramp(q, qd, &joint_rates(kin, q, xd), *accel, dt),
             Motion::MoveJ { path } => {
                 let f = path.advance(dt);
                 let out =
@@ -193,6 +200,70 @@ impl Motion {
         }
         event
     }
+}
+
+/// One cycle of joint rates ramping towards `want` at `accel`.
+fn ramp(q: &[f64; 6], qd: &[f64; 6], want: &[f64; 6], accel: f64, dt: f64) -> [f64; 6] {
+    let a = accel.clamp(0.0, MAX_JOINT_ACCEL) * dt;
+    std::array::from_fn(|i| q[i] + (qd[i] + (want[i] - qd[i]).clamp(-a, a)) * dt)
+}
+
+/// Joint rates for a tool twist: damped least squares on a numeric Jacobian (λ = 0.01).
+fn joint_rates(kin: &Ur5eKinematics, q: &[f64; 6], xd: &[f64; 6]) -> [f64; 6] {
+    let h = 1e-6;
+    let t0 = kin.forward(q);
+    let mut j = [[0.0; 6]; 6]; // j[row][col]
+    for c in 0..6 {
+        let mut qh = *q;
+        qh[c] += h;
+        let t1 = kin.forward(&qh);
+        // dR = R1 R0ᵀ ≈ I + [ω]× h
+        let mut dr = [[0.0; 3]; 3];
+        for (r, row) in dr.iter_mut().enumerate() {
+            for (k, v) in row.iter_mut().enumerate() {
+                *v = (0..3).map(|m| t1.rotation[r][m] * t0.rotation[k][m]).sum();
+            }
+        }
+        let w = [
+            (dr[2][1] - dr[1][2]) / (2.0 * h),
+            (dr[0][2] - dr[2][0]) / (2.0 * h),
+            (dr[1][0] - dr[0][1]) / (2.0 * h),
+        ];
+        for r in 0..3 {
+            j[r][c] = (t1.translation[r] - t0.translation[r]) / h;
+            j[r + 3][c] = w[r];
+        }
+    }
+    // (J Jᵀ + λ² I) y = xd, q̇ = Jᵀ y.
+    let mut a = [[0.0; 7]; 6];
+    for r in 0..6 {
+        for c in 0..6 {
+            a[r][c] =
+                (0..6).map(|k| j[r][k] * j[c][k]).sum::<f64>() + if r == c { 1e-4 } else { 0.0 };
+        }
+        a[r][6] = xd[r];
+    }
+    for col in 0..6 {
+        let piv = (col..6)
+            .max_by(|x, y| a[*x][col].abs().total_cmp(&a[*y][col].abs()))
+            .unwrap_or(col);
+        a.swap(col, piv);
+        let p = a[col][col];
+        if p.abs() < 1e-12 {
+            return [0.0; 6];
+        }
+        let pivot_row = a[col];
+        for (r, row) in a.iter_mut().enumerate() {
+            if r != col {
+                let f = row[col] / p;
+                for (v, pv) in row.iter_mut().zip(&pivot_row).skip(col) {
+                    *v -= f * pv;
+                }
+            }
+        }
+    }
+    let y: [f64; 6] = std::array::from_fn(|r| a[r][6] / a[r][r]);
+    std::array::from_fn(|c| (0..6).map(|r| j[r][c] * y[r]).sum())
 }
 
 fn sane(v: f64, default: f64) -> f64 {
@@ -258,6 +329,28 @@ mod tests {
             assert!(qd[0].abs() <= MAX_JOINT_SPEED + 1e-9);
         }
         assert!((q[0] - 1.0).abs() < 1e-6, "{q:?}");
+    }
+
+    #[test]
+    fn speed_l_moves_the_tool_along_the_twist() {
+        let kin = Ur5eKinematics::new();
+        let mut q = crate::ursim::HOME_Q;
+        let (mut qd, mut tq) = ([0.0; 6], [0.0; 6]);
+        let start = kin.forward(&q).translation;
+        let mut m = Motion::SpeedL {
+            xd: [0.0, 0.0, 0.05, 0.0, 0.0, 0.0],
+            accel: 10.0,
+        };
+        for _ in 0..500 {
+            m.step(&kin, &mut q, &mut qd, &mut tq, 0.002);
+        }
+        let end = kin.forward(&q).translation;
+        // ~1 s at 5 cm/s straight up (less the ramp-up), no sideways drift.
+        assert!(
+            (end[2] - start[2] - 0.05).abs() < 2e-3,
+            "{start:?} → {end:?}"
+        );
+        assert!((end[0] - start[0]).abs() < 1e-3 && (end[1] - start[1]).abs() < 1e-3);
     }
 
     #[test]

@@ -226,6 +226,22 @@ impl UrRtdeControl {
                     gain: self.f(ctl, 10).clamp(100.0, 2000.0),
                 };
             }
+            9 | 10 => {
+                let (want, accel) = (self.f6(ctl, 0), self.f(ctl, 6));
+                let accel = if accel.is_finite() && accel > 0.0 {
+                    accel
+                } else {
+                    0.5
+                };
+                ctl.motion = if cmd == 9 {
+                    Motion::SpeedJ { qd: want, accel }
+                } else {
+                    Motion::SpeedL {
+                        xd: want,
+                        accel: super::motion::MAX_JOINT_ACCEL,
+                    }
+                };
+            }
             15 | 16 | 33 | 34 => {
                 let d = self.f(ctl, 0);
                 ctl.motion = Motion::Stop {
