@@ -171,3 +171,15 @@ fn malformed_requests_get_a_text_message_and_the_connection_closes() {
     let mut c = RtdeClient::connect(sim.addr(sim.ports().rtde), Duration::from_secs(2)).unwrap();
     c.negotiate_protocol_version().unwrap();
 }
+
+#[test]
+fn a_powered_off_arm_is_refused_with_the_reason_when_power_on_is_not_allowed() {
+    let sim = sim();
+    let cfg = sadp_robot::ur5e::Ur5eConfig {
+        power_on: false,
+        ..config(&sim)
+    };
+    let err = Ur5eRobot::connect(cfg).unwrap_err().to_string();
+    assert!(err.contains("robot_mode 3 is not RUNNING"), "{err}");
+    assert!(!sim.snapshot().program_running);
+}

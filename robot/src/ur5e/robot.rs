@@ -438,7 +438,17 @@ impl Ur5eRobot {
 
     /// Uploads the servo program, waits until it runs, and primes the target to the TCP.
     fn start_program(&mut self) -> Result<(), RobotError> {
+        // The controller's state after a power-up or unlock arrives within a few packages.
+        self.link.wait_until(Duration::from_secs(1), |s| {
+            s.arm
+                .is_some_and(|a| a.robot_mode == 7 && a.safety_mode == 1)
+        });
         let arm = self.wait_arm()?;
+        if let Some(why) = gate(&arm).filter(|_| arm.robot_mode != 7 || arm.safety_mode != 1) {
+            return Err(RobotError::NotReady(format!(
+                "cannot start the servo program: {why}"
+            )));
+        }
         let gripper = self
             .gripper
             .opening(arm.digital_outputs, arm.digital_inputs);
