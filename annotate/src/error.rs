@@ -38,3 +38,18 @@ pub enum MetricsError {
     #[error("no episodes to evaluate")]
     NoEpisodes,
 }
+
+/// Why a plot could not be written.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[non_exhaustive]
+pub enum PlotError {
+    /// No usable TrueType font was found for the plot text.
+    #[error("no font for plot text: {0}")]
+    Font(String),
+    /// Drawing or encoding the PNG failed.
+    #[error("plot {path}: {reason}")]
+    Draw { path: String, reason: String },
+    /// Nothing to plot.
+    #[error("plot {path}: {reason}")]
+    Empty { path: String, reason: String },
+}
