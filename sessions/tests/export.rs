@@ -185,3 +185,23 @@ fn an_episode_file_changed_after_registration_is_refused() {
         1
     );
 }
+
+#[test]
+fn a_frame_without_target_points_fails_the_export_naming_it() {
+    let dir = tempfile::tempdir().unwrap();
+    let store = store_in(dir.path());
+    queued_store(&store, 1, 20, 0);
+    let out = dir.path().join("export");
+    let msg = export_training_set(&store, &out, &HashTestEncoder::new(16), &mut |_| {})
+        .unwrap_err()
+        .to_string();
+    assert!(
+        msg.contains("frame 0") && msg.contains("point cloud is empty"),
+        "{msg}"
+    );
+    assert!(!out.join("dataset.safetensors").exists());
+    assert_eq!(
+        store.queue_entries(Some(QueueState::Queued)).unwrap().len(),
+        1
+    );
+}

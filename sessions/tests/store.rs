@@ -302,3 +302,22 @@ fn two_connections_write_at_once_without_losing_anything() {
         (1..=50).collect::<Vec<_>>()
     );
 }
+
+#[test]
+fn handles_can_move_to_worker_threads() {
+    fn send<T: Send>() {}
+    fn send_sync<T: Send + Sync>() {}
+    send::<Store>();
+    send::<sadp_sessions::EpisodeWriter>();
+    send_sync::<sadp_sessions::EpisodeReader>();
+    send_sync::<StoreError>();
+}
+
+#[test]
+fn a_store_opened_by_file_path_resolves_relative_episode_paths() {
+    let (dir, store, ep) = store_with_episode(10);
+    drop(store);
+    let store = Store::open_file(&dir.path().join("store.sqlite")).unwrap();
+    assert_eq!(store.episode(ep.id).unwrap().path, ep.path);
+    assert!(ep.path.is_absolute() && ep.path.exists());
+}

@@ -277,8 +277,8 @@ struct EpisodeRows {
     proprio: Vec<f32>,
     action: Vec<f32>,
     continuation: Vec<u8>,
-    sampled: Vec<[f32; 3]>,
-    scratch: Vec<f32>,
+    /// The episode's raw target points, one cloud per frame.
+    raw: Vec<Vec<[f32; 3]>>,
     bytes: Vec<u8>,
 }
 
@@ -321,6 +321,7 @@ impl EpisodeRows {
             v.clear();
         }
         self.points.clear();
+        self.raw.clear();
         self.proprio.clear();
         self.action.clear();
         let labels: &LabelSet = &ep.revision.labels;
@@ -341,20 +342,10 @@ impl EpisodeRows {
                 ));
                 return Ok(());
             }
-            if let Err(e) = farthest_point_sample_into(
-                &step.target_points,
-                EXPORT_POINTS,
-                &mut self.sampled,
-                &mut self.scratch,
-            ) {
-                failure = Some(bad(i, e.to_string()));
-                return Ok(());
-            }
             let Some(seg) = labels.segment_of(i as u32) else {
                 failure = Some(bad(i, "no label segment covers the frame".into()));
                 return Ok(());
             };
-            self.points.extend(self.sampled.iter().flatten());
             self.proprio.extend_from_slice(&step.frame.proprio);
             self.action.extend_from_slice(&step.frame.action);
             self.episode.push(index as i64);
@@ -362,11 +353,13 @@ impl EpisodeRows {
             self.task_id.push(ep.task_text as i64);
             self.subgoal_id.push(ep.segment_texts[seg] as i64);
             self.subgoal_pos.push(seg as i64);
+            self.raw.push(step.target_points);
             Ok(())
         })?;
         if let Some(e) = failure {
             return Err(e);
         }
+        sample_all(&self.raw, &mut self.points).map_err(|(i, reason)| bad(i as u64, reason))?;
         if count != n || self.proprio.len() != n as usize * PROPRIO_DIM {
             return Err(bad(
                 count,
@@ -397,4 +390,50 @@ impl EpisodeRows {
         }
         layout.write_rows(file, "continuation", row, &self.continuation)
     }
+}
+
+/// Farthest point sampling of every frame's cloud to [`EXPORT_POINTS`] into `points`
+/// (`[frames, 512, 3]` row-major), spread over the available cores. FPS is most of an export's
+/// time; each frame is sampled independently, so the result does not depend on the split.
+fn sample_all(raw: &[Vec<[f32; 3]>], points: &mut Vec<f32>) -> Result<(), (usize, String)> {
+    const ROW: usize = EXPORT_POINTS * 3;
+    points.clear();
+    points.resize(raw.len() * ROW, 0.0);
+    if raw.is_empty() {
+        return Ok(());
+    }
+    let threads = std::thread::available_parallelism()
+        .map_or(1, std::num::NonZeroUsize::get)
+        .min(raw.len());
+    let per = raw.len().div_ceil(threads);
+    std::thread::scope(|scope| {
+        let handles: Vec<_> = raw
+            .chunks(per)
+            .zip(points.chunks_mut(per * ROW))
+            .enumerate()
+            .map(|(t, (frames, out))| {
+                scope.spawn(move || {
+                    let mut sampled = Vec::with_capacity(EXPORT_POINTS);
+                    let mut scratch = Vec::new();
+                    for (k, (cloud, row)) in frames.iter().zip(out.chunks_mut(ROW)).enumerate() {
+                        farthest_point_sample_into(
+                            cloud,
+                            EXPORT_POINTS,
+                            &mut sampled,
+                            &mut scratch,
+                        )
+                        .map_err(|e| (t * per + k, e.to_string()))?;
+                        for (dst, src) in row.chunks_exact_mut(3).zip(&sampled) {
+                            dst.copy_from_slice(src);
+                        }
+                    }
+                    Ok(())
+                })
+            })
+            .collect();
+        handles.into_iter().try_for_each(|h| {
+            h.join()
+                .unwrap_or_else(|_| Err((0, "the sampling thread panicked".into())))
+        })
+    })
 }

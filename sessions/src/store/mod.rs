@@ -70,13 +70,15 @@ impl Store {
             path: path.to_path_buf(),
             source,
         })?;
+        // The file exists now: resolve it so stored episode paths are relative to its folder.
+        let path = path.canonicalize().unwrap_or_else(|_| path.to_path_buf());
         let data_dir = path
             .parent()
             .map(Path::to_path_buf)
             .unwrap_or_else(|| PathBuf::from("."));
         let store = Self {
             conn,
-            path: path.to_path_buf(),
+            path,
             data_dir,
         };
         store.check_foreign()?;
