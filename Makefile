@@ -15,7 +15,7 @@ export HF_HUB_OFFLINE := 1
 export TRANSFORMERS_OFFLINE := 1
 TEXT_ENCODER := models/text-encoder
 
-.PHONY: setup apt venv text-encoder run test test-rust test-python bench fmt clippy
+.PHONY: setup apt venv text-encoder run test test-rust test-python bench bench-policy fmt clippy
 
 setup: apt venv text-encoder
 
@@ -54,6 +54,16 @@ test-python:
 
 bench:
 	cargo bench --workspace
+
+# Policy runtime latency (Rust ORT vs PyTorch eager vs onnxruntime-Python, same weights) and heap
+# growth over 10,000 steps; a default-size bundle is built with the trainer's pipeline first.
+POLICY_BENCH_DIR ?= target/bench-policy
+bench-policy: venv
+	$(PY) policy/scripts/make_bundle.py --out $(POLICY_BENCH_DIR)/bundle --checkpoint $(POLICY_BENCH_DIR)/checkpoint.pt
+	@uptime
+	cargo bench -p sadp-policy --bench step -- --bundle $(POLICY_BENCH_DIR)/bundle --threads 1,2
+	$(PY) policy/scripts/bench_python.py --bundle $(POLICY_BENCH_DIR)/bundle --checkpoint $(POLICY_BENCH_DIR)/checkpoint.pt --threads 1 2
+	@uptime
 
 fmt:
 	cargo fmt --all

@@ -78,7 +78,7 @@ def main() -> None:
     def run(name: str, threads: int, encode, denoise) -> None:
         cache: dict[int, np.ndarray] = {}
         noise_gen = torch.Generator().manual_seed(0)
-        times = []
+        times, model = [], []
         for step in range(args.steps + 20):
             t0 = time.perf_counter()
             pts = []
@@ -92,6 +92,7 @@ def main() -> None:
                 feeds["subgoal_emb"] = emb
             elif cfg.subgoal_input == "index":
                 feeds["subgoal_pos"] = np.zeros(1, np.int64)
+            t1 = time.perf_counter()
             cond, cont = encode(feeds)
             x = torch.randn((1, cfg.horizon, cfg.action_dim), generator=noise_gen)
             for t in ddim.timesteps:
@@ -99,10 +100,13 @@ def main() -> None:
             action = (x.numpy() + 1.0) / 2.0 * (hi["action"] - lo["action"]) + lo["action"]
             _switch = cont is not None and float(np.asarray(cont).reshape(-1)[0]) < pj["tau"]
             assert np.isfinite(action).all()
+            t2 = time.perf_counter()
             if step >= 20:
-                times.append((time.perf_counter() - t0) * 1e3)
-        results[f"{name} threads={threads}"] = {"median_ms": float(np.median(times)), "p99_ms": float(np.percentile(times, 99))}
-        print(f"{name:<22} threads={threads}  {stats(times)}", flush=True)
+                times.append((t2 - t0) * 1e3)
+                model.append((t2 - t1) * 1e3)
+        results[f"{name} threads={threads}"] = {"median_ms": float(np.median(times)), "p99_ms": float(np.percentile(times, 99)),
+                                                "model_median_ms": float(np.median(model)), "model_p99_ms": float(np.percentile(model, 99))}
+        print(f"{name:<22} threads={threads}  {stats(times)}; model only (encoder + 10 denoiser + DDIM): {stats(model)}", flush=True)
 
     names = ["points", "proprio", "task_emb"] + {"text": ["subgoal_emb"], "index": ["subgoal_pos"], "none": []}[cfg.subgoal_input]
     for threads in args.threads:
