@@ -63,9 +63,17 @@ fn open_and_index(c: &mut Criterion) {
 }
 
 fn export(c: &mut Criterion) {
+    // 1,024 raw points per frame (the simulator gives ~400 per target object, two objects) are
+    // FPS-sampled to 512; with 512 raw points FPS is a copy, which isolates the rest.
+    for points in [1024usize, 512] {
+        export_case(c, points);
+    }
+}
+
+fn export_case(c: &mut Criterion, points: usize) {
     let root = tempfile::tempdir().unwrap();
     let store = common::export_fixture::store_in(root.path());
-    common::export_fixture::queued_store(&store, 30, 100, 1024);
+    common::export_fixture::queued_store(&store, 30, 100, points);
     drop(store); // checkpoints the WAL into store.sqlite
     let snapshot = root.path().join("data-snapshot");
     copy_dir(&root.path().join("data"), &snapshot);
@@ -74,7 +82,7 @@ fn export(c: &mut Criterion) {
     let mut group = c.benchmark_group("export");
     group.sample_size(10);
     group.measurement_time(Duration::from_secs(20));
-    group.bench_function("30_episodes_100_frames", |b| {
+    group.bench_function(format!("30_episodes_100_frames_{points}_points"), |b| {
         b.iter_batched(
             || {
                 // A fresh copy of the queued store each time (export moves the queue on).
