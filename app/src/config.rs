@@ -18,6 +18,28 @@ pub(crate) struct GlobalArgs {
     /// Folder for the text of each `snapshot` in a headless script.
     #[arg(long, requires = "headless")]
     pub(crate) snapshots: Option<PathBuf>,
+    /// Robot backend: `sim` (in-process simulator), `ur5e` (RTDE; `sadp-ursim` on loopback) or
+    /// `kinematic` (no physics: the TCP follows each reachable target; for scripts and tests).
+    #[arg(long, default_value = "sim", env = "SADP_ROBOT")]
+    pub(crate) robot: String,
+    /// Policy bundle folder (policy.json + encoder.onnx + denoiser.onnx).
+    #[arg(long, default_value = "policies/default", env = "SADP_POLICY")]
+    pub(crate) policy: PathBuf,
+    /// Planner: `builtin` (embedded) or `llm` (SADP_LLM_URL, SADP_LLM_MODEL, OPENAI_API_KEY).
+    #[arg(long, default_value = "builtin", env = "SADP_PLANNER")]
+    pub(crate) planner: String,
+    /// Rerun sink: `off`, `spawn`, `connect`, `connect=URL`, `save=FILE` (or a `FILE.rrd`).
+    #[arg(long, default_value = "off", env = "SADP_RERUN")]
+    pub(crate) rerun: String,
+    /// Keymap TOML overriding the defaults (see docs/OPERATOR.md).
+    #[arg(long, env = "SADP_KEYMAP")]
+    pub(crate) keymap: Option<PathBuf>,
+    /// Scene seed of the first episode (each reset adds one).
+    #[arg(long, default_value_t = 0)]
+    pub(crate) seed: u64,
+    /// Step limit of `run` (and the rollout pane's step budget).
+    #[arg(long, default_value_t = 300)]
+    pub(crate) max_steps: u32,
 }
 
 impl GlobalArgs {

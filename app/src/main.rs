@@ -3,8 +3,32 @@
 //! With no subcommand it opens the TUI (or runs a headless script); the subcommands generate
 //! demonstrations, evaluate policies, compute continuation metrics, export training sets and train.
 
+mod action;
 mod cmd;
 mod config;
+mod gamepad;
+mod headless;
+mod io_worker;
+mod keymap;
+mod kinematic_robot;
+mod labels;
+mod policy_runner;
+mod recorder;
+mod report;
+mod rerun_log;
+mod robot_worker;
+mod robots;
+mod rollout;
+mod script;
+mod state;
+mod store_ops;
+mod teleop;
+mod time;
+mod tui;
+mod update;
+#[cfg(test)]
+mod update_tests;
+mod view;
 
 use clap::{Parser, Subcommand};
 

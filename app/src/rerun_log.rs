@@ -1,0 +1,215 @@
+//! Live logging to Rerun (DESIGN.md §4.9). Only the app talks to Rerun.
+//!
+//! Entities: `world/robot/tcp` (Transform3D), `world/robot/gripper` (Scalars), `world/robot/trail`
+//! (LineStrips3D of the TCP path), `world/objects/<name>` (reserved for object poses when the
+//! robot reports them), `world/target_points` (Points3D), `world/camera` (Pinhole + Image),
+//! `scores/continuation` and `scores/tau` (Scalars), `subgoal` (StateChange phase bands + TextLog),
+//! `events` (TextLog). Timelines: `step` (sequence) and `sim_time` (seconds of the injected clock).
+
+use std::path::PathBuf;
+
+use anyhow::{Context, Result};
+use rerun::blueprint::{
+    Blueprint, BlueprintActivation, ContainerLike, Horizontal, Spatial3DView, StateTimelineView,
+    TextLogView, TimeSeriesView, Vertical,
+};
+
+use sadp_core::Observation;
+
+/// Where the Rerun stream goes (`--rerun spawn | connect[=URL] | save=FILE | off`).
+#[derive(Debug, Clone, PartialEq)]
+pub(crate) enum RerunSink {
+    Off,
+    Spawn,
+    Connect(String),
+    Save(PathBuf),
+}
+
+impl RerunSink {
+    /// Parses the `--rerun` value: `off`, `spawn`, `connect`, `connect=URL`, `save=FILE`, or a
+    /// bare path ending in `.rrd`.
+    pub(crate) fn parse(text: &str) -> Result<Self> {
+        let t = text.trim();
+        Ok(match t {
+            "off" | "" => Self::Off,
+            "spawn" => Self::Spawn,
+            "connect" => Self::Connect("rerun+http://127.0.0.1:9876/proxy".into()),
+            _ if t.starts_with("connect=") => Self::Connect(t["connect=".len()..].into()),
+            _ if t.starts_with("save=") => Self::Save(t["save=".len()..].into()),
+            _ if t.ends_with(".rrd") => Self::Save(t.into()),
+            _ => anyhow::bail!(
+                "--rerun {t:?}: expected off, spawn, connect, connect=URL, save=FILE or FILE.rrd"
+            ),
+        })
+    }
+}
+
+/// A Rerun recording stream, or nothing when the sink is off.
+pub(crate) struct RerunLog {
+    rec: Option<rerun::RecordingStream>,
+    trail: Vec<[f32; 3]>,
+}
+
+const TRAIL_MAX: usize = 2000;
+
+impl RerunLog {
+    /// A logger that logs nothing.
+    pub(crate) fn off() -> Self {
+        Self {
+            rec: None,
+            trail: Vec::new(),
+        }
+    }
+
+    /// Opens the sink and sends the default blueprint.
+    pub(crate) fn open(sink: &RerunSink) -> Result<Self> {
+        let builder = rerun::RecordingStreamBuilder::new("sadp");
+        let rec = match sink {
+            RerunSink::Off => return Ok(Self::off()),
+            RerunSink::Spawn => builder
+                .spawn()
+                .context("spawning the Rerun viewer (is `rerun` from rerun-sdk 0.36 on PATH?)")?,
+            RerunSink::Connect(url) => builder
+                .connect_grpc_opts(url.clone())
+                .with_context(|| format!("connecting to the Rerun viewer at {url}"))?,
+            RerunSink::Save(path) => builder
+                .save(path)
+                .with_context(|| format!("opening {} for the Rerun recording", path.display()))?,
+        };
+        let side: Vec<ContainerLike> = vec![
+            TimeSeriesView::new("continuation p_t vs tau")
+                .with_origin("scores")
+                .into(),
+            StateTimelineView::new("subgoal phases")
+                .with_origin("subgoal")
+                .into(),
+            TextLogView::new("events")
+                .with_contents(["events/**", "subgoal/**"])
+                .into(),
+        ];
+        let root: Vec<ContainerLike> = vec![
+            Spatial3DView::new("world").with_origin("world").into(),
+            Vertical::new(side).into(),
+        ];
+        let blueprint = Blueprint::new(Horizontal::new(root));
+        blueprint
+            .send(&rec, BlueprintActivation::default())
+            .context("sending the default Rerun blueprint")?;
+        rec.log_static("scores/tau", &rerun::SeriesLines::new().with_names(["tau"]))?;
+        rec.log_static(
+            "scores/continuation",
+            &rerun::SeriesLines::new().with_names(["p_t"]),
+        )?;
+        Ok(Self {
+            rec: Some(rec),
+            trail: Vec::new(),
+        })
+    }
+
+    fn at(&self, step: u32, t: f64) -> Option<&rerun::RecordingStream> {
+        let rec = self.rec.as_ref()?;
+        rec.set_time_sequence("step", i64::from(step));
+        rec.set_duration_secs("sim_time", t);
+        Some(rec)
+    }
+
+    /// Logs the world as observed at `step`: TCP, gripper, trail, target points, camera.
+    pub(crate) fn log_observation(&mut self, step: u32, obs: &Observation) -> Result<()> {
+        if self.rec.is_none() {
+            return Ok(());
+        }
+        let tcp = obs.proprio.tcp;
+        let p = tcp.position.map(|v| v as f32);
+        let q = tcp.orientation.map(|v| v as f32);
+        self.trail.push(p);
+        if self.trail.len() > TRAIL_MAX {
+            self.trail.drain(..self.trail.len() - TRAIL_MAX);
+        }
+        let Some(rec) = self.at(step, obs.t) else {
+            return Ok(());
+        };
+        rec.log(
+            "world/robot/tcp",
+            &rerun::Transform3D::from_translation_rotation(p, rerun::Quaternion::from_xyzw(q)),
+        )?;
+        rec.log(
+            "world/robot/gripper",
+            &rerun::Scalars::single(obs.proprio.gripper),
+        )?;
+        rec.log(
+            "world/robot/trail",
+            &rerun::LineStrips3D::new([self.trail.clone()]),
+        )?;
+        rec.log(
+            "world/target_points",
+            &rerun::Points3D::new(obs.target_points.iter().copied()).with_radii([0.004]),
+        )?;
+        if let Some(img) = &obs.rgb {
+            rec.log(
+                "world/camera",
+                &rerun::Pinhole::from_focal_length_and_resolution(
+                    [img.width as f32, img.width as f32],
+                    [img.width as f32, img.height as f32],
+                ),
+            )?;
+            rec.log(
+                "world/camera",
+                &rerun::Image::from_rgb24(img.data.clone(), [img.width, img.height]),
+            )?;
+        }
+        Ok(())
+    }
+
+    /// Logs the scores of a step: p_t (when the policy gave one) and tau.
+    pub(crate) fn log_scores(&self, step: u32, t: f64, p_t: Option<f32>, tau: f32) -> Result<()> {
+        let Some(rec) = self.at(step, t) else {
+            return Ok(());
+        };
+        if let Some(p) = p_t {
+            rec.log("scores/continuation", &rerun::Scalars::single(f64::from(p)))?;
+        }
+        rec.log("scores/tau", &rerun::Scalars::single(f64::from(tau)))?;
+        Ok(())
+    }
+
+    /// Logs the start of a subgoal phase (a StateChange band and a TextLog line).
+    pub(crate) fn log_subgoal(&self, step: u32, t: f64, index: usize, text: &str) -> Result<()> {
+        let Some(rec) = self.at(step, t) else {
+            return Ok(());
+        };
+        let label = format!("{}. {text}", index + 1);
+        rec.log("subgoal", &rerun::StateChange::single(label.clone()))?;
+        rec.log("subgoal/log", &rerun::TextLog::new(label))?;
+        Ok(())
+    }
+
+    /// Ends the phase bands (after the last subgoal or on reset).
+    pub(crate) fn log_subgoal_end(&self, step: u32, t: f64, text: &str) -> Result<()> {
+        let Some(rec) = self.at(step, t) else {
+            return Ok(());
+        };
+        rec.log("subgoal", &rerun::StateChange::single(text.to_owned()))?;
+        Ok(())
+    }
+
+    /// Logs an operator or worker event.
+    pub(crate) fn log_event(&self, step: u32, t: f64, text: &str) -> Result<()> {
+        let Some(rec) = self.at(step, t) else {
+            return Ok(());
+        };
+        rec.log("events", &rerun::TextLog::new(text.to_owned()))?;
+        Ok(())
+    }
+
+    /// Clears the trail (a new episode starts).
+    pub(crate) fn new_episode(&mut self) {
+        self.trail.clear();
+    }
+
+    /// Flushes buffered data to the sink (before closing a saved file).
+    pub(crate) fn flush(&self) {
+        if let Some(rec) = &self.rec {
+            let _ = rec.flush_blocking();
+        }
+    }
+}

@@ -1,0 +1,67 @@
+//! Opening the robot backend named by `--robot`.
+
+use sadp_core::{Action as RobotAction, Observation};
+use sadp_robot::{ApplyReport, Robot, RobotError, RobotStatus, SceneSpec};
+
+/// The robot for `kind` (`sim`, `ur5e`), or a stand-in that refuses every command with the
+/// reason the backend could not be opened (the app keeps running and shows it).
+pub(crate) fn open(kind: &str) -> (Box<dyn Robot>, Option<String>) {
+    let result: Result<Box<dyn Robot>, String> = match kind {
+        "sim" => Ok(Box::new(sadp_robot::sim::SimRobot::new(
+            sadp_robot::sim::SimConfig::default(),
+        ))),
+        "kinematic" => Ok(Box::new(crate::kinematic_robot::KinematicRobot::new())),
+        "ur5e" => Err("the UR5e backend is not integrated in this build yet".into()),
+        other => Err(format!(
+            "unknown robot {other:?} (expected sim, ur5e or kinematic)"
+        )),
+    };
+    match result {
+        Ok(r) => (r, None),
+        Err(why) => (
+            Box::new(Unavailable {
+                kind: kind.to_owned(),
+                why: why.clone(),
+            }),
+            Some(why),
+        ),
+    }
+}
+
+/// A robot that could not be opened: every call fails with the reason.
+struct Unavailable {
+    kind: String,
+    why: String,
+}
+
+impl Unavailable {
+    fn err(&self) -> RobotError {
+        RobotError::NotReady(format!("robot {}: {}", self.kind, self.why))
+    }
+}
+
+impl Robot for Unavailable {
+    fn kind(&self) -> &str {
+        &self.kind
+    }
+    fn reset(&mut self, _scene: SceneSpec) -> Result<Observation, RobotError> {
+        Err(self.err())
+    }
+    fn set_target_objects(&mut self, _names: &[String]) -> Result<(), RobotError> {
+        Err(self.err())
+    }
+    fn observe(&mut self) -> Result<Observation, RobotError> {
+        Err(self.err())
+    }
+    fn apply(&mut self, _action: &RobotAction) -> Result<ApplyReport, RobotError> {
+        Err(self.err())
+    }
+    fn stop(&mut self) -> Result<(), RobotError> {
+        Ok(())
+    }
+    fn status(&self) -> RobotStatus {
+        RobotStatus::Fault {
+            reason: self.why.clone(),
+        }
+    }
+}

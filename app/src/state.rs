@@ -1,0 +1,199 @@
+//! The workstation's state: what every pane shows plus the handles of the workers. Only
+//! `update` (update.rs) changes it; rendering reads `ui`.
+
+use std::path::PathBuf;
+use std::sync::Arc;
+use std::sync::mpsc::Sender;
+
+use sadp_annotate::Editor;
+use sadp_core::{Plan, TaskId};
+use sadp_panes::ScreenState;
+use sadp_panes::status::Level;
+use sadp_planner::Planner;
+
+use crate::io_worker::IoCmd;
+use crate::keymap::Keymap;
+use crate::robot_worker::{Report, RobotCmd};
+
+/// Where typed characters go.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub(crate) enum InputTarget {
+    Task,
+    Reword(usize),
+    Filter,
+}
+
+/// The channels to the workers.
+pub(crate) struct Workers {
+    pub(crate) robot: Sender<RobotCmd>,
+    pub(crate) io: Sender<IoCmd>,
+    pub(crate) planner: Arc<dyn Planner>,
+    /// Where spawned one-shot jobs (planning) report.
+    pub(crate) reports: Sender<Report>,
+}
+
+/// Settings fixed at start-up.
+#[derive(Debug, Clone)]
+pub(crate) struct Settings {
+    pub(crate) data_dir: PathBuf,
+    pub(crate) policy_dir: PathBuf,
+    pub(crate) seed: u64,
+    /// Pace runs in real time (TUI) or as fast as possible (headless).
+    pub(crate) paced: bool,
+    pub(crate) max_steps: u32,
+}
+
+/// What is being recorded right now.
+#[derive(Debug, Clone, PartialEq)]
+pub(crate) struct Recording {
+    pub(crate) teleop: bool,
+    /// Subgoal index of every recorded frame (to label policy rollouts).
+    pub(crate) subgoals: Vec<u32>,
+    /// Frames marked as subgoal ends (teleop).
+    pub(crate) marks: Vec<u32>,
+    pub(crate) plan: Plan,
+}
+
+/// The whole app.
+pub(crate) struct AppState {
+    pub(crate) ui: ScreenState,
+    pub(crate) keymap: Keymap,
+    pub(crate) workers: Workers,
+    pub(crate) settings: Settings,
+    pub(crate) input: Option<InputTarget>,
+    /// The plan being reviewed (unaccepted edits live here).
+    pub(crate) draft: Option<Plan>,
+    pub(crate) accepted: Option<Plan>,
+    pub(crate) task: Option<TaskId>,
+    pub(crate) seed: u64,
+    pub(crate) recording: Option<Recording>,
+    pub(crate) running: bool,
+    pub(crate) editor: Option<(String, Editor)>,
+    /// Commands sent to workers and not yet answered (headless waits for zero).
+    pub(crate) pending: u32,
+    pub(crate) quit: bool,
+    /// A snapshot the runner should write after the workers settle.
+    pub(crate) snapshot: Option<String>,
+    /// Counts status messages (headless prints each once).
+    pub(crate) message_seq: u64,
+    /// The twist held on the gamepad (or set by a script's `twist`).
+    pub(crate) stick_twist: [f32; 6],
+}
+
+impl AppState {
+    /// A fresh app on the given workers.
+    pub(crate) fn new(keymap: Keymap, workers: Workers, settings: Settings) -> Self {
+        let mut ui = ScreenState::default();
+        ui.task.planner = workers.planner.name();
+        ui.task.examples = TaskId::ALL
+            .iter()
+            .map(|t| t.instruction().to_owned())
+            .collect();
+        ui.rollout.tau = crate::rollout::DEFAULT_TAU;
+        ui.rollout.max_steps = settings.max_steps;
+        ui.teleop.device = "keyboard".into();
+        ui.teleop.gripper_open = true;
+        let seed = settings.seed;
+        let mut app = Self {
+            ui,
+            keymap,
+            workers,
+            settings,
+            input: None,
+            draft: None,
+            accepted: None,
+            task: None,
+            seed,
+            recording: None,
+            running: false,
+            editor: None,
+            pending: 0,
+            quit: false,
+            snapshot: None,
+            message_seq: 0,
+            stick_twist: [0.0; 6],
+        };
+        app.refresh_help();
+        app
+    }
+
+    /// The keymap section that applies now.
+    pub(crate) fn mode(&self) -> &'static str {
+        use sadp_panes::Screen;
+        if self.input.is_some() {
+            return "text";
+        }
+        match self.ui.screen {
+            Screen::Plan => "plan",
+            Screen::Rollout => "rollout",
+            Screen::Teleop => "teleop",
+            Screen::Episodes => "episodes",
+            Screen::Annotate => "annotate",
+            Screen::Queue => "queue",
+        }
+    }
+
+    /// Regenerates the help line from the keymap.
+    pub(crate) fn refresh_help(&mut self) {
+        self.ui.status.help = self.keymap.help(self.mode());
+    }
+
+    pub(crate) fn info(&mut self, text: impl Into<String>) {
+        self.ui.status.message = Some((Level::Info, text.into()));
+        self.message_seq += 1;
+    }
+
+    pub(crate) fn warn(&mut self, text: impl Into<String>) {
+        self.ui.status.message = Some((Level::Warn, text.into()));
+        self.message_seq += 1;
+    }
+
+    pub(crate) fn error(&mut self, text: impl Into<String>) {
+        self.ui.status.message = Some((Level::Error, text.into()));
+        self.message_seq += 1;
+    }
+
+    /// Sends a command to the robot worker (counted until answered).
+    pub(crate) fn robot(&mut self, cmd: RobotCmd) {
+        if self.workers.robot.send(cmd).is_ok() {
+            self.pending += 1;
+        } else {
+            self.error(
+                "the robot worker has stopped; restart sadp-tui (recorded files are closed)",
+            );
+        }
+    }
+
+    /// Sends a command to the file / store worker (counted until answered).
+    pub(crate) fn io(&mut self, cmd: IoCmd) {
+        if self.workers.io.send(cmd).is_ok() {
+            self.pending += 1;
+        } else {
+            self.error("the store worker has stopped; restart sadp-tui");
+        }
+    }
+
+    /// Mirrors the draft plan into the plan pane.
+    pub(crate) fn sync_plan(&mut self) {
+        let plan = self.draft.as_ref();
+        self.ui.plan.instruction = plan.map(|p| p.instruction.clone()).unwrap_or_default();
+        self.ui.plan.rows = plan
+            .map(|p| {
+                p.subgoals
+                    .iter()
+                    .map(|s| sadp_panes::plan::PlanRow {
+                        text: s.text.clone(),
+                        primitive: s.primitive.name().to_owned(),
+                        target: s.target.clone(),
+                    })
+                    .collect()
+            })
+            .unwrap_or_default();
+        let n = self.ui.plan.rows.len();
+        self.ui.plan.selected = self.ui.plan.selected.min(n.saturating_sub(1));
+        self.ui.plan.accepted = self.accepted.is_some() && self.accepted == self.draft;
+        let subgoals = self.accepted.as_ref().map(Plan::texts).unwrap_or_default();
+        self.ui.rollout.n_subgoals = subgoals.len();
+        self.ui.teleop.subgoals = subgoals;
+    }
+}

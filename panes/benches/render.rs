@@ -1,0 +1,68 @@
+//! Rendering budget (DESIGN.md §6: a frame renders in ≤ 1 ms): the rollout pane, and the whole
+//! rollout screen, with a full p_t history, into a 120×40 buffer.
+
+use criterion::{Criterion, criterion_group, criterion_main};
+use ratatui::buffer::Buffer;
+use ratatui::layout::Rect;
+
+use sadp_panes::plan::{PlanRow, PlanState};
+use sadp_panes::rollout::{PolicyLine, RolloutState, RunMode};
+use sadp_panes::{Screen, ScreenState};
+
+fn state() -> RolloutState {
+    RolloutState {
+        robot: "sim".into(),
+        policy: PolicyLine::Loaded("policies/default".into()),
+        mode: RunMode::Running,
+        step: 400,
+        max_steps: 1000,
+        p_history: (0..512)
+            .map(|i| ((i % 37) as f32 / 37.0).clamp(0.0, 1.0))
+            .collect(),
+        tau: 0.2,
+        active: Some((1, "lift the rubbish to a safe height".into())),
+        n_subgoals: 4,
+        last_action: Some([0.4, 0.1, 0.3, 0.0, 1.0, 0.0, 0.0, 1.0]),
+        latency_ms: Some(21.0),
+        recording: Some("episode.mcap".into()),
+        ..RolloutState::default()
+    }
+}
+
+fn bench(c: &mut Criterion) {
+    let area = Rect::new(0, 0, 120, 40);
+    let mut buf = Buffer::empty(area);
+    let rollout = state();
+    c.bench_function("rollout_pane_120x40", |b| {
+        b.iter(|| {
+            buf.reset();
+            sadp_panes::rollout::render(std::hint::black_box(&rollout), area, &mut buf);
+        })
+    });
+    let screen = ScreenState {
+        screen: Screen::Rollout,
+        rollout: state(),
+        plan: PlanState {
+            rows: (0..6)
+                .map(|i| PlanRow {
+                    text: format!("subgoal number {i}"),
+                    primitive: "grasp".into(),
+                    target: "rubbish".into(),
+                })
+                .collect(),
+            active: Some(1),
+            accepted: true,
+            ..PlanState::default()
+        },
+        ..ScreenState::default()
+    };
+    c.bench_function("rollout_screen_120x40", |b| {
+        b.iter(|| {
+            buf.reset();
+            sadp_panes::screen::render(std::hint::black_box(&screen), area, &mut buf);
+        })
+    });
+}
+
+criterion_group!(benches, bench);
+criterion_main!(benches);
