@@ -18,7 +18,11 @@ pub(crate) struct ExportArgs {
     #[arg(long)]
     pub(crate) out: PathBuf,
     /// Text-encoder folder (model.onnx, tokenizer.json, encoder.json), made by `make setup`.
-    #[arg(long, default_value = "models/text-encoder", conflicts_with = "test_encoder")]
+    #[arg(
+        long,
+        default_value = "models/text-encoder",
+        conflicts_with = "test_encoder"
+    )]
     pub(crate) encoder: PathBuf,
     /// Embed texts with the deterministic hashing TEST encoder of dimension N instead of a
     /// language model. For tests only: a policy trained on it understands no text.
@@ -28,7 +32,8 @@ pub(crate) struct ExportArgs {
 
 pub(crate) fn run(global: &GlobalArgs, args: ExportArgs) -> Result<()> {
     let data_dir = global.data_dir();
-    let store = Store::open(&data_dir).with_context(|| format!("store in {}", data_dir.display()))?;
+    let store =
+        Store::open(&data_dir).with_context(|| format!("store in {}", data_dir.display()))?;
     let encoder: Box<dyn TextEncoder> = match args.test_encoder {
         Some(0) => bail!("--test-encoder needs a dimension of at least 1"),
         Some(dim) => {
