@@ -1,11 +1,448 @@
-//! `sadp-tui train`. Not built yet (issue 6).
+//! `sadp-tui train`: runs `sadp-train fit` (the venv's Python trainer) on an exported training
+//! set as a subprocess, streams its progress, registers the resulting bundle in the store and
+//! moves the export's queue entries exported → training → trained (or failed, with the reason).
+
+use std::io::{BufRead, BufReader, Write};
+use std::path::{Path, PathBuf};
+use std::process::{Command, Stdio};
+
+use anyhow::{Context, Result, bail};
+use sadp_sessions::{QueueEntryId, QueueState, Store};
 
 use crate::config::GlobalArgs;
 
 /// Options of `sadp-tui train`.
 #[derive(Debug, clap::Args)]
-pub(crate) struct TrainArgs {}
+pub(crate) struct TrainArgs {
+    /// Training-set folder written by `sadp-tui export` (dataset.safetensors + manifest.json).
+    pub(crate) dataset: PathBuf,
+    /// Policy variant: sadp, task_only, no_sg_action, sg_index, sg_action_only.
+    #[arg(long, default_value = "sadp", value_parser = ["sadp", "task_only", "no_sg_action", "sg_index", "sg_action_only"])]
+    pub(crate) variant: String,
+    /// Training epochs [default: sadp-train's default].
+    #[arg(long)]
+    pub(crate) epochs: Option<u32>,
+    /// Random seed (training is deterministic for a seed on CPU).
+    #[arg(long, default_value_t = 0)]
+    pub(crate) seed: u64,
+    /// Bundle id in the store [default: <training-set folder>-<variant>-s<seed>].
+    #[arg(long)]
+    pub(crate) bundle_id: Option<String>,
+    /// Run folder (checkpoints, loss curves, bundle/) [default: <data>/runs/<bundle id>].
+    #[arg(long)]
+    pub(crate) out: Option<PathBuf>,
+    /// Continue an interrupted run from its checkpoint (entries may already be `training`).
+    #[arg(long)]
+    pub(crate) resume: bool,
+    /// bf16 autocast in the trainer.
+    #[arg(long)]
+    pub(crate) bf16: bool,
+    /// The sadp-train executable [default: <workspace>/.venv/bin/sadp-train, else PATH].
+    #[arg(long, env = "SADP_TRAIN")]
+    pub(crate) sadp_train: Option<PathBuf>,
+    /// Further arguments for `sadp-train fit` (after `--`, e.g. `-- --lambda-max 0.2 --tiny`).
+    #[arg(last = true)]
+    pub(crate) extra: Vec<String>,
+}
 
-pub(crate) fn run(_global: &GlobalArgs, _args: TrainArgs) -> anyhow::Result<()> {
-    anyhow::bail!("`sadp-tui train` is not built yet (issue 6)")
+pub(crate) fn run(global: &GlobalArgs, args: TrainArgs) -> Result<()> {
+    let dataset = args
+        .dataset
+        .canonicalize()
+        .with_context(|| format!("training set {}", args.dataset.display()))?;
+    let entries = queue_entries(&dataset)?;
+    let bundle_id = args
+        .bundle_id
+        .clone()
+        .unwrap_or_else(|| default_bundle_id(&dataset, &args));
+    let data_dir = global.data_dir();
+    let store =
+        Store::open(&data_dir).with_context(|| format!("store in {}", data_dir.display()))?;
+    let out = args
+        .out
+        .clone()
+        .unwrap_or_else(|| data_dir.join("runs").join(&bundle_id));
+    let mut states = Vec::with_capacity(entries.len());
+    for &id in &entries {
+        states.push((id, store.queue_entry(id)?.state));
+    }
+    let to_training = entries_to_start(&states, args.resume)?;
+    store.advance_queue_entries(&to_training, QueueState::Training, None)?;
+
+    match run_trainer(&args, &dataset, &out) {
+        Ok(()) => {}
+        Err(err) => {
+            let reason = format!("training failed: {err:#}");
+            for &id in &entries {
+                store.fail_queue_entry(id, &reason)?;
+            }
+            return Err(err);
+        }
+    }
+    let bundle = out.join("bundle");
+    let policy_json = std::fs::read_to_string(bundle.join("policy.json")).with_context(|| {
+        format!(
+            "sadp-train finished but wrote no {}",
+            bundle.join("policy.json").display()
+        )
+    })?;
+    let policy: serde_json::Value = serde_json::from_str(&policy_json)
+        .with_context(|| format!("{}", bundle.join("policy.json").display()))?;
+    let provenance = policy
+        .get("provenance")
+        .cloned()
+        .unwrap_or(serde_json::Value::Null);
+    let record = match store.register_bundle(&bundle_id, &bundle, &provenance) {
+        Ok(record) => record,
+        Err(err) => {
+            for &id in &entries {
+                store.fail_queue_entry(id, &format!("bundle registration failed: {err}"))?;
+            }
+            return Err(err.into());
+        }
+    };
+    if !entries.is_empty() {
+        store.advance_queue_entries(&entries, QueueState::Trained, Some(&bundle_id))?;
+    }
+    println!(
+        "bundle {} registered ({}), {} queue entries trained",
+        record.id,
+        record.path.display(),
+        entries.len()
+    );
+    Ok(())
+}
+
+/// Queue entries named by the manifest's episodes (`queue_entry`); none for hand-made sets.
+fn queue_entries(dataset: &Path) -> Result<Vec<QueueEntryId>> {
+    let path = dataset.join("manifest.json");
+    let text = std::fs::read_to_string(&path)
+        .with_context(|| format!("cannot read {}", path.display()))?;
+    let manifest: serde_json::Value = serde_json::from_str(&text)
+        .with_context(|| format!("{}: not valid JSON", path.display()))?;
+    let mut ids: Vec<QueueEntryId> = manifest
+        .get("episodes")
+        .and_then(|e| e.as_array())
+        .map(|eps| {
+            eps.iter()
+                .filter_map(|e| e.get("queue_entry")?.as_i64())
+                .map(QueueEntryId)
+                .collect()
+        })
+        .unwrap_or_default();
+    ids.sort();
+    ids.dedup();
+    Ok(ids)
+}
+
+/// The entries to move to `training`: all `exported` ones; `training` ones only when resuming.
+fn entries_to_start(
+    states: &[(QueueEntryId, QueueState)],
+    resume: bool,
+) -> Result<Vec<QueueEntryId>> {
+    let mut out = Vec::new();
+    for &(id, state) in states {
+        match state {
+            QueueState::Exported => out.push(id),
+            QueueState::Training if resume => {}
+            other => bail!(
+                "queue entry {id} is {other}; only exported entries can be trained{}",
+                if other == QueueState::Training {
+                    " (use --resume to continue an interrupted run)"
+                } else {
+                    ""
+                }
+            ),
+        }
+    }
+    Ok(out)
+}
+
+fn default_bundle_id(dataset: &Path, args: &TrainArgs) -> String {
+    let name = dataset
+        .file_name()
+        .map(|n| n.to_string_lossy().into_owned())
+        .unwrap_or_else(|| "dataset".into());
+    format!("{name}-{}-s{}", args.variant, args.seed)
+}
+
+/// `--sadp-train`, else `.venv/bin/sadp-train` beside the workspace (from the current folder,
+/// the executable's folders, or the source tree), else `sadp-train` on PATH.
+fn find_sadp_train(explicit: Option<&Path>) -> PathBuf {
+    if let Some(p) = explicit {
+        return p.to_path_buf();
+    }
+    let mut roots: Vec<PathBuf> = Vec::new();
+    if let Ok(cwd) = std::env::current_dir() {
+        roots.push(cwd);
+    }
+    if let Ok(exe) = std::env::current_exe() {
+        roots.extend(exe.ancestors().skip(1).map(Path::to_path_buf));
+    }
+    roots.push(Path::new(env!("CARGO_MANIFEST_DIR")).join(".."));
+    roots
+        .into_iter()
+        .map(|r| r.join(".venv/bin/sadp-train"))
+        .find(|p| p.is_file())
+        .unwrap_or_else(|| PathBuf::from("sadp-train"))
+}
+
+fn run_trainer(args: &TrainArgs, dataset: &Path, out: &Path) -> Result<()> {
+    let exe = find_sadp_train(args.sadp_train.as_deref());
+    let mut cmd = Command::new(&exe);
+    cmd.arg("fit").arg(dataset).args([
+        "--variant",
+        &args.variant,
+        "--seed",
+        &args.seed.to_string(),
+        "--progress",
+        "jsonl",
+    ]);
+    cmd.arg("--out").arg(out);
+    if let Some(e) = args.epochs {
+        cmd.args(["--epochs", &e.to_string()]);
+    }
+    if args.resume {
+        cmd.arg("--resume");
+    }
+    if args.bf16 {
+        cmd.arg("--bf16");
+    }
+    cmd.args(&args.extra)
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped());
+    let mut child = cmd
+        .spawn()
+        .with_context(|| format!("cannot start {} (run `make setup`)", exe.display()))?;
+    let stderr = child.stderr.take().context("no stderr pipe")?;
+    // The trainer's stderr goes through; its last lines name the failure.
+    let tail = std::thread::spawn(move || {
+        let mut last: Vec<String> = Vec::new();
+        for line in BufReader::new(stderr).lines().map_while(Result::ok) {
+            eprintln!("{line}");
+            last.push(line);
+            if last.len() > 8 {
+                last.remove(0);
+            }
+        }
+        last
+    });
+    if let Some(stdout) = child.stdout.take() {
+        for line in BufReader::new(stdout).lines().map_while(Result::ok) {
+            show_progress(&line);
+        }
+    }
+    let status = child.wait().context("waiting for sadp-train")?;
+    let last = tail.join().unwrap_or_default();
+    eprintln!();
+    if !status.success() {
+        let why = last
+            .iter()
+            .rev()
+            .find(|l| l.starts_with("sadp-train:"))
+            .or(last.last())
+            .cloned()
+            .unwrap_or_default();
+        bail!("sadp-train exited with {status}: {why}");
+    }
+    Ok(())
+}
+
+/// One line of the trainer's JSON-lines progress, shown as a status line.
+fn show_progress(line: &str) {
+    let Some(msg) = progress_text(line) else {
+        println!("{line}");
+        return;
+    };
+    let mut err = std::io::stderr();
+    let _ = if msg.starts_with('\r') {
+        write!(err, "{msg}")
+    } else {
+        writeln!(err, "{msg}")
+    };
+    let _ = err.flush();
+}
+
+fn progress_text(line: &str) -> Option<String> {
+    let v: serde_json::Value = serde_json::from_str(line).ok()?;
+    let num = |k: &str| v.get(k).and_then(serde_json::Value::as_f64).unwrap_or(0.0);
+    Some(match v.get("event")?.as_str()? {
+        "step" => format!(
+            "\rstep {}/{} epoch {}  action {:.4}  continuation {:.4}  {:.0} samples/s   ",
+            num("step"),
+            num("total"),
+            num("epoch"),
+            num("loss_action"),
+            num("loss_cont"),
+            num("samples_per_s")
+        ),
+        "start" => format!(
+            "training {} on {} samples ({} episodes), {} steps, {} process(es)",
+            v.get("variant").and_then(|s| s.as_str()).unwrap_or("?"),
+            num("samples"),
+            num("episodes"),
+            num("steps"),
+            num("world_size")
+        ),
+        other => format!(
+            "\n{other}: {}",
+            v.get("path").and_then(|s| s.as_str()).unwrap_or("")
+        ),
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn progress_lines_are_parsed() {
+        let t = progress_text(
+            r#"{"event":"step","step":5,"total":10,"epoch":1,"loss_action":0.5,"loss_cont":0.01,"samples_per_s":100}"#,
+        );
+        assert_eq!(
+            t.as_deref(),
+            Some("\rstep 5/10 epoch 1  action 0.5000  continuation 0.0100  100 samples/s   ")
+        );
+        assert!(progress_text("not json").is_none());
+        assert!(
+            progress_text(r#"{"event":"bundle","path":"/x/bundle"}"#)
+                .is_some_and(|s| s.contains("/x/bundle"))
+        );
+    }
+
+    #[test]
+    fn only_exported_entries_start_training() {
+        let s = [
+            (QueueEntryId(1), QueueState::Exported),
+            (QueueEntryId(2), QueueState::Exported),
+        ];
+        assert_eq!(
+            entries_to_start(&s, false).ok(),
+            Some(vec![QueueEntryId(1), QueueEntryId(2)])
+        );
+        let t = [
+            (QueueEntryId(1), QueueState::Training),
+            (QueueEntryId(2), QueueState::Exported),
+        ];
+        assert_eq!(entries_to_start(&t, true).ok(), Some(vec![QueueEntryId(2)]));
+        let err = entries_to_start(&t, false)
+            .err()
+            .map(|e| e.to_string())
+            .unwrap_or_default();
+        assert!(
+            err.contains("queue entry 1 is training") && err.contains("--resume"),
+            "{err}"
+        );
+        let q = [(QueueEntryId(3), QueueState::Queued)];
+        assert!(entries_to_start(&q, true).is_err());
+    }
+
+    /// The real trainer (workspace .venv) on a small synthetic set: the bundle is registered.
+    #[test]
+    fn trains_and_registers_a_bundle() -> Result<()> {
+        use clap::{Parser, Subcommand};
+        #[derive(Parser)]
+        struct Cli {
+            #[command(flatten)]
+            global: GlobalArgs,
+            #[command(subcommand)]
+            command: Sub,
+        }
+        #[derive(Subcommand)]
+        enum Sub {
+            Train(TrainArgs),
+        }
+        fn parse(args: &[&std::ffi::OsStr]) -> Result<(GlobalArgs, TrainArgs)> {
+            let cli = Cli::try_parse_from(args)?;
+            let Sub::Train(train) = cli.command;
+            Ok((cli.global, train))
+        }
+        let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("..");
+        let python = root.join(".venv/bin/python");
+        assert!(
+            python.is_file(),
+            "run `make setup` first: {} is missing",
+            python.display()
+        );
+        let dir = tempfile::tempdir()?;
+        let set = dir.path().join("set-a");
+        let status = Command::new(&python)
+            .args(["-c", "import sys; from sadp_train.synthetic import write_synthetic; write_synthetic(sys.argv[1], episodes=3, points=64)"])
+            .arg(&set)
+            .status()?;
+        assert!(status.success());
+        let store_dir = dir.path().join("data");
+        let (global, train) = parse(&[
+            "sadp-tui".as_ref(),
+            "--store".as_ref(),
+            store_dir.as_os_str(),
+            "train".as_ref(),
+            set.as_os_str(),
+            "--epochs".as_ref(),
+            "1".as_ref(),
+            "--variant".as_ref(),
+            "sg_index".as_ref(),
+            "--".as_ref(),
+            "--tiny".as_ref(),
+            "--threads".as_ref(),
+            "1".as_ref(),
+        ])?;
+        run(&global, train)?;
+        let store = Store::open(&store_dir)?;
+        let bundle = store.bundle("set-a-sg_index-s0")?;
+        assert!(
+            bundle.path.join("encoder.onnx").is_file()
+                && bundle.path.join("parity.safetensors").is_file()
+        );
+        assert_eq!(bundle.provenance["seed"], 0);
+        assert!(
+            bundle.provenance["dataset_manifest_sha256"]
+                .as_str()
+                .is_some_and(|h| h.len() == 64)
+        );
+        // A second run under the same id with a different bundle is refused clearly.
+        let (global, again) = parse(&[
+            "sadp-tui".as_ref(),
+            "--store".as_ref(),
+            store_dir.as_os_str(),
+            "train".as_ref(),
+            set.as_os_str(),
+            "--epochs".as_ref(),
+            "1".as_ref(),
+            "--variant".as_ref(),
+            "sg_index".as_ref(),
+            "--seed".as_ref(),
+            "0".as_ref(),
+            "--out".as_ref(),
+            dir.path().join("other").as_os_str(),
+            "--".as_ref(),
+            "--tiny".as_ref(),
+        ])?;
+        let err = run(&global, again)
+            .err()
+            .map(|e| format!("{e:#}"))
+            .unwrap_or_default();
+        assert!(err.contains("already registered"), "{err}");
+        Ok(())
+    }
+
+    #[test]
+    fn manifest_queue_entries_are_read() -> Result<()> {
+        let dir = tempfile::tempdir()?;
+        std::fs::write(
+            dir.path().join("manifest.json"),
+            r#"{"episodes":[{"queue_entry":4},{"queue_entry":2},{"queue_entry":4}],"texts":[]}"#,
+        )?;
+        assert_eq!(
+            queue_entries(dir.path())?,
+            vec![QueueEntryId(2), QueueEntryId(4)]
+        );
+        std::fs::write(
+            dir.path().join("manifest.json"),
+            r#"{"episodes":[{"file":"a"}]}"#,
+        )?;
+        assert!(queue_entries(dir.path())?.is_empty());
+        Ok(())
+    }
 }
