@@ -21,11 +21,11 @@ pub fn task_objects(task: TaskId) -> &'static [&'static str] {
         TaskId::SlideBlockToTarget => &["block", "target"],
         TaskId::MeatOffGrill => &["meat", "grill"],
         TaskId::OpenDrawer => &["drawer", "handle"],
-        TaskId::CloseDrawer => &["drawer"],
+        TaskId::CloseDrawer => &["drawer", "handle"],
         TaskId::PutItemInDrawer => &["item", "drawer", "handle"],
         TaskId::SpongeInPlate => &["sponge", "plate"],
         TaskId::ToyInBoxClose => &["toy", "box", "lid"],
-        TaskId::ToyInDrawerClose => &["toy", "drawer"],
+        TaskId::ToyInDrawerClose => &["toy", "drawer", "handle"],
     }
 }
 

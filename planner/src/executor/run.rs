@@ -1,10 +1,10 @@
 //! The scripted executor (the paper's heuristic motion planner): runs a plan's primitives in
-//! order, one control step at a time, and ends each subgoal segment on the step after which the
-//! simulator judges the subgoal complete.
+//! order, one control step at a time, and ends each subgoal segment on the step after which its
+//! motion is done and the simulator judges the subgoal complete.
 
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
-use sadp_core::{Action, CoreError, LabelSet, Observation, Plan, Pose, Segment};
+use sadp_core::{Action, CoreError, LabelSet, Observation, Plan, Pose, Primitive, Segment};
 
 use super::motion::{Jitter, Waypoint, waypoints};
 use super::scene::DemoScene;
@@ -13,6 +13,10 @@ use super::scene::DemoScene;
 const DOWN: [f64; 4] = [1.0, 0.0, 0.0, 0.0];
 /// A waypoint counts as reached within this distance (metres).
 const REACHED: f64 = 0.004;
+/// Steps the commanded pose is held at each waypoint, for the arm to settle on it.
+const SETTLE: u32 = 2;
+/// Steps the last subgoal waits, once complete, for the task predicate.
+const SETTLE_STEPS: u32 = 15;
 
 /// Executor settings.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -27,7 +31,11 @@ pub struct ExecutorConfig {
 
 impl Default for ExecutorConfig {
     fn default() -> Self {
-        Self { max_steps_per_subgoal: 80, step_length: 0.02, seed: 0 }
+        Self {
+            max_steps_per_subgoal: 80,
+            step_length: 0.02,
+            seed: 0,
+        }
     }
 }
 
@@ -86,12 +94,21 @@ pub fn execute(
     let mut steps = Vec::new();
     let mut segment_ends = Vec::new();
     let mut obs = scene.observe()?;
+    let mut held: Option<String> = None;
+    let last = plan.subgoals.len().saturating_sub(1);
     for (index, subgoal) in plan.subgoals.iter().enumerate() {
         let tcp = obs.proprio.tcp.position;
         let mut gripper = obs.proprio.gripper.clamp(0.0, 1.0);
-        let path = waypoints(plan, index, scene, tcp, gripper, jitter)?;
-        let mut cursor = Cursor { path, next: 0, dwell: 0, position: tcp };
+        let held_box = held.as_deref().and_then(|h| scene.object_aabb(h));
+        let path = waypoints(plan, index, scene, tcp, held_box, jitter)?;
+        let mut cursor = Cursor {
+            path,
+            next: 0,
+            dwell: 0,
+            position: tcp,
+        };
         let mut used = 0;
+        let mut complete = false;
         loop {
             if used >= config.max_steps_per_subgoal {
                 return Ok(Demonstration {
@@ -100,7 +117,10 @@ pub fn execute(
                     success: false,
                     failure: Some(format!(
                         "subgoal {index} ({:?}, {} {}) not complete after {} steps",
-                        subgoal.text, subgoal.primitive, subgoal.target, config.max_steps_per_subgoal
+                        subgoal.text,
+                        subgoal.primitive,
+                        subgoal.target,
+                        config.max_steps_per_subgoal
                     )),
                 });
             }
@@ -109,13 +129,28 @@ pub fn execute(
             let tcp = Pose::new(position, DOWN).map_err(|e| e.to_string())?;
             let action = Action::new(tcp, gripper).map_err(|e| e.to_string())?;
             scene.apply(&action)?;
-            steps.push(DemoStep { observation: obs, action, subgoal_index: index as u32 });
+            steps.push(DemoStep {
+                observation: obs,
+                action,
+                subgoal_index: index as u32,
+            });
             used += 1;
             obs = scene.observe()?;
-            if scene.primitive_complete(subgoal) {
+            // Complete once the motion is done and the simulator judges the subgoal complete
+            // (a predicate that holds early, e.g. a retreat already clear of its target, does
+            // not cut the motion short).
+            complete = complete || (cursor.done() && scene.primitive_complete(subgoal));
+            // The last segment also lets the scene settle (a dropped object landing) until the
+            // task predicate holds, within its step limit.
+            if complete && (index < last || scene.task_success() || cursor.done_for(SETTLE_STEPS)) {
                 segment_ends.push(steps.len() as u32 - 1);
                 break;
             }
+        }
+        match subgoal.primitive {
+            Primitive::Grasp => held = Some(subgoal.target.clone()),
+            Primitive::Release => held = None,
+            _ => {}
         }
     }
     let success = scene.task_success();
@@ -123,7 +158,8 @@ pub fn execute(
         steps,
         segment_ends,
         success,
-        failure: (!success).then(|| "every subgoal completed but the task predicate is false".into()),
+        failure: (!success)
+            .then(|| "every subgoal completed but the task predicate is false".into()),
     })
 }
 
@@ -139,19 +175,23 @@ impl Cursor {
     /// The commanded position and gripper of the next step (holds the last waypoint when done).
     fn advance(&mut self, speed: f64, gripper: f64) -> ([f64; 3], f64) {
         let Some(wp) = self.path.get(self.next).copied() else {
-            return (self.position, gripper);
+            self.dwell += 1;
+            return (
+                self.position,
+                self.path.last().map_or(gripper, |w| w.gripper),
+            );
         };
-        let d: Vec<f64> = (0..3).map(|i| wp.position[i] - self.position[i]).collect();
-        let dist = d.iter().map(|v| v * v).sum::<f64>().sqrt();
+        let d: [f64; 3] = std::array::from_fn(|i| wp.position[i] - self.position[i]);
+        let dist = (d[0] * d[0] + d[1] * d[1] + d[2] * d[2]).sqrt();
         if dist > REACHED {
             let s = (speed / dist).min(1.0);
-            for (i, v) in d.iter().enumerate() {
-                self.position[i] += v * s;
+            for (p, v) in self.position.iter_mut().zip(d) {
+                *p += v * s;
             }
-            return (self.position, gripper_during_motion(gripper, wp.gripper));
+            return (self.position, wp.gripper);
         }
         self.position = wp.position;
-        if self.dwell < wp.dwell {
+        if self.dwell < wp.dwell.max(SETTLE) {
             self.dwell += 1;
             return (self.position, wp.gripper);
         }
@@ -159,10 +199,14 @@ impl Cursor {
         self.next += 1;
         (self.position, wp.gripper)
     }
-}
 
-/// While moving to a waypoint the gripper keeps its state unless the waypoint opens it (never
-/// close while travelling: closing happens on arrival).
-fn gripper_during_motion(current: f64, target: f64) -> f64 {
-    if target > current { target } else { current }
+    /// Whether every waypoint has been reached and held.
+    fn done(&self) -> bool {
+        self.next >= self.path.len()
+    }
+
+    /// Whether every waypoint is done and the last one has been held `steps` more steps.
+    fn done_for(&self, steps: u32) -> bool {
+        self.next >= self.path.len() && self.dwell >= steps
+    }
 }
