@@ -1,0 +1,21 @@
+//! The tabletop simulator: a UR5e-like arm with a parallel gripper on rapier3d, the nine scenes
+//! of the paper, and a ray-cast RGB-D camera. [`SimRobot`] implements [`crate::Robot`].
+//!
+//! World frame = robot base frame (standard-DH frame 0), z up, table top at z = 0, objects in
+//! front of the robot at +x. Deterministic: rapier runs single-threaded, placements come from a
+//! seeded ChaCha8, so the same scene, seed and actions give bit-identical observations.
+
+mod judge;
+mod layout;
+mod object;
+mod robot;
+mod scenes;
+mod shape;
+mod world;
+
+pub use judge::{DRAWER_CLOSED_FRACTION, DRAWER_OPEN_FRACTION, LID_CLOSED_ANGLE, LIFT_HEIGHT};
+pub use object::ObjectKind;
+pub use robot::{SimConfig, SimRobot, gripper_down};
+pub use scenes::scene_objects;
+pub use shape::Shape;
+pub use world::MAX_GAP;
