@@ -15,6 +15,7 @@ pub mod status;
 pub mod task;
 pub mod teleop;
 mod text;
+pub mod timeline;
 
 pub use screen::{Screen, ScreenState};
 pub use text::buffer_to_text;

@@ -1,11 +1,279 @@
-//! `sadp-tui eval`. Not built yet (issue 9).
+//! `sadp-tui eval`: success rates of a policy bundle per task over E episodes × seeds, with
+//! predicted or oracle subgoal switching (paper Table I, Table IV's oracle rows).
+//!
+//! Every rollout runs through the shared control loop ([`crate::rollout::Rollout`]) with a stepped
+//! clock. Success is the simulator's task predicate after the episode (the switcher finished or
+//! `--max-steps` reached). Oracle switching (`--switch oracle`) disables the predicted switch
+//! (tau 0: no score is below it) and forces the switch when the simulator's completion predicate
+//! of the active subgoal holds, i.e. the "Oracle Transition" ablation.
+
+use std::path::PathBuf;
+
+use std::sync::{Arc, Mutex};
+
+use anyhow::{Context, Result, bail};
+use indicatif::{ProgressBar, ProgressStyle};
+
+use sadp_annotate::{Provenance, SeedSuccess, TaskSuccess, eval_report, table1};
+use sadp_core::{Action as RobotAction, Observation, SteppedClock, Subgoal, TaskId};
+use sadp_robot::sim::{SimConfig, SimRobot};
+use sadp_robot::{ApplyReport, Robot, RobotError, RobotStatus, SceneSpec};
 
 use crate::config::GlobalArgs;
+use crate::rerun_log::RerunLog;
+use crate::rollout::{Drive, Rollout, Ticker};
+
+/// How the active subgoal advances during evaluation.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub(crate) enum SwitchArg {
+    /// p_t < tau (the bundle's continuation head).
+    Predicted,
+    /// The simulator's completion predicate of the active subgoal.
+    Oracle,
+}
 
 /// Options of `sadp-tui eval`.
 #[derive(Debug, clap::Args)]
-pub(crate) struct EvalArgs {}
+pub(crate) struct EvalArgs {
+    /// Task(s), comma separated (snake_case, e.g. put_rubbish_in_bin).
+    #[arg(long, value_delimiter = ',', required = true)]
+    pub(crate) task: Vec<String>,
+    /// Episodes per seed.
+    #[arg(long, default_value_t = 20)]
+    pub(crate) episodes: u32,
+    /// Evaluation seeds, comma separated.
+    #[arg(long, value_delimiter = ',', default_value = "0,1,2")]
+    pub(crate) seeds: Vec<u64>,
+    /// Policy bundle folder [default: the global --policy].
+    #[arg(long, value_name = "DIR")]
+    pub(crate) policy: Option<PathBuf>,
+    /// Subgoal switching.
+    #[arg(long, value_enum, default_value_t = SwitchArg::Predicted)]
+    pub(crate) switch: SwitchArg,
+    /// Robot backend; the simulator judges success [default: the global --robot].
+    #[arg(long)]
+    pub(crate) robot: Option<String>,
+    /// Step limit per rollout (paper: 150 on the real robot).
+    #[arg(long, default_value_t = 150)]
+    pub(crate) max_steps: u32,
+    /// Model name in the Table I row.
+    #[arg(long, default_value = "SADP")]
+    pub(crate) model: String,
+    /// Folder for the Markdown report.
+    #[arg(long, value_name = "DIR", default_value = "reports/eval")]
+    pub(crate) out: PathBuf,
+}
 
-pub(crate) fn run(_global: &GlobalArgs, _args: EvalArgs) -> anyhow::Result<()> {
-    anyhow::bail!("`sadp-tui eval` is not built yet (issue 9)")
+/// What judges a rollout: the simulator's task-success predicate and, for oracle switching, its
+/// primitive-completion predicate. The simulator shares its state with the rollout's robot.
+trait Judge {
+    fn task_success(&self) -> Result<bool>;
+    fn subgoal_complete(&self, subgoal: &Subgoal) -> Result<bool>;
+}
+
+/// A robot for the rollout loop plus the judge that sees the same scene.
+fn open_judged(kind: &str) -> Result<(Box<dyn Robot>, Box<dyn Judge>)> {
+    match kind {
+        "sim" => {
+            let sim = SharedSim(Arc::new(Mutex::new(SimRobot::new(SimConfig::default()))));
+            Ok((Box::new(sim.clone()), Box::new(sim)))
+        }
+        other => bail!(
+            "robot {other:?} has no success predicate: eval runs on the simulator (--robot sim)"
+        ),
+    }
+}
+
+/// The simulator shared by the rollout loop (as its `Robot`) and the judge.
+#[derive(Clone)]
+struct SharedSim(Arc<Mutex<SimRobot>>);
+
+impl SharedSim {
+    fn lock(&self) -> std::sync::MutexGuard<'_, SimRobot> {
+        self.0.lock().unwrap_or_else(|e| e.into_inner())
+    }
+}
+
+impl Robot for SharedSim {
+    fn kind(&self) -> &str {
+        "sim"
+    }
+    fn reset(&mut self, scene: SceneSpec) -> Result<Observation, RobotError> {
+        self.lock().reset(scene)
+    }
+    fn set_target_objects(&mut self, names: &[String]) -> Result<(), RobotError> {
+        self.lock().set_target_objects(names)
+    }
+    fn observe(&mut self) -> Result<Observation, RobotError> {
+        self.lock().observe()
+    }
+    fn apply(&mut self, action: &RobotAction) -> Result<ApplyReport, RobotError> {
+        self.lock().apply(action)
+    }
+    fn stop(&mut self) -> Result<(), RobotError> {
+        self.lock().stop()
+    }
+    fn status(&self) -> RobotStatus {
+        self.lock().status()
+    }
+}
+
+impl Judge for SharedSim {
+    fn task_success(&self) -> Result<bool> {
+        Ok(self.lock().task_success())
+    }
+    fn subgoal_complete(&self, subgoal: &Subgoal) -> Result<bool> {
+        Ok(self.lock().primitive_complete(subgoal))
+    }
+}
+
+pub(crate) fn run(global: &GlobalArgs, args: EvalArgs) -> Result<()> {
+    let policy_dir = args.policy.clone().unwrap_or_else(|| global.policy.clone());
+    let robot_kind = args.robot.clone().unwrap_or_else(|| global.robot.clone());
+    if args.episodes == 0 || args.seeds.is_empty() {
+        bail!("--episodes and --seeds must not be empty");
+    }
+    let tasks: Vec<TaskId> = args
+        .task
+        .iter()
+        .map(|t| {
+            t.parse::<TaskId>()
+                .map_err(|e| anyhow::anyhow!("--task {t}: {e}"))
+        })
+        .collect::<Result<_>>()?;
+    let (robot, judge) = open_judged(&robot_kind)?;
+    let kind = robot.kind().to_owned();
+    let runner = crate::policy_runner::load(&policy_dir, &kind)?;
+    let describe = runner.describe();
+    let ticker = Ticker::Stepped {
+        clock: Arc::new(SteppedClock::new(0.0)),
+        dt: 0.1,
+    };
+    let mut rollout = Rollout::new(robot, ticker, RerunLog::off());
+    rollout.set_policy(Some(runner));
+    let bundle_tau = rollout.tau();
+
+    let total = tasks.len() as u64 * args.seeds.len() as u64 * u64::from(args.episodes);
+    let bar = ProgressBar::new(total).with_style(
+        ProgressStyle::with_template("eval {msg} {bar:40} {pos}/{len} episodes ({eta})")
+            .unwrap_or_else(|_| ProgressStyle::default_bar()),
+    );
+    let mut results = Vec::with_capacity(tasks.len());
+    for &task in &tasks {
+        let plan = sadp_planner::plan_for_task(task, task.instruction())
+            .with_context(|| format!("the built-in plan of {}", task.name()))?;
+        let mut seeds = Vec::with_capacity(args.seeds.len());
+        for &seed in &args.seeds {
+            bar.set_message(format!("{} seed {seed}", task.name()));
+            let mut successes = 0;
+            for e in 0..args.episodes {
+                let scene = SceneSpec {
+                    task,
+                    seed: seed * 100_000 + u64::from(e),
+                };
+                rollout.begin(plan.clone(), scene, None)?;
+                if args.switch == SwitchArg::Oracle {
+                    rollout.set_tau(0.0);
+                } else {
+                    rollout.set_tau(bundle_tau);
+                }
+                for _ in 0..args.max_steps {
+                    if rollout.is_done() {
+                        break;
+                    }
+                    if args.switch == SwitchArg::Oracle
+                        && let Some(sg) = plan.subgoals.get(rollout.subgoal())
+                        && judge.subgoal_complete(sg)?
+                    {
+                        rollout.force_switch();
+                    }
+                    rollout.step(Drive::Policy)?;
+                }
+                if judge.task_success()? {
+                    successes += 1;
+                }
+                bar.inc(1);
+            }
+            seeds.push(SeedSuccess {
+                seed,
+                successes,
+                episodes: args.episodes,
+            });
+        }
+        results.push(TaskSuccess {
+            task: task.name().to_owned(),
+            seeds,
+        });
+    }
+    bar.finish_with_message("done");
+    print!("{}", table1(&args.model, &results));
+    let prov = Provenance {
+        bundle: format!("{} ({describe})", policy_dir.display()),
+        dataset: format!("simulator scenes, {} episodes per seed", args.episodes),
+        seeds: args.seeds.clone(),
+        notes: vec![
+            format!("switching: {:?}", args.switch).to_lowercase(),
+            format!("robot: {robot_kind}, step limit {}", args.max_steps),
+        ],
+    };
+    std::fs::create_dir_all(&args.out)
+        .with_context(|| format!("creating the report folder {}", args.out.display()))?;
+    let path = args.out.join("eval.md");
+    std::fs::write(&path, eval_report(&prov, &args.model, &results))
+        .with_context(|| format!("writing {}", path.display()))?;
+    println!("report: {}", path.display());
+    Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use clap::Parser;
+
+    #[derive(Parser)]
+    struct Cli {
+        #[command(flatten)]
+        global: GlobalArgs,
+        #[command(subcommand)]
+        cmd: Cmd,
+    }
+
+    #[derive(clap::Subcommand)]
+    enum Cmd {
+        Eval(EvalArgs),
+    }
+
+    fn parse(args: &[&str]) -> (GlobalArgs, EvalArgs) {
+        let cli = Cli::parse_from(["sadp-tui", "eval"].iter().chain(args));
+        let Cmd::Eval(e) = cli.cmd;
+        (cli.global, e)
+    }
+
+    #[test]
+    fn parses_the_paper_protocol() {
+        let (_, e) = parse(&[
+            "--task",
+            "put_rubbish_in_bin",
+            "--episodes",
+            "20",
+            "--seeds",
+            "0,1,2",
+            "--switch",
+            "oracle",
+        ]);
+        assert_eq!(e.task, vec!["put_rubbish_in_bin"]);
+        assert_eq!((e.episodes, e.seeds.clone()), (20, vec![0, 1, 2]));
+        assert_eq!(e.switch, SwitchArg::Oracle);
+        assert_eq!(e.max_steps, 150);
+    }
+
+    #[test]
+    fn refuses_unknown_tasks_and_robots_without_a_success_predicate() {
+        let (g, e) = parse(&["--task", "fold_laundry"]);
+        let err = format!("{:#}", run(&g, e).unwrap_err());
+        assert!(err.contains("--task fold_laundry"), "{err}");
+        let (g, e) = parse(&["--task", "open_drawer", "--robot", "kinematic"]);
+        let err = format!("{:#}", run(&g, e).unwrap_err());
+        assert!(err.contains("no success predicate"), "{err}");
+    }
 }
