@@ -2,7 +2,9 @@
 its p_t series (`scores/continuation`) equals the scores recorded in the episode file.
 
 The policy is an untrained tiny SADP bundle written by sadp_train (the weights do not matter:
-the test compares what the workstation logged with what it recorded, step by step)."""
+the test compares what the workstation logged with what it recorded, step by step). It runs on
+the kinematic stand-in robot: the simulator rightly refuses the untrained policy's unreachable
+targets, the stand-in reports them as clamps and keeps stepping."""
 
 import json
 import os
@@ -58,6 +60,8 @@ def logged_series(rrd: Path, entity: str) -> dict[int, float]:
         if chunk.entity_path != entity:
             continue
         rb = chunk.to_record_batch()
+        if chunk.is_static or "step" not in rb.schema.names or "Scalars:scalars" not in rb.schema.names:
+            continue  # the static SeriesLines style, not a sample
         steps = rb.column("step").to_pylist()
         values = rb.column("Scalars:scalars").to_pylist()
         for s, v in zip(steps, values):
@@ -81,7 +85,7 @@ def test_rrd_has_the_entities_and_the_recorded_scores(tmp_path):
         str(ROOT / ".venv/lib/python3.11/site-packages/onnxruntime/capi/libonnxruntime.so.1.31.1"),
     )
     out = subprocess.run(
-        [str(BIN), "--robot", "sim", "--store", str(data), "--headless", "--script", str(script),
+        [str(BIN), "--robot", "kinematic", "--store", str(data), "--headless", "--script", str(script),
          "--policy", str(bundle), "--rerun", f"save={rrd}"],
         cwd=ROOT, env=env, capture_output=True, text=True, timeout=600,
     )
