@@ -57,18 +57,23 @@ impl SessionOptions {
     }
 }
 
-/// Resolves the library path: `explicit` (from config) first, then `ORT_DYLIB_PATH`.
+/// Resolves the library path: `explicit` (from config) first, then `ORT_DYLIB_PATH`, then the
+/// wheel that `make setup` installs in a `.venv` of the working directory or of a folder above
+/// the executable (so `target/release/sadp-tui` finds the workspace's venv).
 pub fn resolve_dylib(explicit: Option<&Path>) -> Result<PathBuf, PolicyError> {
-    let path = match explicit {
-        Some(p) => p.to_path_buf(),
-        None => match std::env::var_os(ORT_DYLIB_ENV) {
-            Some(p) if !p.is_empty() => PathBuf::from(p),
-            _ => {
-                return Err(PolicyError::Runtime(format!(
-                    "libonnxruntime not configured: set {ORT_DYLIB_ENV} (e.g. .venv/lib/python3.11/site-packages/onnxruntime/capi/libonnxruntime.so.1.31.1, installed by `make setup`)"
-                )));
-            }
-        },
+    let from_env = || {
+        std::env::var_os(ORT_DYLIB_ENV)
+            .filter(|p| !p.is_empty())
+            .map(PathBuf::from)
+    };
+    let Some(path) = explicit
+        .map(Path::to_path_buf)
+        .or_else(from_env)
+        .or_else(venv_dylib)
+    else {
+        return Err(PolicyError::Runtime(format!(
+            "libonnxruntime not found: set {ORT_DYLIB_ENV} (e.g. .venv/lib/python3.11/site-packages/onnxruntime/capi/libonnxruntime.so.1.31.1, installed by `make setup`)"
+        )));
     };
     if !path.is_file() {
         return Err(PolicyError::Runtime(format!(
@@ -77,6 +82,33 @@ pub fn resolve_dylib(explicit: Option<&Path>) -> Result<PathBuf, PolicyError> {
         )));
     }
     Ok(path)
+}
+
+/// `libonnxruntime.so*` of the onnxruntime wheel in a nearby `.venv`, if there is one.
+fn venv_dylib() -> Option<PathBuf> {
+    let mut roots: Vec<PathBuf> = std::env::current_dir().into_iter().collect();
+    if let Ok(exe) = std::env::current_exe() {
+        roots.extend(exe.ancestors().skip(1).map(Path::to_path_buf));
+    }
+    roots.iter().find_map(|root| {
+        let lib = root.join(".venv/lib");
+        let pythons = std::fs::read_dir(&lib).ok()?;
+        pythons.flatten().find_map(|py| {
+            let capi = py.path().join("site-packages/onnxruntime/capi");
+            let mut libs: Vec<PathBuf> = std::fs::read_dir(&capi)
+                .ok()?
+                .flatten()
+                .map(|e| e.path())
+                .filter(|p| {
+                    p.file_name()
+                        .and_then(|n| n.to_str())
+                        .is_some_and(|n| n.starts_with("libonnxruntime.so"))
+                })
+                .collect();
+            libs.sort();
+            libs.pop()
+        })
+    })
 }
 
 /// The shared environment, initialised on first use from `explicit` or `ORT_DYLIB_PATH`.
