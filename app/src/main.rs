@@ -52,6 +52,8 @@ enum Command {
     Metrics(cmd::metrics::MetricsArgs),
     /// Export the retraining queue as a training set (safetensors + manifest).
     Export(cmd::export::ExportArgs),
+    /// Bulk review: accept unreviewed labelled episodes and queue accepted ones for export.
+    Review(cmd::review::ReviewArgs),
     /// Train a policy bundle on an exported training set with sadp-train and register it.
     Train(cmd::train::TrainArgs),
 }
@@ -64,6 +66,7 @@ fn main() {
         Some(Command::Metrics(args)) => cmd::metrics::run(&cli.global, args),
         Some(Command::Export(args)) => cmd::export::run(&cli.global, args),
         Some(Command::Train(args)) => cmd::train::run(&cli.global, args),
+        Some(Command::Review(args)) => cmd::review::run(&cli.global, args),
         None => cmd::workstation::run(&cli.global),
     };
     if let Err(err) = result {

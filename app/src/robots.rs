@@ -11,7 +11,11 @@ pub(crate) fn open(kind: &str) -> (Box<dyn Robot>, Option<String>) {
             sadp_robot::sim::SimConfig::default(),
         ))),
         "kinematic" => Ok(Box::new(crate::kinematic_robot::KinematicRobot::new())),
-        "ur5e" => Err("the UR5e backend is not integrated in this build yet".into()),
+        // SADP_UR_HOST, SADP_UR_PORT_BASE, SADP_UR_POINTS (see docs/OPERATOR.md); a real arm
+        // or `sadp-ursim`.
+        "ur5e" => sadp_robot::ur5e::connect_from_env()
+            .map(|r| Box::new(r) as Box<dyn Robot>)
+            .map_err(|e| format!("UR5e: {e}")),
         other => Err(format!(
             "unknown robot {other:?} (expected sim, ur5e or kinematic)"
         )),

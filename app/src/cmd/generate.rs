@@ -1,11 +1,208 @@
-//! `sadp-tui generate`. Not built yet (issue 4).
+//! `sadp-tui generate`: scripted, labelled demonstrations in the simulator (paper §III-A). Plans
+//! the task instruction (built-in planner or an LLM), executes the plan with the scripted
+//! executor, keeps only the episodes the simulator judges successful, and writes each as an MCAP
+//! episode file registered in the store with its label revision (author "generator").
+
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+use anyhow::{Context, bail};
+use indicatif::{ProgressBar, ProgressStyle};
+use sadp_core::{EpisodeMeta, Frame, FrameSource, Plan, RECORDER_VERSION, TaskId};
+use sadp_planner::{
+    BuiltinPlanner, Demonstration, ExecutorConfig, LlmConfig, LlmPlanner, Planner, execute,
+};
+use sadp_robot::sim::SimRobot;
+use sadp_robot::{Robot, SceneSpec};
+use sadp_sessions::{EpisodeWriter, EventLevel, StepRecord, Store};
 
 use crate::config::GlobalArgs;
 
+/// Which planner decomposes the instruction.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub(crate) enum PlannerKind {
+    /// The embedded rule-based planner (no network).
+    Builtin,
+    /// An OpenAI-compatible endpoint (SADP_LLM_URL, SADP_LLM_MODEL, OPENAI_API_KEY or the
+    /// config file).
+    Llm,
+}
+
 /// Options of `sadp-tui generate`.
 #[derive(Debug, clap::Args)]
-pub(crate) struct GenerateArgs {}
+pub(crate) struct GenerateArgs {
+    /// Task family (e.g. put_item_in_drawer, PutRubbishInBin).
+    #[arg(long)]
+    task: String,
+    /// Attempts to make; only the successful ones are kept.
+    #[arg(long, default_value_t = 30)]
+    episodes: u32,
+    /// Seed of the first attempt; attempt i uses seed + i (scene placement and executor jitter).
+    #[arg(long, default_value_t = 0)]
+    seed: u64,
+    /// Planner of the instruction.
+    #[arg(long, value_enum, default_value_t = PlannerKind::Builtin)]
+    planner: PlannerKind,
+    /// Instruction to plan [default: the task family's canonical instruction].
+    #[arg(long)]
+    instruction: Option<String>,
+    /// LLM config file [default: $SADP_CONFIG or ~/.config/sadp/config.toml].
+    #[arg(long)]
+    llm_config: Option<PathBuf>,
+    /// Steps after which an unfinished subgoal fails the attempt.
+    #[arg(long, default_value_t = 80)]
+    max_steps_per_subgoal: u32,
+    /// Hide the progress bar (the summary line is still printed).
+    #[arg(long)]
+    quiet: bool,
+}
 
-pub(crate) fn run(_global: &GlobalArgs, _args: GenerateArgs) -> anyhow::Result<()> {
-    anyhow::bail!("`sadp-tui generate` is not built yet (issue 4)")
+pub(crate) fn run(global: &GlobalArgs, args: GenerateArgs) -> anyhow::Result<()> {
+    let task: TaskId = args.task.parse()?;
+    if args.episodes == 0 {
+        bail!("--episodes must be at least 1");
+    }
+    let instruction = args
+        .instruction
+        .clone()
+        .unwrap_or_else(|| task.instruction().to_owned());
+    let scene_objects: Vec<String> = sadp_robot::sim::scene_objects(task)
+        .iter()
+        .map(|s| (*s).to_owned())
+        .collect();
+    let planner: Box<dyn Planner> = match args.planner {
+        PlannerKind::Builtin => Box::new(BuiltinPlanner::new()),
+        PlannerKind::Llm => {
+            let file = args.llm_config.clone().or_else(LlmConfig::default_file);
+            Box::new(LlmPlanner::new(LlmConfig::load(file.as_deref())?)?)
+        }
+    };
+    // Plan once: the instruction and the scene's objects are the same for every attempt.
+    let plan = planner
+        .plan(&instruction, &scene_objects)
+        .with_context(|| {
+            format!(
+                "planning {instruction:?} with the {} planner",
+                planner.name()
+            )
+        })?;
+    let store = Store::open(&global.data_dir())
+        .with_context(|| format!("opening the store in {}", global.data_dir().display()))?;
+    std::fs::create_dir_all(store.episodes_dir())
+        .with_context(|| format!("creating {}", store.episodes_dir().display()))?;
+
+    let bar = if args.quiet {
+        ProgressBar::hidden()
+    } else {
+        ProgressBar::new(u64::from(args.episodes))
+    };
+    bar.set_style(
+        ProgressStyle::with_template("{spinner} {msg} [{bar:30}] {pos}/{len} ({eta})")
+            .unwrap_or_else(|_| ProgressStyle::default_bar())
+            .progress_chars("=> "),
+    );
+    let started = Instant::now();
+    let mut kept = 0u32;
+    let mut first_failure = None;
+    for i in 0..args.episodes {
+        let seed = args.seed + u64::from(i);
+        bar.set_message(format!("{task} seed {seed}: kept {kept}"));
+        let mut sim = SimRobot::default();
+        sim.reset(SceneSpec { task, seed })?;
+        sim.set_target_objects(&plan.objects)?;
+        let config = ExecutorConfig {
+            seed,
+            max_steps_per_subgoal: args.max_steps_per_subgoal,
+            ..ExecutorConfig::default()
+        };
+        let demo = execute(&mut sim, &plan, &config)
+            .map_err(|e| anyhow::anyhow!("executing {task} seed {seed}: {e}"))?;
+        if demo.success {
+            save(&store, task, seed, &plan, &demo)
+                .with_context(|| format!("saving {task} seed {seed}"))?;
+            kept += 1;
+        } else if first_failure.is_none() {
+            first_failure = demo.failure.map(|f| format!("seed {seed}: {f}"));
+        }
+        bar.inc(1);
+    }
+    bar.finish_and_clear();
+    println!(
+        "generate {task}: kept {kept} / {} attempted in {:.1} s ({} planner, store {}){}",
+        args.episodes,
+        started.elapsed().as_secs_f64(),
+        planner.name(),
+        store.data_dir().display(),
+        first_failure
+            .map(|f| format!("; first failure {f}"))
+            .unwrap_or_default()
+    );
+    Ok(())
+}
+
+/// Writes one successful demonstration and registers it with its label revision.
+fn save(
+    store: &Store,
+    task: TaskId,
+    seed: u64,
+    plan: &Plan,
+    demo: &Demonstration,
+) -> anyhow::Result<()> {
+    let labels = demo.labels(plan)?;
+    let start_time = crate::time::rfc3339_now();
+    let meta = EpisodeMeta {
+        instruction: plan.instruction.clone(),
+        plan: plan.clone(),
+        robot_kind: "sim".into(),
+        scene: task.name().into(),
+        seed,
+        policy: None,
+        recorder_version: RECORDER_VERSION.into(),
+        success: Some(true),
+        start_time: start_time.clone(),
+    };
+    let path = episode_path(&store.episodes_dir(), &start_time, task, seed);
+    let mut writer = EpisodeWriter::create(&path, &meta)?;
+    let mut active = u32::MAX;
+    for (i, step) in demo.steps.iter().enumerate() {
+        let obs = &step.observation;
+        if step.subgoal_index != active {
+            active = step.subgoal_index;
+            let text = &plan.subgoals[active as usize].text;
+            writer.write_event(
+                obs.t,
+                EventLevel::Info,
+                &format!("subgoal {active}: {text}"),
+            )?;
+        }
+        let action = step.action.to_array().map(|v| v as f32);
+        writer.write_step(&StepRecord {
+            frame: Frame {
+                step: i as u32,
+                t: obs.t,
+                proprio: obs.proprio.to_vec(),
+                action,
+                subgoal_index: step.subgoal_index,
+                p_t: None,
+                source: FrameSource::Script,
+            },
+            target_points: obs.target_points.clone(),
+            tcp: obs.proprio.tcp,
+            rgb: None,
+        })?;
+    }
+    let finished = writer.finish(Some(true))?;
+    let record = store.register_episode(&finished.path)?;
+    store.add_label_revision(
+        record.id,
+        &labels,
+        "generator",
+        "scripted demonstration: subgoal segment ends",
+    )?;
+    Ok(())
+}
+
+fn episode_path(dir: &Path, start_time: &str, task: TaskId, seed: u64) -> PathBuf {
+    let stamp = start_time.replace([':', '-', '.'], "");
+    dir.join(format!("{stamp}-{}-seed{seed}.mcap", task.name()))
 }

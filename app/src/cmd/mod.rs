@@ -4,5 +4,6 @@ pub(crate) mod eval;
 pub(crate) mod export;
 pub(crate) mod generate;
 pub(crate) mod metrics;
+pub(crate) mod review;
 pub(crate) mod train;
 pub(crate) mod workstation;

@@ -1,0 +1,32 @@
+#!/usr/bin/env bash
+# Reproduces the shipped default policy bundle (policies/default):
+#   30 scripted demonstrations per simulator scene (all nine), accepted and queued, exported with
+#   the MiniLM text encoder, and the `sadp` variant trained on them.
+# Usage: scripts/default-policy.sh [EPOCHS] [MAX_STEPS]
+#   EPOCHS defaults to 100 (the documented default configuration; hours on 2 CPU cores).
+#   MAX_STEPS, when given, stops training early (how the currently shipped bundle was made;
+#   policies/default/policy.json records the exact steps and epochs).
+set -euo pipefail
+cd "$(dirname "$0")/.."
+EPOCHS=${1:-100}
+MAX_STEPS=${2:-}
+WORK=${SADP_DEFAULT_POLICY_WORK:-target/default-policy}
+DOWN_DIMS=${SADP_DEFAULT_DOWN_DIMS:-"32 64 128"}
+BIN=target/release/sadp-tui
+cargo build --release -p sadp-tui
+rm -rf "$WORK" && mkdir -p "$WORK"
+for task in put_rubbish_in_bin slide_block_to_target meat_off_grill open_drawer close_drawer \
+            put_item_in_drawer sponge_in_plate toy_in_box_close toy_in_drawer_close; do
+  "$BIN" --store "$WORK/store" generate --task "$task" --episodes 30 --seed 0 --quiet
+done
+"$BIN" --store "$WORK/store" review --accept-unreviewed --queue --author default-policy
+"$BIN" --store "$WORK/store" export --out "$WORK/dataset" --encoder models/text-encoder
+extra=()
+[ -n "$MAX_STEPS" ] && extra+=(--max-steps "$MAX_STEPS")
+# shellcheck disable=SC2086
+.venv/bin/sadp-train fit "$WORK/dataset" --variant sadp --epochs "$EPOCHS" --seed 0 \
+  --down-dims $DOWN_DIMS --bf16 --out "$WORK/run" --progress log "${extra[@]}"
+rm -rf policies/default && mkdir -p policies
+cp -r "$WORK/run/bundle" policies/default
+cp "$WORK/run/loss_curves.png" "$WORK/run/loss_curves.csv" policies/default/ 2>/dev/null || true
+du -sh policies/default
