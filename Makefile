@@ -45,7 +45,7 @@ run: setup
 test: setup test-rust test-python
 
 test-rust:
-	cargo test --workspace
+	cargo test --workspace --no-fail-fast
 
 PY_TEST_DIRS = $(wildcard train/tests tests/python)
 

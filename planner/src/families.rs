@@ -139,12 +139,14 @@ mod tests {
             for o in &plan.objects {
                 assert!(OBJECT_NAMES.contains(&o.as_str()), "{task}: {o}");
             }
-            // Every object the plan lists is acted on by some subgoal.
-            for o in &plan.objects {
-                assert!(
-                    plan.subgoals.iter().any(|s| &s.target == o),
-                    "{task}: {o} unused"
-                );
+            // The plan lists the scene's objects (their points are the policy's target points;
+            // e.g. a drawer's handle is listed even when every subgoal names the drawer), and
+            // every subgoal acts on one of them.
+            let scene: Vec<&str> = sadp_robot::sim::scene_objects(task).to_vec();
+            let listed: Vec<&str> = plan.objects.iter().map(String::as_str).collect();
+            assert_eq!(listed, scene, "{task}");
+            for s in &plan.subgoals {
+                assert!(plan.objects.contains(&s.target), "{task}: {}", s.target);
             }
         }
     }
