@@ -15,7 +15,7 @@ export HF_HUB_OFFLINE := 1
 export TRANSFORMERS_OFFLINE := 1
 TEXT_ENCODER := models/text-encoder
 
-.PHONY: setup apt venv text-encoder run test test-rust test-python bench bench-policy fmt clippy
+.PHONY: default-policy setup apt venv text-encoder run test test-rust test-python bench bench-policy fmt clippy
 
 setup: apt venv text-encoder
 
@@ -70,3 +70,8 @@ fmt:
 
 clippy:
 	cargo clippy --workspace --all-targets -- -D warnings
+
+# The shipped default policy: 30 demonstrations per scene, export, `sadp` training (hours on CPU).
+#   make default-policy [EPOCHS=100] [MAX_STEPS=N]
+default-policy: setup
+	scripts/default-policy.sh $(EPOCHS) $(MAX_STEPS)

@@ -26,6 +26,8 @@ extra=()
 # shellcheck disable=SC2086
 .venv/bin/sadp-train fit "$WORK/dataset" --variant sadp --epochs "$EPOCHS" --seed 0 \
   --down-dims $DOWN_DIMS --bf16 --out "$WORK/run" --progress log "${extra[@]}"
+# A run stopped by MAX_STEPS leaves a checkpoint, not a bundle: export its EMA weights.
+[ -d "$WORK/run/bundle" ] || .venv/bin/sadp-train export "$WORK/run/checkpoint.pt" --out "$WORK/run/bundle"
 rm -rf policies/default && mkdir -p policies
 cp -r "$WORK/run/bundle" policies/default
 cp "$WORK/run/loss_curves.png" "$WORK/run/loss_curves.csv" policies/default/ 2>/dev/null || true

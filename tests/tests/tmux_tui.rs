@@ -100,8 +100,9 @@ fn task_entry_steps_and_quit_in_tmux() {
     let ws = Workspace::new();
     let bin = sadp_tui();
     let cmd = format!(
-        "{} --robot sim --store {} ; echo sadp-tui-exited-$? ; sleep 30",
+        "{} --robot sim --store {} --policy {}/no-policy ; echo sadp-tui-exited-$? ; sleep 30",
         bin.display(),
+        ws.data().display(),
         ws.data().display()
     );
     let tmux = Tmux::start(&cmd);
