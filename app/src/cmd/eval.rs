@@ -159,6 +159,7 @@ pub(crate) fn run(global: &GlobalArgs, args: EvalArgs) -> Result<()> {
             .unwrap_or_else(|_| ProgressStyle::default_bar()),
     );
     let mut results = Vec::with_capacity(tasks.len());
+    let mut refused = 0u32;
     for &task in &tasks {
         let plan = sadp_planner::plan_for_task(task, task.instruction())
             .with_context(|| format!("the built-in plan of {}", task.name()))?;
@@ -187,7 +188,23 @@ pub(crate) fn run(global: &GlobalArgs, args: EvalArgs) -> Result<()> {
                     {
                         rollout.force_switch();
                     }
-                    rollout.step(Drive::Policy)?;
+                    if let Err(err) = rollout.step(Drive::Policy) {
+                        // The robot refused the policy's action (unreachable target, limits):
+                        // the episode ends as a failure; anything else aborts the evaluation.
+                        if !err
+                            .chain()
+                            .any(|c| c.downcast_ref::<sadp_robot::RobotError>().is_some())
+                        {
+                            return Err(err);
+                        }
+                        refused += 1;
+                        bar.println(format!(
+                            "{} seed {seed} episode {e}: ended as a failure at step {}: {err:#}",
+                            task.name(),
+                            rollout.step_count()
+                        ));
+                        break;
+                    }
                 }
                 if judge.task_success()? {
                     successes += 1;
@@ -213,6 +230,7 @@ pub(crate) fn run(global: &GlobalArgs, args: EvalArgs) -> Result<()> {
         seeds: args.seeds.clone(),
         notes: vec![
             format!("switching: {:?}", args.switch).to_lowercase(),
+            format!("episodes ended early because the robot refused an action: {refused}"),
             format!("robot: {robot_kind}, step limit {}", args.max_steps),
         ],
     };
