@@ -109,7 +109,8 @@ fn check_status(app: &mut AppState, outcome: &mut Outcome, line: usize) {
     }
 }
 
-fn sanitize(name: &str) -> String {
+/// A file-name-safe form of `name` (snapshot and report files).
+pub(crate) fn sanitize(name: &str) -> String {
     name.chars()
         .map(|c| {
             if c.is_ascii_alphanumeric() || c == '-' || c == '_' {

@@ -14,19 +14,10 @@ pub const OBJECT_NAMES: [&str; 14] = [
     "sponge", "toy", "box", "lid",
 ];
 
-/// The objects of a task family's scene that its plan names, in plan order.
+/// The objects of a task family's scene that its plan names, in plan order: the simulator's
+/// scene objects, so planner and simulator cannot disagree.
 pub fn task_objects(task: TaskId) -> &'static [&'static str] {
-    match task {
-        TaskId::PutRubbishInBin => &["rubbish", "bin"],
-        TaskId::SlideBlockToTarget => &["block", "target"],
-        TaskId::MeatOffGrill => &["meat", "grill"],
-        TaskId::OpenDrawer => &["drawer", "handle"],
-        TaskId::CloseDrawer => &["drawer", "handle"],
-        TaskId::PutItemInDrawer => &["item", "drawer", "handle"],
-        TaskId::SpongeInPlate => &["sponge", "plate"],
-        TaskId::ToyInBoxClose => &["toy", "box", "lid"],
-        TaskId::ToyInDrawerClose => &["toy", "drawer", "handle"],
-    }
+    sadp_robot::sim::scene_objects(task)
 }
 
 /// (primitive, target, subgoal text) of each subgoal of a task family, in order.

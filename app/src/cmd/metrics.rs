@@ -162,7 +162,7 @@ pub(crate) fn run(global: &GlobalArgs, args: MetricsArgs) -> Result<()> {
         "tau_sweep.png".to_owned(),
     ));
     for (ep, scores) in scored.iter().take(args.timelines) {
-        let file = format!("timeline_{}.png", sanitize(&ep.name));
+        let file = format!("timeline_{}.png", crate::headless::sanitize(&ep.name));
         let plot = TimelinePlot {
             title: format!("{} · {} · seed {}", ep.meta.scene, ep.name, ep.meta.seed),
             bands: ep
@@ -195,18 +195,6 @@ pub(crate) fn run(global: &GlobalArgs, args: MetricsArgs) -> Result<()> {
 
 fn short(hash: &str) -> &str {
     hash.get(..12).unwrap_or(hash)
-}
-
-fn sanitize(name: &str) -> String {
-    name.chars()
-        .map(|c| {
-            if c.is_ascii_alphanumeric() || c == '-' || c == '_' {
-                c
-            } else {
-                '_'
-            }
-        })
-        .collect()
 }
 
 /// Reads the episodes and their labels; returns them with a name for the dataset.
