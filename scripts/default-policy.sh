@@ -3,15 +3,17 @@
 #   30 scripted demonstrations per simulator scene (all nine), accepted and queued, exported with
 #   the MiniLM text encoder, and the `sadp` variant trained on them.
 # Usage: scripts/default-policy.sh [EPOCHS] [MAX_STEPS]
-#   EPOCHS defaults to 100 (the documented default configuration; hours on 2 CPU cores).
+#   EPOCHS defaults to 40 at lr 3e-4 (SADP_DEFAULT_LR): what fits about two hours on 2 CPU cores;
+#   the paper-scale configuration (100+ epochs at 1e-4) takes many hours there.
 #   MAX_STEPS, when given, stops training early (how the currently shipped bundle was made;
 #   policies/default/policy.json records the exact steps and epochs).
 set -euo pipefail
 cd "$(dirname "$0")/.."
-EPOCHS=${1:-100}
+EPOCHS=${1:-40}
 MAX_STEPS=${2:-}
 WORK=${SADP_DEFAULT_POLICY_WORK:-target/default-policy}
 DOWN_DIMS=${SADP_DEFAULT_DOWN_DIMS:-"32 64 128"}
+LR=${SADP_DEFAULT_LR:-3e-4}
 BIN=target/release/sadp-tui
 cargo build --release -p sadp-tui
 rm -rf "$WORK" && mkdir -p "$WORK"
@@ -25,7 +27,7 @@ extra=()
 [ -n "$MAX_STEPS" ] && extra+=(--max-steps "$MAX_STEPS")
 # shellcheck disable=SC2086
 .venv/bin/sadp-train fit "$WORK/dataset" --variant sadp --epochs "$EPOCHS" --seed 0 \
-  --down-dims $DOWN_DIMS --bf16 --out "$WORK/run" --progress log "${extra[@]}"
+  --down-dims $DOWN_DIMS --lr "$LR" --bf16 --out "$WORK/run" --progress log "${extra[@]}"
 # A run stopped by MAX_STEPS leaves a checkpoint, not a bundle: export its EMA weights.
 [ -d "$WORK/run/bundle" ] || .venv/bin/sadp-train export "$WORK/run/checkpoint.pt" --out "$WORK/run/bundle"
 rm -rf policies/default && mkdir -p policies
