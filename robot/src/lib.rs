@@ -4,10 +4,11 @@
 pub mod camera;
 pub mod kinematics;
 mod limits;
+pub mod perception;
 mod robot;
 pub mod sim;
 pub mod ur5e;
 pub mod ursim;
 
-pub use robot::{ApplyReport, Robot, RobotError, RobotStatus, SceneSpec};
 pub use limits::{Limited, Limits};
+pub use robot::{ApplyReport, Robot, RobotError, RobotStatus, SceneSpec};

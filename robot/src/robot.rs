@@ -45,6 +45,10 @@ pub enum RobotError {
     Fault(String),
     #[error("unknown target object {0:?} in this scene")]
     UnknownObject(String),
+    /// Perception cannot give current target points (no camera, stale or dropped frame, wrong
+    /// calibration, target lost): the rollout pauses with this message.
+    #[error("perception: {0}")]
+    Perception(String),
     #[error("{0}")]
     Other(String),
 }
