@@ -17,7 +17,7 @@ pub struct SaveRequest {
 }
 
 /// Label editor for one episode. The set it holds is always valid.
-#[derive(Debug, Clone)]
+#[derive(Debug, Clone, PartialEq)]
 pub struct Editor {
     labels: LabelSet,
     saved: LabelSet,

@@ -288,6 +288,7 @@ impl AppState {
                 } else {
                     b.saturating_sub(1)
                 };
+                self.sync_editor();
                 None
             }
             Action::BoundaryMove(b, d) => {
@@ -876,6 +877,13 @@ impl AppState {
         a.cursor = editor.cursor();
         a.dirty = editor.is_dirty();
         a.selected = a.selected.min(a.segments.len().saturating_sub(2));
+        let mut timeline = sadp_panes::timeline::TimelineState::new(
+            a.episode.clone(),
+            editor.clone(),
+            self.ui.rollout.tau,
+        );
+        timeline.selected = a.selected;
+        self.ui.timeline = Some(timeline);
     }
 
     fn selected_episode(&self) -> Option<String> {

@@ -1,6 +1,6 @@
-//! Annotation: one episode's subgoal segments, with the frame cursor and the selected boundary.
-//! Hosts the timeline editor of the annotation crate when it is present; until then it draws the
-//! segments as a proportional bar and a table.
+//! Annotation: one episode's subgoal segments, with the frame cursor and the selected boundary,
+//! as a proportional bar and a table. The screen draws the [`crate::timeline`] strip (bands,
+//! labels, p_t against tau) under it when the terminal is tall enough.
 
 use ratatui::buffer::Buffer;
 use ratatui::layout::{Constraint, Layout, Rect};

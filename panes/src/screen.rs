@@ -14,6 +14,7 @@ use crate::rollout::RolloutState;
 use crate::status::StatusState;
 use crate::task::TaskState;
 use crate::teleop::TeleopState;
+use crate::timeline::TimelineState;
 
 /// The tabs of the workstation, in order.
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
@@ -62,6 +63,8 @@ pub struct ScreenState {
     pub teleop: TeleopState,
     pub episodes: EpisodesState,
     pub annotation: AnnotationState,
+    /// The open episode's timeline (bands, labels, p_t against tau), under the annotation pane.
+    pub timeline: Option<TimelineState>,
     pub queue: QueueState,
     pub status: StatusState,
 }
@@ -91,7 +94,19 @@ pub fn render(state: &ScreenState, area: Rect, buf: &mut Buffer) {
         }
         Screen::Teleop => crate::teleop::render(&state.teleop, body, buf),
         Screen::Episodes => crate::episodes::render(&state.episodes, body, buf),
-        Screen::Annotate => crate::annotation::render(&state.annotation, body, buf),
+        Screen::Annotate => match &state.timeline {
+            // The timeline needs 8 rows for its p_t curve; the segment table keeps the rest.
+            Some(timeline) if body.height >= 20 => {
+                let [table, strip] =
+                    Layout::vertical([Constraint::Min(8), Constraint::Length(12)]).areas(body);
+                crate::annotation::render(&state.annotation, table, buf);
+                let block = ratatui::widgets::Block::bordered().title(" Timeline ");
+                let inner = block.inner(strip);
+                block.render(strip, buf);
+                crate::timeline::render(timeline, inner, buf);
+            }
+            _ => crate::annotation::render(&state.annotation, body, buf),
+        },
         Screen::Queue => crate::queue::render(&state.queue, body, buf),
     }
     crate::status::render(&state.status, status, buf);

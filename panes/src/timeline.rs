@@ -33,7 +33,7 @@ pub enum Review {
 }
 
 /// Everything the timeline shows, and the operations on it.
-#[derive(Debug, Clone)]
+#[derive(Debug, Clone, PartialEq)]
 pub struct TimelineState {
     /// Episode name shown in the header.
     pub episode: String,

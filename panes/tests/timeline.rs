@@ -149,3 +149,50 @@ fn navigation_and_snap() {
     }
     assert_eq!((s.editor.cursor(), s.playing), (119, false));
 }
+
+#[test]
+fn annotate_screen_hosts_the_timeline_under_the_segment_table() {
+    use sadp_panes::annotation::{AnnotationState, SegmentRow};
+    use sadp_panes::screen::{Screen, ScreenState};
+    let segments = labels()
+        .segments()
+        .iter()
+        .map(|s| SegmentRow {
+            text: s.text.clone(),
+            first: s.first,
+            last: s.last,
+        })
+        .collect();
+    let mut timeline = state();
+    timeline.seek(45);
+    let mut screen = ScreenState {
+        screen: Screen::Annotate,
+        annotation: AnnotationState {
+            episode: "#3 put_rubbish_in_bin".into(),
+            n_frames: 120,
+            segments,
+            cursor: 45,
+            revision: "r1".into(),
+            review: "unreviewed".into(),
+            ..AnnotationState::default()
+        },
+        timeline: Some(timeline),
+        ..ScreenState::default()
+    };
+    let area = Rect::new(0, 0, 100, 30);
+    let mut buf = Buffer::empty(area);
+    sadp_panes::screen::render(&screen, area, &mut buf);
+    let tall = buffer_to_text(&buf);
+    assert!(tall.contains("Timeline"), "{tall}");
+    assert!(tall.contains("tau 0.20"), "the p_t strip is drawn: {tall}");
+    insta::assert_snapshot!("screen_annotate_with_timeline", tall);
+
+    // A short terminal keeps the segment table only.
+    screen.annotation.selected = 1;
+    let area = Rect::new(0, 0, 100, 16);
+    let mut buf = Buffer::empty(area);
+    sadp_panes::screen::render(&screen, area, &mut buf);
+    let short = buffer_to_text(&buf);
+    assert!(!short.contains("Timeline"), "{short}");
+    assert!(short.contains("lift the rubbish"), "{short}");
+}
