@@ -1,6 +1,7 @@
 //! `sadp-robot`: the [`Robot`] trait shared by every backend, and the backends themselves
 //! (simulator, UR5e over RTDE), kinematics, teleop and perception.
 
+pub mod calibration;
 pub mod camera;
 pub mod kinematics;
 mod limits;
