@@ -68,6 +68,20 @@ def _parser() -> argparse.ArgumentParser:
     )
     fit.add_argument("--device", default=None, help="torch device (default: cuda if available, else cpu)")
 
+    fh = sub.add_parser(
+        "fit-head",
+        help="head-only second stage: fit the continuation head on frozen features",
+        description="Freeze the network of CHECKPOINT, compute the continuation head's input for "
+        "every training frame (EMA weights) and fit the head alone with the focal loss; write the "
+        "checkpoint to --out (then `sadp-train export`).",
+    )
+    fh.add_argument("checkpoint", type=Path, help="a checkpoint.pt written by fit")
+    fh.add_argument("--out", type=Path, required=True, help="checkpoint to write")
+    fh.add_argument("--epochs", type=int, default=300, help="full-batch optimiser steps (300)")
+    fh.add_argument("--lr", type=float, default=1e-2)
+    fh.add_argument("--threads", type=int, default=None)
+    fh.add_argument("--no-progress", action="store_true")
+
     ex = sub.add_parser("export", help="write a policy bundle from a checkpoint")
     ex.add_argument("checkpoint", type=Path, help="a checkpoint.pt written by fit")
     ex.add_argument("--out", type=Path, required=True, help="bundle folder")
@@ -86,6 +100,12 @@ def main(argv: list[str] | None = None) -> int:
             from sadp_train.fit import fit_from_args
 
             fit_from_args(args)
+        elif args.command == "fit-head":
+            from sadp_train.fit_head import fit_head
+
+            r = fit_head(args.checkpoint, args.out, epochs=args.epochs, lr=args.lr, threads=args.threads, progress=not args.no_progress)
+            print(f"head fitted on {r['frames']} frames: focal loss {r['loss_before']:.4f} -> {r['loss_after']:.4f}; "
+                  f"mean p_t at boundaries {r['p_boundary_mean']:.3f}, elsewhere {r['p_continue_mean']:.3f}; written to {args.out}")
         elif args.command == "export":
             from sadp_train.export import export_from_checkpoint
 

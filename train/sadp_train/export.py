@@ -271,4 +271,6 @@ def export_from_checkpoint(checkpoint: Path, out: Path) -> Path:
     prov = {"dataset": state["dataset"], "dataset_manifest_sha256": state["manifest_sha256"], "epochs": tc["epochs"], "steps": state["step"],
             "seed": tc["seed"], "batch_size": tc["batch_size"], "lr": tc["lr"], "lambda_max": tc["lambda_max"], "bf16": tc["bf16"],
             "world_size": state.get("world_size", 1)}
+    if "head_stage" in state:
+        prov["head_stage"] = state["head_stage"]
     return write_bundle(policy, data, out, prov, seed=tc["seed"])

@@ -129,6 +129,18 @@ class ObsEncoder(nn.Module):
         task_emb: torch.Tensor,
         subgoal: torch.Tensor | None = None,
     ) -> tuple[torch.Tensor, torch.Tensor | None]:
+        cond, head_in = self.features(points, proprio, task_emb, subgoal)
+        logit = self.head(head_in).squeeze(-1) if self.head is not None else None
+        return cond, logit
+
+    def features(
+        self,
+        points: torch.Tensor,
+        proprio: torch.Tensor,
+        task_emb: torch.Tensor,
+        subgoal: torch.Tensor | None = None,
+    ) -> tuple[torch.Tensor, torch.Tensor | None]:
+        """(global condition c, the continuation head's input or None for head-less variants)."""
         b, n = points.shape[0], points.shape[1]
         pf = self.points(points.reshape(b * n, points.shape[2], 3)).reshape(b, n, -1)
         sf = self.state(proprio.reshape(b * n, -1)).reshape(b, n, -1)
@@ -142,11 +154,9 @@ class ObsEncoder(nn.Module):
         if sg is not None and self.cfg.variant != "no_sg_action":
             parts.append(sg)
         cond = torch.cat(parts, dim=-1)
-        logit = None
-        if self.head is not None:
-            head_in = torch.cat([cond, sg], dim=-1) if self.cfg.variant == "no_sg_action" else cond
-            logit = self.head(head_in).squeeze(-1)
-        return cond, logit
+        if self.head is None:
+            return cond, None
+        return cond, (torch.cat([cond, sg], dim=-1) if self.cfg.variant == "no_sg_action" else cond)
 
 
 class SADPPolicy(nn.Module):

@@ -1,0 +1,91 @@
+"""`sadp-train fit-head`: a head-only second stage for the continuation head.
+
+The paper trains the head jointly with the denoiser for 2000 epochs (lambda ramped 0 → 0.1 over
+the first half). A CPU-sized run (tens of epochs) leaves the jointly trained head nearly flat while
+the action branch is already usable. This stage freezes the whole network, computes the head's
+input (the global condition c, or [c; subgoal] for `no_sg_action`) for every training frame with
+the EMA weights, and fits the head's linear layer alone on those features with the paper's focal
+loss (beta 0.25, gamma 2). Only `encoder.head` changes, in both the EMA and the raw weights; the
+checkpoint records the stage (epochs, lr, loss before and after) and `export` copies that record
+into the bundle's provenance. It is a deviation from the paper's joint training and is reported
+as such (docs/RESULTS.md).
+"""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import torch
+
+from sadp_train.dataset import TrainingSet
+from sadp_train.errors import SadpTrainError
+from sadp_train.losses import focal_loss
+from sadp_train.model import ModelConfig, SADPPolicy, subgoal_arg
+
+
+@torch.no_grad()
+def head_features(policy: SADPPolicy, data: TrainingSet, chunk: int = 512, progress: bool = True) -> tuple[torch.Tensor, torch.Tensor]:
+    """(head inputs [N, D], continuation labels [N]) for every frame of `data`."""
+    from tqdm import tqdm
+
+    feats, labels = [], []
+    n = len(data)
+    for start in tqdm(range(0, n, chunk), desc="head features", unit="chunk", disable=not progress):
+        rows = torch.arange(start, min(n, start + chunk))
+        batch = data.batch(rows)
+        _, head_in = policy.encoder.features(batch["points"], batch["proprio"], batch["task_emb"], subgoal_arg(policy.cfg, batch))
+        feats.append(head_in)
+        labels.append(batch["continuation"].float())
+    return torch.cat(feats), torch.cat(labels)
+
+
+def fit_head(checkpoint: Path, out: Path, epochs: int = 300, lr: float = 1e-2, threads: int | None = None, progress: bool = True) -> dict:
+    """Fit the continuation head of `checkpoint` on frozen features; write the result to `out`."""
+    from tqdm import tqdm
+
+    if threads:
+        torch.set_num_threads(threads)
+    if not Path(checkpoint).is_file():
+        raise SadpTrainError(f"{checkpoint}: checkpoint not found")
+    state = torch.load(checkpoint, map_location="cpu", weights_only=False)
+    cfg = ModelConfig(**state["model_cfg"])
+    if not cfg.has_head:
+        raise SadpTrainError(f"{checkpoint}: variant {cfg.variant} has no continuation head")
+    if epochs < 1:
+        raise SadpTrainError(f"--epochs must be at least 1 (got {epochs})")
+    data = TrainingSet(Path(state["dataset"]))
+    if data.manifest_sha256 != state["manifest_sha256"]:
+        raise SadpTrainError(f"{state['dataset']}/manifest.json changed since training (hash differs)")
+    policy = SADPPolicy(cfg)
+    policy.load_state_dict(state["ema"]["model"])
+    policy.eval()
+    x, y = head_features(policy, data, progress=progress)
+
+    head = policy.encoder.head
+    before = float(focal_loss(head(x).squeeze(-1), y))
+    opt = torch.optim.Adam(head.parameters(), lr=lr)
+    for epoch in tqdm(range(epochs), desc="head", unit="epoch", disable=not progress):
+        opt.zero_grad()
+        loss = focal_loss(head(x).squeeze(-1), y)
+        loss.backward()
+        opt.step()
+        if not math.isfinite(float(loss)):
+            raise SadpTrainError(f"head loss became {float(loss)} at epoch {epoch}; try a lower --lr")
+    with torch.no_grad():
+        p = torch.sigmoid(head(x).squeeze(-1))
+    after = float(focal_loss(torch.logit(p.clamp(1e-6, 1 - 1e-6)), y))
+    head_state = {k: v.detach().clone() for k, v in head.state_dict().items()}
+    for weights in (state["ema"]["model"], state["model"]):
+        for k, v in head_state.items():
+            weights[f"encoder.head.{k}"] = v.clone()
+    record = {"epochs": epochs, "lr": lr, "frames": int(len(y)), "loss_before": before, "loss_after": after,
+              "p_boundary_mean": float(p[y == 0].mean()) if bool((y == 0).any()) else None,
+              "p_continue_mean": float(p[y == 1].mean()) if bool((y == 1).any()) else None}
+    state["head_stage"] = record
+    out = Path(out)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    tmp = out.with_suffix(".tmp")
+    torch.save(state, tmp)
+    tmp.replace(out)
+    return record

@@ -1,0 +1,40 @@
+"""The head-only stage: only the continuation head changes, its focal loss falls, and the record
+reaches the checkpoint (and from there the bundle's provenance)."""
+
+import pytest
+import torch
+
+from sadp_train.errors import SadpTrainError
+from sadp_train.fit import TrainConfig, fit
+from sadp_train.fit_head import fit_head
+from sadp_train.model import ModelConfig
+
+
+def _short_run(small_set, out, variant="sadp"):
+    cfg = TrainConfig(epochs=1, seed=3, batch_size=32, lr=3e-3, lambda_max=0.1, checkpoint_every=1000, variant=variant)
+    fit(small_set, out, cfg, ModelConfig.tiny(), progress="none", export=False, threads=1)
+    return out / "checkpoint.pt"
+
+
+def test_only_the_head_changes_and_its_loss_falls(small_set, tmp_path):
+    ckpt = _short_run(small_set, tmp_path / "run")
+    rec = fit_head(ckpt, tmp_path / "head.pt", epochs=200, lr=5e-2, threads=1, progress=False)
+    assert rec["loss_after"] < rec["loss_before"]
+    assert rec["p_boundary_mean"] < rec["p_continue_mean"], rec
+    a = torch.load(ckpt, weights_only=False)
+    b = torch.load(tmp_path / "head.pt", weights_only=False)
+    assert b["head_stage"] == rec
+    for part in ("model", "ema"):
+        wa = a["ema"]["model"] if part == "ema" else a["model"]
+        wb = b["ema"]["model"] if part == "ema" else b["model"]
+        for k, v in wa.items():
+            if k.startswith("encoder.head."):
+                assert not torch.equal(v, wb[k]), f"{part}: {k} did not change"
+            else:
+                assert torch.equal(v, wb[k]), f"{part}: {k} changed"
+
+
+def test_refuses_a_variant_without_a_head(small_set, tmp_path):
+    ckpt = _short_run(small_set, tmp_path / "run", variant="task_only")
+    with pytest.raises(SadpTrainError, match="task_only has no continuation head"):
+        fit_head(ckpt, tmp_path / "head.pt", epochs=5, progress=False)
