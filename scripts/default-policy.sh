@@ -3,13 +3,15 @@
 #   30 scripted demonstrations per simulator scene (all nine), accepted and queued, exported with
 #   the MiniLM text encoder, and the `sadp` variant trained on them.
 # Usage: scripts/default-policy.sh [EPOCHS] [MAX_STEPS]
-#   EPOCHS defaults to 40 at lr 3e-4 (SADP_DEFAULT_LR): what fits about two hours on 2 CPU cores;
-#   the paper-scale configuration (100+ epochs at 1e-4) takes many hours there.
+#   EPOCHS defaults to 31 at lr 3e-4 (SADP_DEFAULT_LR): what fits about 1.7 hours on 2 CPU cores;
+#   the paper-scale configuration (2000 epochs at 1e-4) is far out of reach there. After the joint
+#   run, `sadp-train fit-head` fits the continuation head alone on frozen features (the jointly
+#   trained head is still flat after 31 epochs; see docs/RESULTS.md).
 #   MAX_STEPS, when given, stops training early (how the currently shipped bundle was made;
 #   policies/default/policy.json records the exact steps and epochs).
 set -euo pipefail
 cd "$(dirname "$0")/.."
-EPOCHS=${1:-40}
+EPOCHS=${1:-31}
 MAX_STEPS=${2:-}
 WORK=${SADP_DEFAULT_POLICY_WORK:-target/default-policy}
 DOWN_DIMS=${SADP_DEFAULT_DOWN_DIMS:-"32 64 128"}
@@ -27,10 +29,12 @@ extra=()
 [ -n "$MAX_STEPS" ] && extra+=(--max-steps "$MAX_STEPS")
 # shellcheck disable=SC2086
 .venv/bin/sadp-train fit "$WORK/dataset" --variant sadp --epochs "$EPOCHS" --seed 0 \
-  --down-dims $DOWN_DIMS --lr "$LR" --bf16 --out "$WORK/run" --progress log "${extra[@]}"
-# A run stopped by MAX_STEPS leaves a checkpoint, not a bundle: export its EMA weights.
-[ -d "$WORK/run/bundle" ] || .venv/bin/sadp-train export "$WORK/run/checkpoint.pt" --out "$WORK/run/bundle"
+  --down-dims $DOWN_DIMS --lr "$LR" --bf16 --out "$WORK/run" --progress log --no-export "${extra[@]}"
+# Head-only second stage, then the bundle from its checkpoint (EMA weights).
+.venv/bin/sadp-train fit-head "$WORK/run/checkpoint.pt" --out "$WORK/run/checkpoint_head.pt"
+rm -rf "$WORK/run/bundle_head"
+.venv/bin/sadp-train export "$WORK/run/checkpoint_head.pt" --out "$WORK/run/bundle_head"
 rm -rf policies/default && mkdir -p policies
-cp -r "$WORK/run/bundle" policies/default
+cp -r "$WORK/run/bundle_head" policies/default
 cp "$WORK/run/loss_curves.png" "$WORK/run/loss_curves.csv" policies/default/ 2>/dev/null || true
 du -sh policies/default
