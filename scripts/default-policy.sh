@@ -3,15 +3,15 @@
 #   30 scripted demonstrations per simulator scene (all nine), accepted and queued, exported with
 #   the MiniLM text encoder, and the `sadp` variant trained on them.
 # Usage: scripts/default-policy.sh [EPOCHS] [MAX_STEPS]
-#   EPOCHS defaults to 31 at lr 3e-4 (SADP_DEFAULT_LR): what fits about 1.7 hours on 2 CPU cores;
+#   EPOCHS defaults to 28 at lr 3e-4 (SADP_DEFAULT_LR): what fits about 1.6 hours on 2 CPU cores;
 #   the paper-scale configuration (2000 epochs at 1e-4) is far out of reach there. After the joint
 #   run, `sadp-train fit-head` fits the continuation head alone on frozen features (the jointly
-#   trained head is still flat after 31 epochs; see docs/RESULTS.md).
+#   trained head is still flat after 28 epochs; see docs/RESULTS.md).
 #   MAX_STEPS, when given, stops training early (how the currently shipped bundle was made;
 #   policies/default/policy.json records the exact steps and epochs).
 set -euo pipefail
 cd "$(dirname "$0")/.."
-EPOCHS=${1:-31}
+EPOCHS=${1:-28}
 MAX_STEPS=${2:-}
 WORK=${SADP_DEFAULT_POLICY_WORK:-target/default-policy}
 DOWN_DIMS=${SADP_DEFAULT_DOWN_DIMS:-"32 64 128"}
