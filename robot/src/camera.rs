@@ -51,6 +51,11 @@ pub struct CameraFrame {
 pub trait Camera: Send {
     /// Captures one frame.
     fn capture(&mut self) -> Result<CameraFrame, crate::RobotError>;
+
+    /// The camera's serial number, when it has one (calibration files are tied to it).
+    fn serial(&self) -> Option<String> {
+        None
+    }
 }
 
 /// Something the ray caster can hit.

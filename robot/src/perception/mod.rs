@@ -1,9 +1,37 @@
-//! Real-robot perception: camera sources behind [`crate::camera::Camera`] (a recorded sequence,
-//! a RealSense D435 through a supervised sidecar), the eye-to-hand [`CameraExtrinsic`], and the
-//! depth → base-frame target-point pipeline.
+//! Real-robot perception (paper §IV-A1): camera sources behind [`crate::camera::Camera`] — a
+//! recorded sequence ([`ReplayCamera`], written by [`SequenceWriter`]) and a RealSense D435
+//! through a supervised Python sidecar ([`RealSenseCamera`]) — the eye-to-hand
+//! [`CameraExtrinsic`], and the target-point pipeline ([`CameraTargetPoints`]): depth → base-frame
+//! points → workspace crop → RANSAC table removal → voxel clustering → operator pick + tracking →
+//! farthest point sampling.
 
+mod cloud;
+mod cluster;
+mod env;
 mod error;
 mod extrinsic;
+mod plane;
+mod realsense;
+mod replay;
+mod schemas;
+mod select;
+mod sequence;
+mod target;
 
+pub use cloud::{PixelCloud, WorkspaceBox, depth_to_base_points};
+pub use cluster::{Cluster, ClusterParams, cluster_cloud};
+pub use env::{active_handle, is_camera_spec, source_from_env};
 pub use error::PerceptionError;
 pub use extrinsic::CameraExtrinsic;
+pub use plane::{Plane, PlaneFit, fit_table_plane, remove_plane};
+pub use realsense::{RealSenseCamera, RealSenseConfig, default_python};
+pub use replay::{Playback, ReplayCamera};
+pub use select::{ClusterSummary, TargetSegmenter, TargetTracker};
+pub use sequence::{RecordedSequence, SequenceWriter, read_sequence};
+pub use target::{
+    CameraPose, CameraTargetPoints, PerceptionConfig, PerceptionHandle, PerceptionView,
+    Segmentation, segment_frame,
+};
+
+#[cfg(test)]
+mod tests;
