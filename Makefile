@@ -15,7 +15,7 @@ export HF_HUB_OFFLINE := 1
 export TRANSFORMERS_OFFLINE := 1
 TEXT_ENCODER := models/text-encoder
 
-.PHONY: default-policy setup apt venv text-encoder run test test-rust test-python bench bench-policy fmt clippy
+.PHONY: default-policy experiments setup apt venv text-encoder run test test-rust test-python bench bench-policy fmt clippy
 
 setup: apt venv text-encoder
 
@@ -75,3 +75,10 @@ clippy:
 #   make default-policy [EPOCHS=100] [MAX_STEPS=N]
 default-policy: setup
 	scripts/default-policy.sh $(EPOCHS) $(MAX_STEPS)
+
+# The paper's experiments on our simulator: resumable (each unit's JSON under target/experiments/
+# is skipped once written), with progress; renders docs/RESULTS.md and docs/figures/*.png.
+#   make experiments [EXPERIMENTS_ARGS="--only sadp,task_only --seeds 0 --budget 3"]
+experiments: setup
+	cargo build --release -p sadp-tui
+	$(PY) scripts/experiments.py $(EXPERIMENTS_ARGS)

@@ -1,6 +1,6 @@
 //! Global options shared by the workstation and every subcommand.
 
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 
 /// Options that apply to the workstation and to every subcommand.
 #[derive(Debug, Clone, clap::Args)]
@@ -22,9 +22,10 @@ pub(crate) struct GlobalArgs {
     /// `kinematic` (no physics: the TCP follows each reachable target; for scripts and tests).
     #[arg(long, default_value = "sim", env = "SADP_ROBOT")]
     pub(crate) robot: String,
-    /// Policy bundle folder (policy.json + encoder.onnx + denoiser.onnx).
-    #[arg(long, default_value = "policies/default", env = "SADP_POLICY")]
-    pub(crate) policy: PathBuf,
+    /// Policy bundle folder (policy.json + encoder.onnx + denoiser.onnx) [default: the bundle
+    /// deployed in the data folder's store, else the shipped policies/default].
+    #[arg(long, env = "SADP_POLICY")]
+    pub(crate) policy: Option<PathBuf>,
     /// Planner: `builtin` (embedded) or `llm` (SADP_LLM_URL, SADP_LLM_MODEL, OPENAI_API_KEY).
     #[arg(long, default_value = "builtin", env = "SADP_PLANNER")]
     pub(crate) planner: String,
@@ -55,5 +56,76 @@ impl GlobalArgs {
             .map(PathBuf::from)
             .unwrap_or_else(|| ".".into());
         home.join(".local/share/sadp")
+    }
+
+    /// The policy bundle to load: `--policy` (or `$SADP_POLICY`), else the bundle deployed in
+    /// the store of the data folder (`sadp-tui` runs what the operator last deployed), else
+    /// the shipped [`DEFAULT_POLICY`]. A store that does not exist yet is not created here.
+    pub(crate) fn policy_dir(&self) -> PathBuf {
+        if let Some(dir) = &self.policy {
+            return dir.clone();
+        }
+        deployed_bundle(&self.data_dir()).unwrap_or_else(|| PathBuf::from(DEFAULT_POLICY))
+    }
+}
+
+/// The shipped default policy bundle (relative to the workspace root).
+pub(crate) const DEFAULT_POLICY: &str = "policies/default";
+
+/// The folder of the bundle deployed in the store in `data_dir`, if there is a store and one is
+/// deployed. A store that cannot be read is left to the store worker to report.
+fn deployed_bundle(data_dir: &Path) -> Option<PathBuf> {
+    if !data_dir.join(sadp_sessions::STORE_FILE).is_file() {
+        return None;
+    }
+    let store = sadp_sessions::Store::open(data_dir).ok()?;
+    store.deployed_bundle().ok().flatten().map(|b| b.path)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use clap::Parser;
+
+    #[derive(Parser)]
+    struct Cli {
+        #[command(flatten)]
+        global: GlobalArgs,
+    }
+
+    fn global(args: &[&std::ffi::OsStr]) -> GlobalArgs {
+        let argv = std::iter::once(std::ffi::OsStr::new("sadp-tui")).chain(args.iter().copied());
+        Cli::parse_from(argv).global
+    }
+
+    #[test]
+    fn policy_is_the_flag_else_the_deployed_bundle_else_the_default() {
+        let dir = tempfile::tempdir().unwrap();
+        let data = dir.path().join("data");
+        let g = global(&["--store".as_ref(), data.as_os_str()]);
+        // No store yet: the shipped default, and no store is created as a side effect.
+        assert_eq!(g.policy_dir(), PathBuf::from(DEFAULT_POLICY));
+        assert!(!data.join(sadp_sessions::STORE_FILE).exists());
+        let store = sadp_sessions::Store::open(&data).unwrap();
+        assert_eq!(
+            g.policy_dir(),
+            PathBuf::from(DEFAULT_POLICY),
+            "none deployed"
+        );
+        let bundle = dir.path().join("b1");
+        std::fs::create_dir_all(&bundle).unwrap();
+        std::fs::write(bundle.join("policy.json"), b"{}").unwrap();
+        store
+            .register_bundle("b1", &bundle, &serde_json::json!({}))
+            .unwrap();
+        store.deploy_bundle("b1").unwrap();
+        assert_eq!(g.policy_dir(), bundle.canonicalize().unwrap());
+        let explicit = global(&[
+            "--store".as_ref(),
+            data.as_os_str(),
+            "--policy".as_ref(),
+            "elsewhere".as_ref(),
+        ]);
+        assert_eq!(explicit.policy_dir(), PathBuf::from("elsewhere"));
     }
 }

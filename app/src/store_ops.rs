@@ -126,7 +126,16 @@ impl StoreOps {
                  (see docs/OPERATOR.md); the queue shows its progress when you return here"
             ),
             IoCmd::Deploy(id) => {
-                let b = self.store()?.deploy_bundle(&id)?;
+                let store = self.store()?;
+                let b = store.deploy_bundle(&id)?;
+                // The queue entries this bundle was trained on are now deployed with it.
+                let trained: Vec<_> = store
+                    .queue_entries(Some(QueueState::Trained))?
+                    .into_iter()
+                    .filter(|q| q.bundle.as_deref() == Some(id.as_str()))
+                    .map(|q| q.id)
+                    .collect();
+                store.advance_queue_entries(&trained, QueueState::Deployed, None)?;
                 let (rows, bundles) = self.queue()?;
                 progress(Action::QueueListed(rows, bundles));
                 Ok(Action::Notice(format!(

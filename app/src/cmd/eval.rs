@@ -62,6 +62,10 @@ pub(crate) struct EvalArgs {
     /// Folder for the Markdown report.
     #[arg(long, value_name = "DIR", default_value = "reports/eval")]
     pub(crate) out: PathBuf,
+    /// Also write the results as JSON to this file (bundle, switching, per-task per-seed
+    /// successes, mean and std), for scripts such as scripts/experiments.py.
+    #[arg(long, value_name = "FILE")]
+    pub(crate) json: Option<PathBuf>,
 }
 
 /// What judges a rollout: the simulator's task-success predicate and, for oracle switching, its
@@ -128,7 +132,7 @@ impl Judge for SharedSim {
 }
 
 pub(crate) fn run(global: &GlobalArgs, args: EvalArgs) -> Result<()> {
-    let policy_dir = args.policy.clone().unwrap_or_else(|| global.policy.clone());
+    let policy_dir = args.policy.clone().unwrap_or_else(|| global.policy_dir());
     let robot_kind = args.robot.clone().unwrap_or_else(|| global.robot.clone());
     if args.episodes == 0 || args.seeds.is_empty() {
         bail!("--episodes and --seeds must not be empty");
@@ -145,6 +149,7 @@ pub(crate) fn run(global: &GlobalArgs, args: EvalArgs) -> Result<()> {
     let kind = robot.kind().to_owned();
     let runner = crate::policy_runner::load(&policy_dir, &kind)?;
     let describe = runner.describe();
+    let policy_ref = runner.policy_ref();
     let ticker = Ticker::Stepped {
         clock: Arc::new(SteppedClock::new(0.0)),
         dt: 0.1,
@@ -198,11 +203,14 @@ pub(crate) fn run(global: &GlobalArgs, args: EvalArgs) -> Result<()> {
                             return Err(err);
                         }
                         refused += 1;
-                        bar.println(format!(
-                            "{} seed {seed} episode {e}: ended as a failure at step {}: {err:#}",
-                            task.name(),
-                            rollout.step_count()
-                        ));
+                        // `println` on a hidden bar (stderr not a terminal) prints nothing.
+                        bar.suspend(|| {
+                            eprintln!(
+                                "{} seed {seed} episode {e}: ended as a failure at step {}: {err:#}",
+                                task.name(),
+                                rollout.step_count()
+                            )
+                        });
                         break;
                     }
                 }
@@ -240,7 +248,73 @@ pub(crate) fn run(global: &GlobalArgs, args: EvalArgs) -> Result<()> {
     std::fs::write(&path, eval_report(&prov, &args.model, &results))
         .with_context(|| format!("writing {}", path.display()))?;
     println!("report: {}", path.display());
+    if let Some(json) = &args.json {
+        let value = results_json(
+            &args,
+            &robot_kind,
+            &policy_dir,
+            &policy_ref,
+            &describe,
+            refused,
+            &results,
+        );
+        write_json(json, &value)?;
+        println!("json: {}", json.display());
+    }
     Ok(())
+}
+
+/// The evaluation as JSON (`--json`).
+fn results_json(
+    args: &EvalArgs,
+    robot: &str,
+    policy_dir: &std::path::Path,
+    policy: &sadp_core::PolicyRef,
+    describe: &str,
+    refused: u32,
+    results: &[TaskSuccess],
+) -> serde_json::Value {
+    let tasks: Vec<serde_json::Value> = results
+        .iter()
+        .map(|t| {
+            let (mean, std) = t.mean_std();
+            serde_json::json!({
+                "task": t.task,
+                "seeds": t.seeds.iter().map(|s| serde_json::json!({
+                    "seed": s.seed,
+                    "successes": s.successes,
+                    "episodes": s.episodes,
+                    "rate": s.rate(),
+                })).collect::<Vec<_>>(),
+                "mean": mean,
+                "std": std,
+            })
+        })
+        .collect();
+    serde_json::json!({
+        "model": args.model,
+        "policy": policy_dir.display().to_string(),
+        "bundle_id": policy.id,
+        "bundle_hash": policy.hash,
+        "bundle": describe,
+        "switch": format!("{:?}", args.switch).to_lowercase(),
+        "episodes": args.episodes,
+        "seeds": args.seeds,
+        "max_steps": args.max_steps,
+        "robot": robot,
+        "refused": refused,
+        "scene_seed": "seed * 100000 + episode",
+        "tasks": tasks,
+    })
+}
+
+/// Writes `value` (pretty) to `path`, creating its folder.
+pub(crate) fn write_json(path: &std::path::Path, value: &serde_json::Value) -> Result<()> {
+    if let Some(dir) = path.parent().filter(|d| !d.as_os_str().is_empty()) {
+        std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
+    }
+    let text = serde_json::to_string_pretty(value).context("encoding the JSON results")?;
+    std::fs::write(path, text + "\n").with_context(|| format!("writing {}", path.display()))
 }
 
 #[cfg(test)]
@@ -283,6 +357,52 @@ mod tests {
         assert_eq!((e.episodes, e.seeds.clone()), (20, vec![0, 1, 2]));
         assert_eq!(e.switch, SwitchArg::Oracle);
         assert_eq!(e.max_steps, 150);
+    }
+
+    #[test]
+    fn json_results_hold_every_seed_and_the_bundle() {
+        let (_, e) = parse(&["--task", "open_drawer", "--seeds", "0,1", "--episodes", "4"]);
+        let results = vec![TaskSuccess {
+            task: "open_drawer".into(),
+            seeds: vec![
+                SeedSuccess {
+                    seed: 0,
+                    successes: 3,
+                    episodes: 4,
+                },
+                SeedSuccess {
+                    seed: 1,
+                    successes: 1,
+                    episodes: 4,
+                },
+            ],
+        }];
+        let policy = sadp_core::PolicyRef {
+            id: "b".into(),
+            hash: "abc".into(),
+        };
+        let v = results_json(
+            &e,
+            "sim",
+            std::path::Path::new("x/b"),
+            &policy,
+            "b (sadp, tau 0.20)",
+            2,
+            &results,
+        );
+        assert_eq!(v["bundle_hash"], "abc");
+        assert_eq!(v["switch"], "predicted");
+        assert_eq!(v["refused"], 2);
+        let t = &v["tasks"][0];
+        assert_eq!(t["seeds"][0]["rate"], 75.0);
+        assert_eq!(t["seeds"][1]["successes"], 1);
+        assert_eq!(t["mean"], 50.0);
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("sub/eval.json");
+        write_json(&path, &v).unwrap();
+        let back: serde_json::Value =
+            serde_json::from_str(&std::fs::read_to_string(&path).unwrap()).unwrap();
+        assert_eq!(back, v);
     }
 
     #[test]

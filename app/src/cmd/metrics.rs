@@ -44,6 +44,10 @@ pub(crate) struct MetricsArgs {
     /// Score timelines to draw (the first N episodes).
     #[arg(long, default_value_t = 4)]
     pub(crate) timelines: usize,
+    /// Also write the results as JSON to this file: per task the Table III row at `--tau` and
+    /// the tau sweep (for scripts such as scripts/experiments.py).
+    #[arg(long, value_name = "FILE")]
+    pub(crate) json: Option<PathBuf>,
 }
 
 /// One held-out episode as read.
@@ -190,7 +194,52 @@ pub(crate) fn run(global: &GlobalArgs, args: MetricsArgs) -> Result<()> {
     for (_, f) in &figures {
         println!("figure: {}", args.out.join(f).display());
     }
+    if let Some(path) = &args.json {
+        let tasks: serde_json::Map<String, serde_json::Value> = rows
+            .iter()
+            .map(|(task, m)| {
+                let sweep = series
+                    .iter()
+                    .find(|s| s.label == *task)
+                    .map(|s| s.points.iter().map(metrics_json).collect::<Vec<_>>())
+                    .unwrap_or_default();
+                let mut row = metrics_json(m);
+                row["sweep"] = serde_json::Value::from(sweep);
+                (task.clone(), row)
+            })
+            .collect();
+        let value = serde_json::json!({
+            "tau": args.tau,
+            "bundle": bundle,
+            "predict": args.predict.as_ref().map(|p| p.display().to_string()),
+            "dataset": dataset,
+            "seeds": prov.seeds,
+            "notes": prov.notes,
+            "tasks": tasks,
+        });
+        crate::cmd::eval::write_json(path, &value)?;
+        println!("json: {}", path.display());
+    }
     Ok(())
+}
+
+/// One Table III row as JSON (rates in percent, as in the table).
+fn metrics_json(m: &ContinuationMetrics) -> serde_json::Value {
+    serde_json::json!({
+        "tau": m.tau,
+        "balanced_accuracy": 100.0 * m.balanced_accuracy,
+        "precision": 100.0 * m.precision,
+        "recall": 100.0 * m.recall,
+        "f1": 100.0 * m.f1,
+        "exact": 100.0 * m.exact,
+        "early": 100.0 * m.early,
+        "missed": 100.0 * m.missed,
+        "near_threshold": 100.0 * m.near_threshold,
+        "episodes": m.episodes,
+        "frames": m.frames,
+        "confusion": {"tp": m.confusion.tp, "fp": m.confusion.fp, "fn": m.confusion.fn_, "tn": m.confusion.tn},
+        "segments": {"exact": m.timing.exact, "early": m.timing.early, "missed": m.timing.missed},
+    })
 }
 
 fn short(hash: &str) -> &str {
@@ -434,6 +483,7 @@ mod tests {
             out: out.to_path_buf(),
             predict: None,
             timelines: 1,
+            json: Some(out.join("metrics.json")),
         }
     }
 
@@ -466,6 +516,23 @@ mod tests {
             assert!(bytes.starts_with(b"\x89PNG"), "{png}");
         }
         assert!(!out.join("timeline_ep-b.png").exists());
+        let json: serde_json::Value =
+            serde_json::from_str(&std::fs::read_to_string(out.join("metrics.json")).unwrap())
+                .unwrap();
+        let row = &json["tasks"]["put_rubbish_in_bin"];
+        assert_eq!(row["episodes"], 2);
+        assert!(
+            (row["recall"].as_f64().unwrap() - 75.0).abs() < 1e-9,
+            "{row}"
+        );
+        assert!(
+            (row["missed"].as_f64().unwrap() - 25.0).abs() < 1e-9,
+            "{row}"
+        );
+        let sweep = row["sweep"].as_array().unwrap();
+        assert_eq!(sweep.len(), 99);
+        assert!((sweep[19]["tau"].as_f64().unwrap() - 0.2).abs() < 1e-6);
+        assert_eq!(sweep[19]["f1"], row["f1"], "the sweep at 0.2 is the row");
     }
 
     #[test]

@@ -114,7 +114,7 @@ fn build(global: &GlobalArgs, headless: bool) -> Result<Built> {
     };
     let settings = Settings {
         data_dir,
-        policy_dir: global.policy.clone(),
+        policy_dir: global.policy_dir(),
         seed: global.seed,
         paced: !headless,
         max_steps: global.max_steps,
