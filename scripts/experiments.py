@@ -15,8 +15,8 @@ PNGs under docs/figures/; every cell names the runs it comes from, and every run
 protocol that has no result yet is listed as missing.
 
 The protocol (defaults below, override with `--config FILE.toml`): on the six paper tasks,
-success rates over `episodes` episodes for each training seed (scene seed = the training seed
-unless `eval_seeds` is set) for task_only, sadp, no_sg_action, sg_index (predicted switching),
+success rates over `episodes` episodes for each training seed (on scenes none of the
+demonstrations used) for task_only, sadp, no_sg_action, sg_index (predicted switching),
 sg_action_only and sadp with oracle switching; continuation metrics and the tau sweep on
 `heldout_demos` held-out demonstrations per task (generator seeds from `heldout_seed`, disjoint
 from the training demonstrations' 0..29); the lambda_max sensitivity on MeatOffGrill. Work runs
@@ -56,9 +56,12 @@ DEFAULTS: dict = {
     "tasks": PAPER_TASKS,
     # Tasks of the training set when the runner generates it (the shipped policy's nine scenes).
     "train_tasks": ALL_TASKS,
-    # Training seeds; each model is evaluated on scene seed = its training seed unless eval_seeds.
+    # Training seeds. The model of training seed s is evaluated with `sadp-tui eval --seeds
+    # s + eval_seed_offset` (episode e runs scene seed that·100000 + e, disjoint from the
+    # demonstrations' generator seeds 0…29 and 1000…1029), or with every one of eval_seeds.
     "seeds": [0, 1, 2],
     "eval_seeds": [],
+    "eval_seed_offset": 1,
     "episodes": 20,
     "max_steps": 150,
     "tau": 0.2,
@@ -189,7 +192,7 @@ class Unit:
             lam = f" lambda_max {lam_name(p['lambda_max'])}" if p.get("lambda_max") is not None else ""
             return f"train {p['variant']} seed {self.seed}{lam}"
         if self.kind == "eval":
-            return f"eval {p['row']} (seed {self.seed}, scene seed {p['eval_seed']}) on {p['task']}, {p['episodes']} episodes"
+            return f"eval {p['row']} (seed {self.seed}, eval seed {p['eval_seed']}) on {p['task']}, {p['episodes']} episodes"
         if self.kind == "metrics":
             return f"continuation metrics + tau sweep of {p['variant']} seed {self.seed}"
         return f"data: {p['what']}"
@@ -215,7 +218,7 @@ def plan_units(cfg: dict) -> list[Unit]:
              params={"what": f"{cfg['heldout_demos']} held-out demonstrations per task (seeds from {cfg['heldout_seed']})",
                      "name": "heldout"}))
     for seed in cfg["seeds"]:
-        eval_seeds = cfg["eval_seeds"] or [seed]
+        eval_seeds = cfg["eval_seeds"] or [seed + cfg["eval_seed_offset"]]
         for phase, names in enumerate(PHASES):
             for name in names:
                 if name == "lambda":
@@ -308,8 +311,8 @@ class Runner:
             ROOT / ".venv/lib/python3.11/site-packages/onnxruntime/capi/libonnxruntime.so.1.31.1"))
         self.env.setdefault("HF_HUB_OFFLINE", "1")
         self.env.setdefault("TRANSFORMERS_OFFLINE", "1")
-        self.env.pop("SADP_POLICY", None)
-        self.env.pop("SADP_STORE", None)
+        for var in ("SADP_POLICY", "SADP_STORE", "SADP_ROBOT"):
+            self.env.pop(var, None)
 
     # paths
     def result_path(self, uid: str) -> Path:
@@ -731,8 +734,9 @@ def render(runner: Runner, cfg: dict, results_md: Path, figures: Path) -> None:
       "**Paper** numbers are copied from Hu & Horii (sadp-paper.tex, Tables I, III, IV, V). "
       "A cell `mean ± std (R…)` names the runs it averages (listed under *Runs*); with one run there is no std. "
       f"Protocol: {cfg['episodes']} episodes per run, step limit {cfg['max_steps']}, training seeds "
-      f"{cfg['seeds']}, scene seeds {'= training seed' if not cfg['eval_seeds'] else cfg['eval_seeds']} "
-      "(episode e of scene seed s uses scene seed s·100000+e).")
+      f"{cfg['seeds']}, evaluation seeds "
+      f"{'= training seed + ' + str(cfg['eval_seed_offset']) if not cfg['eval_seeds'] else cfg['eval_seeds']} "
+      "(episode e of evaluation seed s runs scene seed s·100000+e, none of them a demonstration's scene).")
     w("")
 
     # Table I
@@ -938,7 +942,7 @@ def render(runner: Runner, cfg: dict, results_md: Path, figures: Path) -> None:
         groups: dict[str, list[str]] = {}
         for u in missing:
             if u.kind == "eval":
-                key = f"eval {u.params['row']} seed {u.seed} (scene seed {u.params['eval_seed']})"
+                key = f"eval {u.params['row']} seed {u.seed} (eval seed {u.params['eval_seed']})"
                 groups.setdefault(key, []).append(u.params["task"])
             else:
                 groups.setdefault(u.describe(), [])

@@ -65,11 +65,11 @@ def test_tiny_protocol_runs_resumes_and_renders(tmp_path):
     names = sorted(p.stem for p in res.glob("*.json"))
     assert names == sorted([
         "data-train", "data-heldout", "train-sadp-s0", "train-sadp-s0-lam0.5-main",
-        "eval-sadp-s0-e0-open_drawer-n2", "metrics-sadp-s0-n2",
-        "eval-lambda0.1-main-s0-e0-open_drawer-n2", "eval-lambda0.5-main-s0-e0-open_drawer-n2",
+        "eval-sadp-s0-e1-open_drawer-n2", "metrics-sadp-s0-n2",
+        "eval-lambda0.1-main-s0-e1-open_drawer-n2", "eval-lambda0.5-main-s0-e1-open_drawer-n2",
     ]), names
 
-    ev = json.loads((res / "eval-sadp-s0-e0-open_drawer-n2.json").read_text())
+    ev = json.loads((res / "eval-sadp-s0-e1-open_drawer-n2.json").read_text())
     assert ev["eval"]["switch"] == "predicted"
     seed = ev["eval"]["tasks"][0]["seeds"][0]
     assert seed["episodes"] == 2 and 0 <= seed["successes"] <= 2
@@ -81,7 +81,7 @@ def test_tiny_protocol_runs_resumes_and_renders(tmp_path):
     assert train["provenance"]["dataset_manifest_sha256"] == data["manifest_sha256"]
     lam = json.loads((res / "train-sadp-s0-lam0.5-main.json").read_text())
     assert lam["provenance"]["lambda_max"] == 0.5
-    lam01 = json.loads((res / "eval-lambda0.1-main-s0-e0-open_drawer-n2.json").read_text())
+    lam01 = json.loads((res / "eval-lambda0.1-main-s0-e1-open_drawer-n2.json").read_text())
     assert lam01["eval"]["policy"] == str(bundle), "lambda 0.1 on the main set is the sadp model"
     met = json.loads((res / "metrics-sadp-s0-n2.json").read_text())
     row = met["metrics"]["tasks"]["open_drawer"]
@@ -96,7 +96,7 @@ def test_tiny_protocol_runs_resumes_and_renders(tmp_path):
     assert f"{seed['rate']:.1f} (R" in sadp_row, sadp_row
     assert "| **Ours (sim)** | task_only (TARAD-like) | missing |" in md
     assert "- train task_only seed 0" in md and "- train sadp seed 1" in md, "missing runs listed"
-    assert "eval-sadp-s0-e0-open_drawer-n2" in md, "the run list names the unit"
+    assert "eval-sadp-s0-e1-open_drawer-n2" in md, "the run list names the unit"
     for png in ["success_rates.png", "tau_sweep.png", "lambda_sensitivity.png"]:
         assert (tmp_path / "figures" / png).read_bytes().startswith(b"\x89PNG"), png
 
