@@ -502,3 +502,69 @@ fn realsense_sidecar_streams_and_is_restarted_when_it_dies() {
     assert!(err.contains("gave up after 1 restarts"), "{err}");
     assert_eq!(cam.restarts(), 1);
 }
+
+#[test]
+fn ur5e_points_variable_names_camera_sources() {
+    use crate::ur5e::{PointsFrom, Ur5eConfig};
+    let points = |v: &'static str| {
+        Ur5eConfig::from_vars(move |k| (k == "SADP_UR_POINTS").then(|| v.to_string())).map(|r| r.2)
+    };
+    assert_eq!(
+        points("replay:/data/seq.mcap").unwrap(),
+        PointsFrom::Camera("replay:/data/seq.mcap".into())
+    );
+    assert_eq!(
+        points("realsense").unwrap(),
+        PointsFrom::Camera("realsense".into())
+    );
+    assert_eq!(
+        points("realsense:843112071234").unwrap(),
+        PointsFrom::Camera("realsense:843112071234".into())
+    );
+    let err = points("camera").unwrap_err().to_string();
+    assert!(
+        err.contains("SADP_UR_POINTS=\"camera\"") && err.contains("replay:FILE"),
+        "{err}"
+    );
+}
+
+#[test]
+fn source_from_env_replays_a_file_with_headless_picks() {
+    let (_dir, path, _robot) = record(TaskId::PutRubbishInBin, 0, 2, (320, 240));
+    let spec = format!("replay:{}", path.display());
+    let vars = |pick: &'static str| {
+        move |k: &str| match k {
+            "SADP_UR_PICK" => Some(pick.to_string()),
+            "SADP_PERCEPTION_MAX_AGE" => Some("0.25".to_string()),
+            _ => None,
+        }
+    };
+    let mut source = source_from_env(&spec, vars("rubbish=0, bin=1")).unwrap();
+    let handle = active_handle().unwrap();
+    assert_eq!(handle.picked(), ["bin", "rubbish"]);
+    let names = ["rubbish".to_string(), "bin".to_string()];
+    let pts = source.target_points(&names).unwrap();
+    let view = handle.view().unwrap();
+    assert_eq!((view.selected["rubbish"], view.selected["bin"]), (0, 1));
+    let picked: Vec<[f32; 3]> = [0, 1]
+        .iter()
+        .flat_map(|&i| view.cluster_points[i].clone())
+        .collect();
+    assert!(pts.len() == 512 && pts.iter().all(|p| picked.contains(p)));
+    // Looped replay: more observations than recorded frames keep working.
+    for _ in 0..3 {
+        assert!(source.target_points(&names).is_ok());
+    }
+    let err = source_from_env(&spec, vars("rubbish=9"))
+        .unwrap_err()
+        .to_string();
+    assert!(err.contains("no cluster #9 for \"rubbish\""), "{err}");
+    let err = source_from_env("replay:/nonexistent/seq.mcap", vars(""))
+        .unwrap_err()
+        .to_string();
+    assert!(err.contains("/nonexistent/seq.mcap"), "{err}");
+    let err = source_from_env("realsense", |_| None)
+        .unwrap_err()
+        .to_string();
+    assert!(err.contains("SADP_CAMERA_CALIBRATION"), "{err}");
+}

@@ -152,18 +152,22 @@ impl Default for Ur5eConfig {
 }
 
 /// Where `connect_from_env` takes target points from.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[derive(Debug, Clone, PartialEq, Eq)]
 pub enum PointsFrom {
     /// No perception configured: observations carry no target points.
     None,
     /// `sadp-ursim`'s embedded scene, over its control channel (port base + 6).
     Ursim,
+    /// A camera through perception: `replay:FILE` or `realsense[:SERIAL]` (see
+    /// [`crate::perception::source_from_env`]).
+    Camera(String),
 }
 
 impl Ur5eConfig {
     /// The config `--robot ur5e` uses, from variables: `SADP_UR_HOST` (default 127.0.0.1),
     /// `SADP_UR_PORT_BASE` (default 29999: the controller's real ports), `SADP_UR_POINTS`
-    /// (`ursim` or `none`, default `none`). Errors name the variable and value.
+    /// (`ursim`, `replay:FILE`, `realsense[:SERIAL]` or `none`, default `none`). Errors name the
+    /// variable and value.
     pub fn from_vars(
         var: impl Fn(&str) -> Option<String>,
     ) -> Result<(Ur5eConfig, u16, PointsFrom), RobotError> {
@@ -187,7 +191,13 @@ impl Ur5eConfig {
         let points = match var("SADP_UR_POINTS").as_deref() {
             None | Some("none") => PointsFrom::None,
             Some("ursim") => PointsFrom::Ursim,
-            Some(other) => return Err(bad("SADP_UR_POINTS", other, "expected ursim or none")),
+            Some(spec) if crate::perception::is_camera_spec(spec) => {
+                PointsFrom::Camera(spec.to_owned())
+            }
+            Some(other) => {
+                let why = "expected ursim, replay:FILE, realsense[:SERIAL] or none";
+                return Err(bad("SADP_UR_POINTS", other, why));
+            }
         };
         Ok((cfg, base, points))
     }
@@ -199,12 +209,20 @@ pub fn connect_from_env() -> Result<Ur5eRobot, RobotError> {
     let (cfg, base, points) = Ur5eConfig::from_vars(|k| std::env::var(k).ok())?;
     let control = SocketAddr::new(cfg.host, base.saturating_add(6));
     let timeout = cfg.connect_timeout;
+    // A camera opens before the arm connects: no camera or a wrong calibration stops here.
+    let camera = match &points {
+        PointsFrom::Camera(spec) => Some(crate::perception::source_from_env(spec, |k| {
+            std::env::var(k).ok()
+        })?),
+        _ => None,
+    };
     let robot = Ur5eRobot::connect(cfg)?;
-    Ok(match points {
-        PointsFrom::None => robot,
-        PointsFrom::Ursim => {
+    Ok(match (points, camera) {
+        (_, Some(c)) => robot.with_target_points(Box::new(c)),
+        (PointsFrom::Ursim, None) => {
             robot.with_target_points(Box::new(RemoteScenePoints::new(control, timeout)))
         }
+        (_, None) => robot,
     })
 }
 
