@@ -16,6 +16,7 @@ mod replay;
 mod schemas;
 mod select;
 mod sequence;
+mod sim_record;
 mod target;
 
 pub use cloud::{PixelCloud, WorkspaceBox, depth_to_base_points};
@@ -28,6 +29,7 @@ pub use realsense::{RealSenseCamera, RealSenseConfig, default_python};
 pub use replay::{Playback, ReplayCamera};
 pub use select::{ClusterSummary, TargetSegmenter, TargetTracker};
 pub use sequence::{RecordedSequence, SequenceWriter, read_sequence};
+pub use sim_record::record_sim_sequence;
 pub use target::{
     CameraPose, CameraTargetPoints, PerceptionConfig, PerceptionHandle, PerceptionView,
     Segmentation, segment_frame,
