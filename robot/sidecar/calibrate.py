@@ -1,7 +1,8 @@
 #!/usr/bin/env python3
 """Eye-to-hand calibration sidecar for sadp-robot (robot/src/calibration/sidecar.rs runs it).
 
-OpenCV does the work: chessboard detection (findChessboardCorners + cornerSubPix), the board pose
+OpenCV does the work: chessboard detection (findChessboardCorners + cornerSubPix, else
+findChessboardCornersSB), the board pose
 in the camera frame (solvePnP, IPPE + Levenberg-Marquardt refinement) and the hand-eye solve
 (calibrateHandEye, Tsai-Lenz). The Rust side owns the board geometry and checks the result
 itself (AX = XB consistency), so this script only measures and solves.
@@ -61,10 +62,15 @@ def detect_one(gray, req, k):
     obj = np.asarray(req["object_points"], np.float64).reshape(-1, 3)
     flags = cv2.CALIB_CB_ADAPTIVE_THRESH | cv2.CALIB_CB_NORMALIZE_IMAGE
     found, corners = cv2.findChessboardCorners(gray, (cols, rows), flags=flags)
+    if found:
+        criteria = (cv2.TERM_CRITERIA_EPS + cv2.TERM_CRITERIA_MAX_ITER, 100, 1e-4)
+        corners = cv2.cornerSubPix(gray, corners, (5, 5), (-1, -1), criteria)
+    else:
+        # The sector-based detector copes with steeper views and low contrast; its corners come
+        # refined already.
+        found, corners = cv2.findChessboardCornersSB(gray, (cols, rows))
     if not found:
         return {"found": False, "reason": "no chessboard found"}
-    criteria = (cv2.TERM_CRITERIA_EPS + cv2.TERM_CRITERIA_MAX_ITER, 100, 1e-4)
-    corners = cv2.cornerSubPix(gray, corners, (5, 5), (-1, -1), criteria)
     grid = corners.reshape(rows, cols, 2)
     dist = np.zeros(5)
     dark = np.asarray(req["dark_probe"], float).reshape(1, 3)

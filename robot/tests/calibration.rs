@@ -9,7 +9,8 @@ use std::sync::OnceLock;
 
 use sadp_robot::calibration::{
     BoardCamera, CalibrationError, CalibrationSettings, Capture, Detection, MoveSettings, PosePlan,
-    Sample, Sidecar, SimBoardCamera, capture, detect, distance, plan_poses, rotation_angle, solve,
+    Progress, Sample, Sidecar, SimBoardCamera, capture, detect, distance, plan_poses,
+    rotation_angle, solve,
 };
 use sadp_robot::camera::{CameraFrame, Intrinsics, PinholeCamera};
 use sadp_robot::kinematics::{Transform, Ur5eKinematics};
@@ -77,8 +78,10 @@ fn shared_capture() -> &'static Capture {
             &mut cam,
             &poses,
             &MoveSettings::default(),
-            &mut |_| {
-                visited += 1;
+            &mut |p| {
+                if matches!(p, Progress::AtPose { .. }) {
+                    visited += 1;
+                }
                 Ok(())
             },
         )

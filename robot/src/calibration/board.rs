@@ -154,7 +154,8 @@ pub fn render_board(
     let eye = board_t_cam.translation;
     let (x0, x1, y0, y1) = screen_rect(camera, board, &cam_t_board);
     let light = normalise([0.3, 0.2, 1.0]);
-    let shade = 0.35 + 0.65 * dot(base_t_board.axis(2), light).abs();
+    // A calibration is done in good light: mostly ambient, a little of the scene's key light.
+    let shade = 0.8 + 0.2 * dot(base_t_board.axis(2), light).abs();
     let n = SUPERSAMPLE;
     for y in y0..y1 {
         for x in x0..x1 {

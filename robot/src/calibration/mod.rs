@@ -21,7 +21,7 @@ pub use procedure::{
 };
 pub use sidecar::{Detection, GrayImage, PYTHON_ENV, Sidecar, to_gray};
 pub use solve::{
-    Calibration, PoseResidual, Sample, distance, mean_transform, rotation_angle, solve,
+    Calibration, PoseResidual, Sample, distance, estimate, mean_transform, rotation_angle, solve,
 };
 
 use crate::perception::CameraExtrinsic;

@@ -118,8 +118,8 @@ pub struct MoveSettings {
 impl Default for MoveSettings {
     fn default() -> Self {
         Self {
-            tolerance_m: 5e-4,
-            tolerance_deg: 0.05,
+            tolerance_m: 1e-3,
+            tolerance_deg: 0.1,
             max_steps: 400,
         }
     }
@@ -129,10 +129,10 @@ impl Default for MoveSettings {
 #[derive(Debug, Clone, PartialEq)]
 #[non_exhaustive]
 pub enum Progress {
+    /// The arm is about to move to pose `index` (of `total`).
+    Moving { index: usize, total: usize },
     /// The arm reached pose `index` (of `total`) and the image is about to be taken.
     AtPose { index: usize, total: usize },
-    /// All images are taken; the board is being detected in them.
-    Detecting { images: usize },
 }
 
 /// The images and robot poses of a run, before detection.
@@ -159,6 +159,10 @@ pub fn capture(
     let mut images = Vec::with_capacity(poses.len());
     let mut intrinsics = None;
     for (index, target) in poses.iter().enumerate() {
+        on_progress(Progress::Moving {
+            index,
+            total: poses.len(),
+        })?;
         let (reached, t) = move_to(robot, target, settings)?;
         on_progress(Progress::AtPose {
             index,
@@ -202,6 +206,11 @@ pub fn detect(
         .collect())
 }
 
+/// The TCP counts as still when it moves less than this between two control steps (m, rad): above
+/// a real arm's encoder noise, far below the calibration's tolerance.
+const STILL_M: f64 = 5e-5;
+const STILL_RAD: f64 = 1e-4;
+
 /// Applies the target until the measured TCP is within tolerance and still; returns the
 /// measured TCP pose and the robot's time.
 fn move_to(
@@ -222,7 +231,8 @@ fn move_to(
         let close = distance(tcp.translation, target.translation) < settings.tolerance_m
             && rotation_angle(&tcp, target).to_degrees() < settings.tolerance_deg;
         let still = last.is_some_and(|l| {
-            distance(l.translation, tcp.translation) < 1e-5 && rotation_angle(&l, &tcp) < 1e-5
+            distance(l.translation, tcp.translation) < STILL_M
+                && rotation_angle(&l, &tcp) < STILL_RAD
         });
         if close && still {
             return Ok((tcp, obs.t));

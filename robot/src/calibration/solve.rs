@@ -46,10 +46,22 @@ pub struct Calibration {
     pub total: usize,
 }
 
-/// Solves `base_T_camera` from `samples`. Refuses, with a one-line error, fewer usable poses than
-/// `settings.min_poses` (naming how many detected the board) and a residual above the limits
-/// (naming it).
+/// Solves `base_T_camera` from `samples` and accepts it only within the limits: [`estimate`] then
+/// [`Calibration::check_limits`].
 pub fn solve(
+    sidecar: &Sidecar,
+    samples: &[Sample],
+    settings: &CalibrationSettings,
+) -> Result<Calibration, CalibrationError> {
+    let calib = estimate(sidecar, samples, settings)?;
+    calib.check_limits(settings)?;
+    Ok(calib)
+}
+
+/// Solves `base_T_camera` (Tsai–Lenz) from the samples that detected the board and computes the
+/// residuals, without judging them. Refuses, with a one-line error naming how many detected the
+/// board, fewer usable poses than `settings.min_poses`.
+pub fn estimate(
     sidecar: &Sidecar,
     samples: &[Sample],
     settings: &CalibrationSettings,
@@ -76,19 +88,7 @@ pub fn solve(
     let grippers: Vec<Transform> = used.iter().map(|u| u.1).collect();
     let boards: Vec<Transform> = used.iter().map(|u| u.2).collect();
     let base_t_camera = sidecar.solve_tsai(&grippers, &boards)?;
-    let calib = check(base_t_camera, &used, samples.len());
-    if calib.residual_mm > settings.max_residual_mm
-        || calib.residual_deg > settings.max_residual_deg
-    {
-        return Err(CalibrationError::ResidualTooLarge {
-            mm: calib.residual_mm,
-            deg: calib.residual_deg,
-            max_mm: settings.max_residual_mm,
-            max_deg: settings.max_residual_deg,
-            worst_pose: calib.worst_pose(),
-        });
-    }
-    Ok(calib)
+    Ok(check(base_t_camera, &used, samples.len()))
 }
 
 /// The AX = XB consistency of `base_t_camera` over `(pose index, base_T_gripper,
@@ -127,6 +127,24 @@ fn check(
 }
 
 impl Calibration {
+    /// Refuses (one line naming the residual) an RMS residual above the settings' limits.
+    pub fn check_limits(&self, settings: &CalibrationSettings) -> Result<(), CalibrationError> {
+        if self.residual_mm > settings.max_residual_mm
+            || self.residual_deg > settings.max_residual_deg
+            || !self.residual_mm.is_finite()
+            || !self.residual_deg.is_finite()
+        {
+            return Err(CalibrationError::ResidualTooLarge {
+                mm: self.residual_mm,
+                deg: self.residual_deg,
+                max_mm: settings.max_residual_mm,
+                max_deg: settings.max_residual_deg,
+                worst_pose: self.worst_pose(),
+            });
+        }
+        Ok(())
+    }
+
     /// The pose with the largest translation residual, if any.
     pub fn worst_pose(&self) -> Option<usize> {
         self.poses
