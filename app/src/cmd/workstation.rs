@@ -108,7 +108,10 @@ fn build(global: &GlobalArgs, headless: bool) -> Result<Built> {
     let planner: Arc<dyn Planner> = match global.planner.as_str() {
         "builtin" => Arc::new(sadp_planner::BuiltinPlanner::new()),
         "llm" => {
-            bail!("--planner llm: the LLM planner is not in this build yet; use --planner builtin")
+            let file = sadp_planner::LlmConfig::default_file();
+            let config = sadp_planner::LlmConfig::load(file.as_deref())
+                .context("--planner llm: the LLM endpoint configuration")?;
+            Arc::new(sadp_planner::LlmPlanner::new(config).context("--planner llm")?)
         }
         other => bail!("--planner {other:?}: expected builtin or llm"),
     };
