@@ -7,7 +7,7 @@ SHELL := /bin/bash
 VENV := .venv
 PY := $(VENV)/bin/python
 STAMPS := .venv/.stamps
-APT_PACKAGES := pkg-config libudev-dev tmux
+APT_PACKAGES := pkg-config libudev-dev tmux libusb-1.0-0
 ORT_DYLIB_PATH ?= $(CURDIR)/$(VENV)/lib/python3.11/site-packages/onnxruntime/capi/libonnxruntime.so.1.31.1
 export ORT_DYLIB_PATH
 export PATH := $(CURDIR)/$(VENV)/bin:$(PATH)
