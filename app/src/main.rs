@@ -56,6 +56,9 @@ enum Command {
     Review(cmd::review::ReviewArgs),
     /// Train a policy bundle on an exported training set with sadp-train and register it.
     Train(cmd::train::TrainArgs),
+    /// Eye-to-hand camera calibration: the arm shows a chessboard, Tsai–Lenz solves, the
+    /// extrinsic is saved (paper §IV-A1).
+    Calibrate(cmd::calibrate::CalibrateArgs),
 }
 
 fn main() {
@@ -67,6 +70,7 @@ fn main() {
         Some(Command::Export(args)) => cmd::export::run(&cli.global, args),
         Some(Command::Train(args)) => cmd::train::run(&cli.global, args),
         Some(Command::Review(args)) => cmd::review::run(&cli.global, args),
+        Some(Command::Calibrate(args)) => cmd::calibrate::run(&cli.global, args),
         None => cmd::workstation::run(&cli.global),
     };
     if let Err(err) = result {

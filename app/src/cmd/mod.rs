@@ -1,5 +1,6 @@
 //! One file per subcommand; each exposes `XArgs` (clap) and `run(&GlobalArgs, XArgs)`.
 
+pub(crate) mod calibrate;
 pub(crate) mod eval;
 pub(crate) mod export;
 pub(crate) mod generate;

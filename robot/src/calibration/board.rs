@@ -2,6 +2,9 @@
 //! detector measures) and its rendering by the simulator's pinhole camera (a textured plane,
 //! supersampled so the corner edges are anti-aliased as a real lens blurs them).
 
+// Index loops over parallel RGB channel arrays read clearer here.
+#![allow(clippy::needless_range_loop)]
+
 use crate::camera::{CameraFrame, PinholeCamera};
 use crate::kinematics::Transform;
 
@@ -50,7 +53,7 @@ impl Board {
                 self.cols, self.rows
             ));
         }
-        if (self.cols + self.rows) % 2 == 0 {
+        if (self.cols + self.rows).is_multiple_of(2) {
             return Err(format!(
                 "board {} × {} inner corners: one count must be odd and the other even",
                 self.cols, self.rows

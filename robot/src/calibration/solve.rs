@@ -3,6 +3,9 @@
 //! gripper, so `gripper_T_board_i = base_T_gripper_i⁻¹ · base_T_camera · camera_T_board_i` must be
 //! the same for every pose (AX = XB); its spread is the residual, per pose and as an RMS.
 
+// Index loops over parallel quaternion / xyz arrays read clearer here.
+#![allow(clippy::needless_range_loop)]
+
 use super::sidecar::{Detection, Sidecar};
 use super::{CalibrationError, CalibrationSettings};
 use crate::kinematics::{Transform, matrix_to_quaternion, quaternion_to_matrix};
