@@ -4,6 +4,9 @@
 //! pose. Also: refusals (board hidden, noisy detections), a file from another camera serial, and
 //! a sidecar whose Python or OpenCV is missing.
 
+// Test helpers outside #[test] functions unwrap too: a failure there is a failed test.
+#![allow(clippy::unwrap_used)]
+
 use std::path::PathBuf;
 use std::sync::OnceLock;
 
