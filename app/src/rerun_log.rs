@@ -4,7 +4,8 @@
 //! (LineStrips3D of the TCP path), `world/objects/<name>` (reserved for object poses when the
 //! robot reports them), `world/target_points` (Points3D), `world/camera` (Pinhole + Image),
 //! `scores/continuation` and `scores/tau` (Scalars), `subgoal` (StateChange phase bands + TextLog),
-//! `events` (TextLog). Timelines: `step` (sequence) and `sim_time` (seconds of the injected clock).
+//! `events` (TextLog), `world/perception/*` (camera image, clusters, selected target; real camera
+//! or replay only). Timelines: `step` (sequence) and `sim_time` (seconds of the injected clock).
 
 use std::path::PathBuf;
 
@@ -198,6 +199,104 @@ impl RerunLog {
             return Ok(());
         };
         rec.log("events", &rerun::TextLog::new(text.to_owned()))?;
+        Ok(())
+    }
+
+    /// Logs the operator's perception view (real camera or replay): the camera pose, pinhole and
+    /// image at `world/perception/camera`, every cluster's pixel box (labelled with its index, and
+    /// the object picked for it) at `world/perception/camera/clusters`, the clusters' points
+    /// at `world/perception/clusters` (one colour per cluster) and the target points handed to
+    /// the policy at `world/perception/target`.
+    pub(crate) fn log_perception(
+        &self,
+        step: u32,
+        t: f64,
+        view: &sadp_robot::perception::PerceptionView,
+    ) -> Result<()> {
+        let Some(rec) = self.at(step, t) else {
+            return Ok(());
+        };
+        let r = view.base_t_camera.rotation;
+        let columns = [0, 1, 2].map(|j| [r[0][j] as f32, r[1][j] as f32, r[2][j] as f32]);
+        rec.log(
+            "world/perception/camera",
+            &rerun::Transform3D::from_translation_mat3x3(
+                view.base_t_camera.translation.map(|v| v as f32),
+                columns,
+            ),
+        )?;
+        let k = view.intrinsics;
+        rec.log(
+            "world/perception/camera",
+            &rerun::Pinhole::from_focal_length_and_resolution(
+                [k.fx as f32, k.fy as f32],
+                [k.width as f32, k.height as f32],
+            )
+            .with_principal_point([k.cx as f32, k.cy as f32]),
+        )?;
+        rec.log(
+            "world/perception/camera",
+            &rerun::Image::from_rgb24(view.rgb.data.clone(), [view.rgb.width, view.rgb.height]),
+        )?;
+        let picked = |i: usize| -> Vec<&str> {
+            let names = view.selected.iter().filter(|(_, c)| **c == i);
+            names.map(|(o, _)| o.as_str()).collect()
+        };
+        let labels: Vec<String> = view
+            .clusters
+            .iter()
+            .map(|c| match picked(c.index).as_slice() {
+                [] => format!("#{}", c.index),
+                objects => format!("#{} {}", c.index, objects.join(", ")),
+            })
+            .collect();
+        let colour = |i: usize| {
+            const PALETTE: [[u8; 3]; 6] = [
+                [80, 160, 255],
+                [255, 170, 60],
+                [120, 220, 120],
+                [230, 90, 200],
+                [240, 230, 80],
+                [90, 220, 220],
+            ];
+            let [r, g, b] = PALETTE[i % PALETTE.len()];
+            rerun::Color::from_rgb(r, g, b)
+        };
+        rec.log(
+            "world/perception/camera/clusters",
+            &rerun::Boxes2D::from_mins_and_sizes(
+                view.clusters
+                    .iter()
+                    .map(|c| [c.pixel_box[0] as f32, c.pixel_box[1] as f32]),
+                view.clusters.iter().map(|c| {
+                    let b = c.pixel_box;
+                    [
+                        b[2].saturating_sub(b[0]) as f32,
+                        b[3].saturating_sub(b[1]) as f32,
+                    ]
+                }),
+            )
+            .with_labels(labels)
+            .with_colors((0..view.clusters.len()).map(colour)),
+        )?;
+        let (mut points, mut colours) = (Vec::new(), Vec::new());
+        for (i, pts) in view.cluster_points.iter().enumerate() {
+            // Every 4th point: enough to see the clusters, a quarter of the bytes.
+            points.extend(pts.iter().step_by(4).copied());
+            colours.extend(std::iter::repeat_n(colour(i), pts.len().div_ceil(4)));
+        }
+        rec.log(
+            "world/perception/clusters",
+            &rerun::Points3D::new(points)
+                .with_colors(colours)
+                .with_radii([0.002]),
+        )?;
+        rec.log(
+            "world/perception/target",
+            &rerun::Points3D::new(view.target_points.iter().copied())
+                .with_colors([rerun::Color::from_rgb(255, 60, 60)])
+                .with_radii([0.004]),
+        )?;
         Ok(())
     }
 

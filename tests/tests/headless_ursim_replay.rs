@@ -1,0 +1,186 @@
+//! A replayed camera sequence drives a headless rollout against the real `sadp-ursim` binary end
+//! to end: the simulator's camera records the `put_rubbish_in_bin` table (known pose, object ids),
+//! `sadp-tui --robot ur5e` runs with `SADP_UR_POINTS=replay:FILE` and the operator's picks in
+//! `SADP_UR_PICK`, and every recorded frame's target points are points of the picked clusters of
+//! the replay (not the emulator's embedded scene). Processes are killed by a guard, pass or fail.
+
+use std::collections::HashSet;
+use std::io::{BufRead, BufReader};
+use std::net::TcpListener;
+use std::path::PathBuf;
+use std::process::{Child, Command, Stdio};
+use std::sync::{Arc, OnceLock};
+
+use sadp_core::{SystemClock, TaskId};
+use sadp_e2e::{Workspace, assert_ok, sadp_tui, workspace_root};
+use sadp_robot::SceneSpec;
+use sadp_robot::perception::{
+    CameraPose, CameraTargetPoints, PerceptionConfig, Playback, ReplayCamera, read_sequence,
+    record_sim_sequence, segment_frame,
+};
+use sadp_sessions::EpisodeReader;
+
+struct Killed(Child);
+
+impl Drop for Killed {
+    fn drop(&mut self) {
+        let _ = self.0.kill();
+        let _ = self.0.wait();
+    }
+}
+
+fn sadp_ursim() -> PathBuf {
+    static BIN: OnceLock<PathBuf> = OnceLock::new();
+    BIN.get_or_init(|| {
+        let root = workspace_root();
+        let cargo = std::env::var("CARGO").unwrap_or_else(|_| "cargo".into());
+        let status = Command::new(cargo)
+            .args(["build", "-p", "sadp-robot", "--bin", "sadp-ursim"])
+            .current_dir(&root)
+            .status();
+        assert!(
+            status.is_ok_and(|s| s.success()),
+            "building sadp-ursim failed"
+        );
+        let target = std::env::var_os("CARGO_TARGET_DIR")
+            .map(PathBuf::from)
+            .unwrap_or_else(|| root.join("target"));
+        target.join("debug").join("sadp-ursim")
+    })
+    .clone()
+}
+
+/// `sadp-ursim --scene put_rubbish_in_bin --seed 0 --powered` on a free port base.
+fn emulator() -> (Killed, u16) {
+    let first = 30_000 + (std::process::id() % 1_500) as u16 * 16;
+    for attempt in 0..40u16 {
+        let base = first.wrapping_add(attempt * 8);
+        let free = (0..7).all(|i| TcpListener::bind(("127.0.0.1", base + i)).is_ok());
+        if !(1024..60_000).contains(&base) || !free {
+            continue;
+        }
+        let mut child = Killed(
+            Command::new(sadp_ursim())
+                .args(["--port-base", &base.to_string(), "--powered"])
+                .args(["--scene", "put_rubbish_in_bin", "--seed", "0"])
+                .stdout(Stdio::piped())
+                .stderr(Stdio::piped())
+                .spawn()
+                .expect("spawn sadp-ursim"),
+        );
+        let mut line = String::new();
+        if let Some(out) = child.0.stdout.take() {
+            let _ = BufReader::new(out).read_line(&mut line);
+        }
+        if line.starts_with("sadp-ursim listening") {
+            return (child, base);
+        }
+        let _ = child.0.wait();
+    }
+    panic!("no free port base for sadp-ursim");
+}
+
+fn key(p: [f32; 3]) -> [u32; 3] {
+    p.map(f32::to_bits)
+}
+
+#[test]
+fn replayed_sequence_drives_a_headless_rollout_on_ursim() {
+    let ws = Workspace::new();
+    let seq = ws.dir.path().join("table.mcap");
+    let scene = SceneSpec {
+        task: TaskId::PutRubbishInBin,
+        seed: 0,
+    };
+    let sim = record_sim_sequence(&seq, scene, 4, (320, 240)).expect("record the sequence");
+
+    // The operator's picks: the listed clusters nearest the rubbish and the bin.
+    let clock = Arc::new(SystemClock::new());
+    let camera = ReplayCamera::open(&seq, Playback::PerCapture { looped: true }, clock.clone())
+        .expect("open the sequence");
+    let config = PerceptionConfig::default();
+    let source = CameraTargetPoints::new(Box::new(camera), CameraPose::FromFrames, clock, config)
+        .expect("source");
+    let listing = source.handle().clusters().expect("clusters");
+    let nearest = |name: &str| {
+        let p = sim.object_pose(name).expect("object").position;
+        let d = |c: [f32; 3]| {
+            (0..3)
+                .map(|i| (f64::from(c[i]) - p[i]).powi(2))
+                .sum::<f64>()
+        };
+        listing
+            .iter()
+            .min_by(|a, b| d(a.centroid).total_cmp(&d(b.centroid)))
+            .expect("a cluster")
+            .index
+    };
+    let (rubbish, bin) = (nearest("rubbish"), nearest("bin"));
+    assert_ne!(rubbish, bin, "{listing:?}");
+
+    // Every point the picked clusters of the replay hold.
+    let mut allowed = HashSet::new();
+    for f in read_sequence(&seq).expect("read").frames {
+        let seg = segment_frame(&f, &f.extrinsics, &config);
+        for i in [rubbish, bin] {
+            allowed.extend(seg.cluster_points(i).into_iter().map(key));
+        }
+    }
+
+    let (_emu, base) = emulator();
+    let script = ws.dir.path().join("replay.script");
+    std::fs::write(
+        &script,
+        "set_task \"put the rubbish in the bin\"\nplan\nplan_accept\nstep 6\nsave_episode\nquit\n",
+    )
+    .expect("write script");
+    let out = Command::new(sadp_tui())
+        .arg("--store")
+        .arg(ws.data())
+        .args(["--headless", "--script"])
+        .arg(&script)
+        .arg("--snapshots")
+        .arg(ws.snapshots())
+        .args(["--robot", "ur5e", "--policy"])
+        .arg(ws.dir.path().join("no-policy"))
+        .env("SADP_UR_HOST", "127.0.0.1")
+        .env("SADP_UR_PORT_BASE", base.to_string())
+        .env("SADP_UR_POINTS", format!("replay:{}", seq.display()))
+        .env("SADP_UR_PICK", format!("rubbish={rubbish},bin={bin}"))
+        .current_dir(workspace_root())
+        .output()
+        .expect("run sadp-tui");
+    assert_ok(&out);
+
+    let files = ws.episode_files();
+    assert_eq!(files.len(), 1, "{files:?}");
+    let reader = EpisodeReader::open(&files[0]).expect("episode");
+    assert_eq!(reader.meta().robot_kind, "ur5e");
+    let steps = reader.read_steps().expect("steps");
+    assert_eq!(steps.len(), 6);
+    let rubbish_at = sim.object_pose("rubbish").expect("rubbish").position;
+    for s in &steps {
+        assert_eq!(s.target_points.len(), 512, "step {}", s.frame.step);
+        let foreign = s
+            .target_points
+            .iter()
+            .filter(|p| !allowed.contains(&key(**p)))
+            .count();
+        assert_eq!(
+            foreign, 0,
+            "step {}: points not from the replay's picked clusters",
+            s.frame.step
+        );
+        // Both objects are in the cloud: some points near the rubbish, some far from it.
+        let near = s
+            .target_points
+            .iter()
+            .filter(|p| (0..2).all(|i| (f64::from(p[i]) - rubbish_at[i]).abs() < 0.04))
+            .count();
+        assert!(
+            near > 20 && near < 500,
+            "step {}: {near} points at the rubbish",
+            s.frame.step
+        );
+    }
+}
