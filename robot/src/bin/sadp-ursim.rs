@@ -7,7 +7,8 @@ use std::io::Write;
 use std::net::IpAddr;
 use std::process::ExitCode;
 
-use sadp_robot::ursim::{UrSim, UrSimConfig};
+use sadp_robot::SceneSpec;
+use sadp_robot::ursim::{RobotScene, UrSim, UrSimConfig};
 
 const HELP: &str = "sadp-ursim: UR5e controller emulator (RTDE, dashboard, script ports)
 
@@ -20,17 +21,32 @@ OPTIONS:
   --powered              start powered on with brakes released (a real arm boots powered off)
   --unlock-delay S       seconds a protective stop refuses unlocking (default 5)
   --initial-q Q1,..,Q6   joint positions at start, radians (default home pose)
-  --tcp-offset X,Y,Z     TCP relative to the flange, metres (default 0,0,0 = flange)
+  --tcp-offset X,Y,Z     TCP relative to the flange, metres (default 0,0,0 = flange; with
+                         --scene the simulator's gripper, 0,0,0.15)
+  --scene TASK           embed the simulator world of TASK (e.g. put_rubbish_in_bin): its
+                         objects follow the arm and gripper, observations take its target
+                         points; the arm starts at the simulator's start joints
+  --seed N               the scene's seed (default 0)
   -h, --help             this text
 
 CONTROL PORT (one command per line): protective_stop | estop | release_estop | drop |
-  late <ms> | malformed size|type | status";
+  late <ms> | malformed size|type | status | points a,b | reset TASK SEED | success";
 
-fn parse(args: &[String]) -> Result<UrSimConfig, String> {
+/// What the command line asks for.
+struct Args {
+    config: UrSimConfig,
+    scene: Option<SceneSpec>,
+    tcp_offset_given: bool,
+    initial_q_given: bool,
+}
+
+fn parse(args: &[String]) -> Result<Args, String> {
     let mut cfg = UrSimConfig {
         port_base: Some(29999),
         ..UrSimConfig::default()
     };
+    let (mut task, mut seed) = (None, 0u64);
+    let (mut tcp_offset_given, mut initial_q_given) = (false, false);
     let mut it = args.iter();
     while let Some(a) = it.next() {
         let mut value = |name: &str| {
@@ -75,6 +91,7 @@ fn parse(args: &[String]) -> Result<UrSimConfig, String> {
                     return Err(format!("--initial-q: {v:?} has a non-finite value"));
                 }
                 cfg.initial_q = q;
+                initial_q_given = true;
             }
             "--tcp-offset" => {
                 let v = value("--tcp-offset")?;
@@ -90,11 +107,54 @@ fn parse(args: &[String]) -> Result<UrSimConfig, String> {
                     return Err(format!("--tcp-offset: {v:?} must be finite and within 1 m"));
                 }
                 cfg.tcp_offset = t;
+                tcp_offset_given = true;
+            }
+            "--scene" => {
+                let v = value("--scene")?;
+                task = Some(
+                    v.parse::<sadp_core::TaskId>()
+                        .map_err(|e| format!("--scene: {e}"))?,
+                );
+            }
+            "--seed" => {
+                let v = value("--seed")?;
+                seed = v
+                    .parse()
+                    .map_err(|_| format!("--seed: {v:?} is not an unsigned integer"))?;
             }
             other => return Err(format!("unknown argument {other:?} (try --help)")),
         }
     }
-    Ok(cfg)
+    Ok(Args {
+        config: cfg,
+        scene: task.map(|task| SceneSpec { task, seed }),
+        tcp_offset_given,
+        initial_q_given,
+    })
+}
+
+/// Builds the embedded simulator scene and fits the emulator to it: the arm starts at the
+/// scene's start joints and the TCP offset is the simulator gripper's (a different explicit
+/// `--tcp-offset` would make poses disagree, so it is refused).
+fn embed(args: &mut Args) -> Result<Option<RobotScene<sadp_robot::sim::SimRobot>>, String> {
+    let Some(spec) = args.scene else {
+        return Ok(None);
+    };
+    let (scene, start) =
+        RobotScene::simulator(spec).map_err(|e| format!("--scene {}: {e}", spec.task))?;
+    let tool = scene.kinematics().tool().translation;
+    if args.tcp_offset_given && args.config.tcp_offset != tool {
+        return Err(format!(
+            "--tcp-offset {:?} disagrees with the simulator's TCP offset {tool:?} (leave it out \
+             with --scene)",
+            args.config.tcp_offset
+        ));
+    }
+    args.config.tcp_offset = tool;
+    if !args.initial_q_given {
+        args.config.initial_q = start;
+    }
+    Ok(Some(scene))
 }
 
 fn main() -> ExitCode {
@@ -103,30 +163,44 @@ fn main() -> ExitCode {
         println!("{HELP}");
         return ExitCode::SUCCESS;
     }
-    let cfg = match parse(&args) {
+    let mut args = match parse(&args) {
         Ok(c) => c,
         Err(e) => {
             eprintln!("sadp-ursim: {e}");
             return ExitCode::from(2);
         }
     };
-    let sim = match UrSim::start(cfg) {
+    let scene = match embed(&mut args) {
+        Ok(s) => s,
+        Err(e) => {
+            eprintln!("sadp-ursim: {e}");
+            return ExitCode::from(2);
+        }
+    };
+    let sim = match UrSim::start(args.config) {
         Ok(s) => s,
         Err(e) => {
             eprintln!("sadp-ursim: {e}");
             return ExitCode::from(1);
         }
     };
+    let described = args
+        .scene
+        .map(|s| format!(" scene {} seed {}", s.task, s.seed))
+        .unwrap_or_default();
+    if let Some(scene) = scene {
+        sim.set_scene(Box::new(scene));
+    }
     let p = sim.ports();
     let a = |port| sim.addr(port);
     println!(
-        "sadp-ursim listening: dashboard {} primary {} secondary {} realtime {} rtde {} control {}",
+        "sadp-ursim listening: dashboard {} primary {} secondary {} realtime {} rtde {} control {}{described}",
         a(p.dashboard),
         a(p.primary),
         a(p.secondary),
         a(p.realtime),
         a(p.rtde),
-        a(p.control)
+        a(p.control),
     );
     let _ = std::io::stdout().flush();
     sim.wait();

@@ -66,7 +66,8 @@ pub(crate) struct Command {
 pub(crate) struct LinkState {
     pub(crate) arm: Option<ArmState>,
     pub(crate) command: Option<Command>,
-    /// The servo target actually sent (interpolated towards the goal).
+    /// The servo pose target actually sent (interpolated towards the goal); `None` outside
+    /// `MODE_SERVO_POSE` (see [`next_target`]).
     pub(crate) sent: Option<[f64; 6]>,
     pub(crate) fault: Option<String>,
     pub(crate) last_text: Option<String>,
@@ -172,6 +173,39 @@ fn rotate_towards(from: [f64; 3], to: [f64; 3], max_angle: f64) -> [f64; 3] {
     quaternion_to_axis_angle(q)
 }
 
+/// The target registers for this cycle and the new `sent` servo pose.
+///
+/// Convention: `LinkState::sent` is always a TCP *pose* `[x, y, z, rx, ry, rz]` (base frame,
+/// UR rotation vector), and only exists while servoing to a pose. In every other mode the goal
+/// registers carry something else (moveJ: joint angles) or nothing the interpolation may start
+/// from, so `sent` is `None` and the next servo interpolation starts at the actual TCP. (It used
+/// to keep a moveJ goal: the first servo target after `reset`'s moveJ then started from the
+/// joint vector read as a pose, and the controller had no IK solution for it.)
+pub(crate) fn next_target(
+    sent: Option<[f64; 6]>,
+    cmd: &Command,
+    arm: &ArmState,
+    cfg: &LinkConfig,
+    dt: f64,
+) -> ([f64; 6], Option<[f64; 6]>) {
+    if cmd.mode != script::MODE_SERVO_POSE {
+        return (cmd.goal, None);
+    }
+    let from = sent.unwrap_or(arm.tcp);
+    let p = step_towards(
+        [from[0], from[1], from[2]],
+        [cmd.goal[0], cmd.goal[1], cmd.goal[2]],
+        cfg.max_tcp_speed * dt,
+    );
+    let r = rotate_towards(
+        [from[3], from[4], from[5]],
+        [cmd.goal[3], cmd.goal[4], cmd.goal[5]],
+        cfg.max_rot_speed * dt,
+    );
+    let target = [p[0], p[1], p[2], r[0], r[1], r[2]];
+    (target, Some(target))
+}
+
 fn inputs_for(cmd: &Command, target: [f64; 6], gripper: &dyn GripperAdapter) -> Vec<Value> {
     let mut v = vec![Value::Int32(cmd.mode), Value::Int32(cmd.seq)];
     v.extend(target.iter().map(|x| Value::Double(*x)));
@@ -230,23 +264,8 @@ pub(crate) fn spawn(
                         link.changed.notify_all();
                         continue;
                     };
-                    let target = if cmd.mode == script::MODE_SERVO_POSE {
-                        let from = g.sent.unwrap_or(arm.tcp);
-                        let p = step_towards(
-                            [from[0], from[1], from[2]],
-                            [cmd.goal[0], cmd.goal[1], cmd.goal[2]],
-                            cfg.max_tcp_speed * dt,
-                        );
-                        let r = rotate_towards(
-                            [from[3], from[4], from[5]],
-                            [cmd.goal[3], cmd.goal[4], cmd.goal[5]],
-                            cfg.max_rot_speed * dt,
-                        );
-                        [p[0], p[1], p[2], r[0], r[1], r[2]]
-                    } else {
-                        cmd.goal
-                    };
-                    g.sent = Some(target);
+                    let (target, sent) = next_target(g.sent, &cmd, &arm, &cfg, dt);
+                    g.sent = sent;
                     if g.pending_seq.is_none() && arm.ack != cmd.seq {
                         g.pending_seq = Some((cmd.seq, Instant::now()));
                     }
@@ -322,4 +341,57 @@ pub(crate) fn setup(
     let recipe = client.setup_inputs(&names)?;
     client.start()?;
     Ok(recipe)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn cmd(mode: i32, goal: [f64; 6]) -> Command {
+        Command {
+            mode,
+            seq: 1,
+            goal,
+            lookahead: 0.1,
+            gain: 300.0,
+            speed: 0.25,
+            accel: 1.2,
+            gripper: 1.0,
+        }
+    }
+
+    #[test]
+    fn servo_interpolation_starts_at_the_actual_tcp_after_a_joint_move() {
+        let cfg = LinkConfig {
+            frequency: 500.0,
+            max_tcp_speed: 0.25,
+            max_rot_speed: 1.0,
+            late_after: Duration::from_millis(100),
+        };
+        let dt = 1.0 / cfg.frequency;
+        // The TCP of the emulator's home joints (flange, tool down).
+        let tcp = [-0.4919, -0.1333, 0.4879, 2.2214, 2.2214, 0.0];
+        let arm = ArmState {
+            tcp,
+            ..ArmState::default()
+        };
+        let home_q = crate::ursim::HOME_Q;
+        // moveJ: the goal registers carry joints; nothing servo-related is remembered.
+        let (target, sent) = next_target(None, &cmd(script::MODE_MOVE_J, home_q), &arm, &cfg, dt);
+        assert_eq!(target, home_q);
+        assert_eq!(sent, None);
+        // Holding the pose after the move: the first servo target is the TCP itself, not a step
+        // from the joint vector towards it.
+        let (target, sent) = next_target(sent, &cmd(script::MODE_SERVO_POSE, tcp), &arm, &cfg, dt);
+        assert_eq!(target, tcp);
+        assert_eq!(sent, Some(tcp));
+        // A servo goal 1 cm away is approached at the speed limit from the last sent pose.
+        let goal = [tcp[0] + 0.01, tcp[1], tcp[2], tcp[3], tcp[4], tcp[5]];
+        let (target, sent) = next_target(sent, &cmd(script::MODE_SERVO_POSE, goal), &arm, &cfg, dt);
+        assert!(
+            (target[0] - (tcp[0] + cfg.max_tcp_speed * dt)).abs() < 1e-12,
+            "{target:?}"
+        );
+        assert_eq!(sent, Some(target));
+    }
 }

@@ -50,14 +50,30 @@ impl Default for Ur5ePorts {
 }
 
 /// Where the target points of an observation come from (a RealSense adapter, or the simulator
-/// world embedded for `sadp-ursim` rollouts).
+/// world embedded for `sadp-ursim` rollouts). Points are in the controller's base frame (the
+/// frame of `actual_TCP_pose`), metres.
 pub trait TargetPointSource: Send {
     /// Points of the named objects in the robot base frame (metres), observed now.
     fn target_points(&mut self, objects: &[String]) -> Result<Vec<[f32; 3]>, RobotError>;
+
+    /// Called by [`Robot::reset`]: a source that owns its world (the emulator's embedded
+    /// simulator) re-arranges it for `scene` and returns the joints the arm must start from. A
+    /// camera has nothing to re-arrange: `Ok(None)` (the default), and the arm goes to
+    /// [`Ur5eConfig::home_q`].
+    fn reset_scene(&mut self, _scene: SceneSpec) -> Result<Option<[f64; 6]>, RobotError> {
+        Ok(None)
+    }
+
+    /// Whether the task is achieved now, when this source can judge it (the emulator's simulator
+    /// can; a camera cannot: `Ok(None)`, the default).
+    fn task_success(&mut self) -> Result<Option<bool>, RobotError> {
+        Ok(None)
+    }
 }
 
-/// Target points fetched from a `sadp-ursim` control channel (`points a,b` → one line of
-/// `x,y,z` triples): the emulator's embedded scene seen from another process.
+/// The embedded scene of a `sadp-ursim` in another process, over its control channel (port
+/// base plus 6; protocol in `sadp_robot::ursim`'s `scene_wire`): target points (`points a,b`),
+/// resets (`reset TASK SEED` → the start joints) and the task judge (`success`).
 #[derive(Debug, Clone)]
 pub struct RemoteScenePoints {
     addr: SocketAddr,
@@ -69,22 +85,42 @@ impl RemoteScenePoints {
     pub fn new(addr: SocketAddr, timeout: Duration) -> Self {
         Self { addr, timeout }
     }
-}
 
-impl TargetPointSource for RemoteScenePoints {
-    fn target_points(&mut self, objects: &[String]) -> Result<Vec<[f32; 3]>, RobotError> {
+    /// One request line, one reply line.
+    fn request(&self, line: &str) -> Result<String, RobotError> {
         use std::io::{BufRead, BufReader, Write};
         let io = |e: std::io::Error| RobotError::Connection {
-            endpoint: self.addr.to_string(),
+            endpoint: format!("sadp-ursim control channel {}", self.addr),
             reason: e.to_string(),
         };
         let mut s = std::net::TcpStream::connect_timeout(&self.addr, self.timeout).map_err(io)?;
         s.set_read_timeout(Some(self.timeout)).map_err(io)?;
-        s.write_all(format!("points {}\n", objects.join(",")).as_bytes())
-            .map_err(io)?;
-        let mut line = String::new();
-        BufReader::new(s).read_line(&mut line).map_err(io)?;
-        crate::ursim::parse_points_reply(&line)
+        s.write_all(format!("{line}\n").as_bytes()).map_err(io)?;
+        let mut reply = String::new();
+        BufReader::new(s).read_line(&mut reply).map_err(io)?;
+        if reply.is_empty() {
+            return Err(io(std::io::Error::new(
+                std::io::ErrorKind::UnexpectedEof,
+                format!("no reply to {line:?}"),
+            )));
+        }
+        Ok(reply)
+    }
+}
+
+impl TargetPointSource for RemoteScenePoints {
+    fn target_points(&mut self, objects: &[String]) -> Result<Vec<[f32; 3]>, RobotError> {
+        let reply = self.request(&format!("points {}", objects.join(",")))?;
+        crate::ursim::parse_points_reply(&reply)
+    }
+
+    fn reset_scene(&mut self, scene: SceneSpec) -> Result<Option<[f64; 6]>, RobotError> {
+        let reply = self.request(&format!("reset {} {}", scene.task, scene.seed))?;
+        crate::ursim::parse_start_reply(&reply)
+    }
+
+    fn task_success(&mut self) -> Result<Option<bool>, RobotError> {
+        crate::ursim::parse_success_reply(&self.request("success")?)
     }
 }
 
@@ -320,6 +356,15 @@ impl Ur5eRobot {
         self
     }
 
+    /// Whether the task is achieved, as the point source judges it (`sadp-ursim --scene`: the
+    /// simulator's predicate); `None` where nothing can judge (a real arm with a camera).
+    pub fn task_success(&mut self) -> Result<Option<bool>, RobotError> {
+        match self.points.as_mut() {
+            Some(p) => p.task_success(),
+            None => Ok(None),
+        }
+    }
+
     /// The controller's `PolyscopeVersion` reply.
     pub fn polyscope_version(&self) -> &str {
         &self.polyscope
@@ -506,9 +551,13 @@ impl Ur5eRobot {
                 "servo program did not start within 5 s (runtime_state not PLAYING)".into(),
             ));
         }
-        // Prime: servo to where the arm is.
+        // Prime: servo to where the arm is, and return once that target has gone out (the link
+        // starts the servo interpolation at the actual TCP).
         let arm = self.wait_arm()?;
         self.set_command(script::MODE_SERVO_POSE, arm.tcp, None);
+        self.link.wait_until(self.config.connect_timeout, |s| {
+            s.sent.is_some() || s.fault.is_some()
+        });
         self.stopped = None;
         Ok(())
     }
@@ -666,8 +715,14 @@ impl Robot for Ur5eRobot {
         "ur5e"
     }
 
-    fn reset(&mut self, _scene: SceneSpec) -> Result<Observation, RobotError> {
-        if let Some(q) = self.config.home_q {
+    /// Re-arranges the scene where the point source owns it (the emulator's simulator: it names
+    /// the start joints), then moves to those joints, or to `home_q`, by moveJ.
+    fn reset(&mut self, scene: SceneSpec) -> Result<Observation, RobotError> {
+        let start = match self.points.as_mut() {
+            Some(p) => p.reset_scene(scene)?,
+            None => None,
+        };
+        if let Some(q) = start.or(self.config.home_q) {
             self.move_joints(q)?;
         }
         self.observe_now()
@@ -739,8 +794,10 @@ impl Robot for Ur5eRobot {
             .arm_state()
             .is_some_and(|a| a.program_status == script::STATUS_NO_IK)
         {
+            let sent = self.last_sent_target().unwrap_or(goal);
             return Err(RobotError::Unreachable(format!(
-                "no inverse-kinematics solution for TCP {:?}",
+                "no inverse-kinematics solution for the servo target {:?} (goal {:?})",
+                &sent[..3],
                 &goal[..3]
             )));
         }

@@ -1,6 +1,7 @@
 //! The emulator's dashboard server (29999, one line per command) and its fault-injection control
 //! channel (port base + 6: `protective_stop`, `estop`, `release_estop`, `drop`, `late <ms>`,
-//! `malformed size|type`, `status`, and `points a,b` for the embedded scene's target points).
+//! `malformed size|type`, `status`, and the embedded scene's `points a,b`, `reset TASK SEED`,
+//! `success`: see `scene_wire`).
 
 use std::io::{BufRead, BufReader, Write};
 use std::net::{TcpListener, TcpStream};
@@ -233,8 +234,8 @@ fn serve_control(stream: TcpStream, shared: Arc<Shared>) {
                 s.last_stop_reason.as_deref().unwrap_or("-")
             ));
         }
-        if let Some(names) = cmd.strip_prefix("points") {
-            return Some(super::scene::points_reply(&shared, names));
+        if let Some(reply) = super::scene_wire::reply(&shared, cmd) {
+            return Some(reply);
         }
         Some(match Fault::parse(cmd) {
             Ok(f) => {

@@ -14,6 +14,7 @@ mod motion;
 mod programs;
 mod rtde_server;
 mod scene;
+mod scene_wire;
 mod script_server;
 mod state;
 
@@ -24,7 +25,8 @@ use std::thread::JoinHandle;
 use std::time::{Duration, Instant};
 
 pub use faults::{Fault, Malformation};
-pub use scene::{EmulatedScene, RobotScene, UrSimPoints, parse_points_reply};
+pub use scene::{EmulatedScene, RobotScene, SCENE_PERIOD, UrSimPoints};
+pub use scene_wire::{parse_points_reply, parse_scene, parse_start_reply, parse_success_reply};
 
 use programs::Program;
 use state::{CYCLE, Controller};
@@ -139,7 +141,7 @@ pub(crate) struct Shared {
     pub(crate) rtde_clients: AtomicU64,
     pub(crate) version: [u32; 4],
     /// The world the arm acts in, if one is embedded (see [`EmulatedScene`]).
-    pub(crate) scene: Mutex<Option<Box<dyn EmulatedScene>>>,
+    pub(crate) scene: Mutex<scene::SceneSlot>,
 }
 
 pub(crate) fn lock<T>(m: &Mutex<T>) -> MutexGuard<'_, T> {
@@ -308,7 +310,7 @@ impl UrSim {
             malformed: Mutex::new(Vec::new()),
             rtde_clients: AtomicU64::new(0),
             version: config.version,
-            scene: Mutex::new(None),
+            scene: Mutex::new(scene::SceneSlot::default()),
         });
         let mut threads = Vec::new();
         let mut it = listeners.into_iter();
@@ -348,7 +350,22 @@ impl UrSim {
     /// Embeds a world for the arm to act in: it is stepped with the arm every 10 ms of emulated
     /// time and serves target points through [`UrSim::point_source`].
     pub fn set_scene(&self, scene: Box<dyn EmulatedScene>) {
-        *lock(&self.shared.scene) = Some(scene);
+        lock(&self.shared.scene).scene = Some(scene);
+    }
+
+    /// Re-arranges the embedded scene for `scene` (as the control channel's `reset TASK SEED`
+    /// does) and returns the joints the arm must start from (`None`: a fixed world); the scene
+    /// stays frozen until the arm gets there.
+    pub fn reset_scene(
+        &self,
+        scene: crate::SceneSpec,
+    ) -> Result<Option<[f64; 6]>, crate::RobotError> {
+        scene::reset(&self.shared, scene)
+    }
+
+    /// Whether the embedded scene's task is achieved (`None`: no judge).
+    pub fn task_success(&self) -> Result<Option<bool>, crate::RobotError> {
+        scene::task_success(&self.shared)
     }
 
     /// A [`crate::ur5e::TargetPointSource`] reading the embedded scene (for `Ur5eRobot`).

@@ -1,20 +1,29 @@
-//! The world the emulated arm acts in. With a scene embedded (e.g. the simulator's, through an
-//! adapter), `sadp-ursim` is a UR5e stand-in for a whole SADP rollout: the scene follows the
-//! arm's joints and gripper, and observations take their target points from it through the
-//! same [`TargetPointSource`] interface a RealSense adapter implements.
+//! The world the emulated arm acts in. With a scene embedded (the simulator's, through
+//! [`RobotScene`]), `sadp-ursim` is a UR5e stand-in for a whole SADP rollout: the scene follows the
+//! arm's joints and gripper, observations take their target points from it through the same
+//! [`TargetPointSource`] interface a RealSense adapter implements, a reset re-arranges it (as an
+//! operator re-arranges a real table) and names the joints the arm must start from, and the
+//! simulator's predicate judges the task.
+//!
+//! Frames: the scene's base frame is the controller's base frame (standard-DH frame 0, the frame
+//! of `actual_TCP_pose`), and its TCP is the emulator's TCP (the same tool offset), so a pose means
+//! the same thing to the client, the emulated arm and the embedded world.
 
 use std::sync::Arc;
 
 use sadp_core::Action;
 
-use crate::kinematics::Ur5eKinematics;
+use crate::kinematics::{Transform, Ur5eKinematics};
+use crate::sim::{SimConfig, SimRobot};
 use crate::ur5e::TargetPointSource;
-use crate::{Robot, RobotError};
+use crate::{Robot, RobotError, SceneSpec};
 
 use super::{Shared, lock};
 
-/// Scene steps happen every this many seconds of emulated time.
-const SCENE_PERIOD: f64 = 0.01;
+/// Scene steps happen every this many seconds of emulated time (one simulator substep).
+pub const SCENE_PERIOD: f64 = 0.01;
+/// After a reset the scene waits (frozen) until every joint is this close (rad) to the start.
+const ARRIVED: f64 = 1e-3;
 
 /// A world driven by the emulated arm.
 pub trait EmulatedScene: Send + std::fmt::Debug {
@@ -23,21 +32,43 @@ pub trait EmulatedScene: Send + std::fmt::Debug {
     fn step(&mut self, q: &[f64; 6], gripper_opening: f64, dt: f64);
     /// Points of the named objects in the robot base frame (metres), as a camera sees them now.
     fn target_points(&mut self, objects: &[String]) -> Result<Vec<[f32; 3]>, RobotError>;
+    /// Re-arranges the world for `scene` and returns the joint positions the arm must start from.
+    /// The default is a fixed world (like a real table in front of a camera): nothing changes and
+    /// there is no start pose (`None`: the client goes to its own home joints).
+    fn reset(&mut self, _scene: SceneSpec) -> Result<Option<[f64; 6]>, RobotError> {
+        Ok(None)
+    }
+    /// Whether the scene's task is achieved now; `None` when the scene has no judge.
+    fn task_success(&self) -> Option<bool> {
+        None
+    }
 }
 
 /// Any [`Robot`] (the simulator's `SimRobot`) as the emulator's world: every `period` of emulated
 /// time its arm is sent to the emulated arm's TCP pose (so its objects react to the emulated
-/// arm), and its observations give the target points.
-#[derive(Debug)]
+/// arm), its observations give the target points, its `reset` re-arranges the world, and an
+/// optional judge says whether the task is achieved.
 pub struct RobotScene<R> {
     robot: R,
     kin: Ur5eKinematics,
     period: f64,
     since: f64,
     last_error: Option<String>,
+    judge: Option<fn(&R) -> bool>,
 }
 
-impl<R: Robot + std::fmt::Debug> RobotScene<R> {
+impl<R> std::fmt::Debug for RobotScene<R> {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("RobotScene")
+            .field("kin", &self.kin)
+            .field("period", &self.period)
+            .field("last_error", &self.last_error)
+            .field("judged", &self.judge.is_some())
+            .finish_non_exhaustive()
+    }
+}
+
+impl<R: Robot> RobotScene<R> {
     /// Wraps `robot`; `kin` must be the emulator's kinematics (same TCP offset as the robot's).
     pub fn new(robot: R, kin: Ur5eKinematics, period: f64) -> Self {
         Self {
@@ -46,7 +77,19 @@ impl<R: Robot + std::fmt::Debug> RobotScene<R> {
             period: period.max(super::state::CYCLE),
             since: 0.0,
             last_error: None,
+            judge: None,
         }
+    }
+
+    /// Judges task success with `judge` (e.g. `SimRobot::task_success`).
+    pub fn with_judge(mut self, judge: fn(&R) -> bool) -> Self {
+        self.judge = Some(judge);
+        self
+    }
+
+    /// The kinematics the emulator must run for poses to agree (its TCP offset included).
+    pub fn kinematics(&self) -> Ur5eKinematics {
+        self.kin
     }
 
     /// The wrapped robot (e.g. to judge task success in the simulator).
@@ -60,7 +103,29 @@ impl<R: Robot + std::fmt::Debug> RobotScene<R> {
     }
 }
 
-impl<R: Robot + std::fmt::Debug> EmulatedScene for RobotScene<R> {
+impl RobotScene<SimRobot> {
+    /// The simulator's world for `scene`, stepped one 10 ms physics substep per scene step and
+    /// judged by the simulator's task predicate, with the joints the arm starts from (the
+    /// simulator's home: TCP at (0.4, 0, 0.3), gripper down). Start the emulator with
+    /// [`RobotScene::kinematics`]'s tool offset and these joints.
+    pub fn simulator(scene: SceneSpec) -> Result<(Self, [f64; 6]), RobotError> {
+        let config = SimConfig {
+            substeps: 1,
+            ..SimConfig::default()
+        };
+        let mut sim = SimRobot::new(config);
+        let start = sim.reset(scene)?.proprio.joint_positions;
+        let kin = Ur5eKinematics::new().with_tool(Transform::from_translation([
+            0.0,
+            0.0,
+            config.tool_length,
+        ]));
+        let scene = Self::new(sim, kin, SCENE_PERIOD).with_judge(SimRobot::task_success);
+        Ok((scene, start))
+    }
+}
+
+impl<R: Robot> EmulatedScene for RobotScene<R> {
     fn step(&mut self, q: &[f64; 6], gripper_opening: f64, dt: f64) {
         self.since += dt;
         if self.since + 1e-9 < self.period {
@@ -78,11 +143,48 @@ impl<R: Robot + std::fmt::Debug> EmulatedScene for RobotScene<R> {
         self.robot.set_target_objects(objects)?;
         Ok(self.robot.observe()?.target_points)
     }
+
+    fn reset(&mut self, scene: SceneSpec) -> Result<Option<[f64; 6]>, RobotError> {
+        let obs = self.robot.reset(scene)?;
+        self.since = 0.0;
+        self.last_error = None;
+        Ok(Some(obs.proprio.joint_positions))
+    }
+
+    fn task_success(&self) -> Option<bool> {
+        self.judge.map(|j| j(&self.robot))
+    }
+}
+
+/// The embedded scene and, after a reset, the start joints it waits for (frozen) before it
+/// follows the arm again, so the arm's way back to the start does not disturb the new layout.
+#[derive(Debug, Default)]
+pub(crate) struct SceneSlot {
+    pub(crate) scene: Option<Box<dyn EmulatedScene>>,
+    waiting_for: Option<[f64; 6]>,
+}
+
+impl SceneSlot {
+    fn scene(&mut self) -> Result<&mut Box<dyn EmulatedScene>, RobotError> {
+        self.scene.as_mut().ok_or_else(|| {
+            RobotError::NotReady("sadp-ursim has no scene embedded: no target points".into())
+        })
+    }
+}
+
+fn arrived(q: &[f64; 6], start: &[f64; 6]) -> bool {
+    q.iter().zip(start).all(|(a, b)| (a - b).abs() <= ARRIVED)
 }
 
 pub(super) fn step(shared: &Shared, q: &[f64; 6], opening: f64, time: f64) {
-    let mut scene = lock(&shared.scene);
-    if let Some(s) = scene.as_mut() {
+    let mut slot = lock(&shared.scene);
+    if slot.waiting_for.is_some_and(|s| arrived(q, &s)) {
+        slot.waiting_for = None;
+    }
+    if slot.waiting_for.is_some() {
+        return;
+    }
+    if let Some(s) = slot.scene.as_mut() {
         // Step on the cycles that cross a scene period boundary.
         let k = (time / super::state::CYCLE).round() as u64;
         let every = (SCENE_PERIOD / super::state::CYCLE).round() as u64;
@@ -92,51 +194,26 @@ pub(super) fn step(shared: &Shared, q: &[f64; 6], opening: f64, time: f64) {
     }
 }
 
-/// The control channel's answer to `points a,b`: `points x,y,z x,y,z …` or `error <why>`.
-pub(super) fn points_reply(shared: &Shared, names: &str) -> String {
-    let objects: Vec<String> = names
-        .split(',')
-        .map(str::trim)
-        .filter(|n| !n.is_empty())
-        .map(str::to_owned)
-        .collect();
-    match scene_points(shared, &objects) {
-        Ok(pts) => {
-            let mut out = String::from("points");
-            for p in pts {
-                out.push_str(&format!(" {},{},{}", p[0], p[1], p[2]));
-            }
-            out
-        }
-        Err(e) => format!("error {e}"),
-    }
+/// Resets the embedded scene; it stays frozen until the arm reaches the start joints (if the
+/// scene names them).
+pub(super) fn reset(shared: &Shared, scene: SceneSpec) -> Result<Option<[f64; 6]>, RobotError> {
+    let q = lock(&shared.ctl).q;
+    let mut slot = lock(&shared.scene);
+    let start = slot.scene()?.reset(scene)?;
+    slot.waiting_for = start.filter(|s| !arrived(&q, s));
+    Ok(start)
 }
 
-/// Parses a `points …` reply; `error …` becomes the error it names.
-pub fn parse_points_reply(line: &str) -> Result<Vec<[f32; 3]>, RobotError> {
-    let line = line.trim();
-    if let Some(why) = line.strip_prefix("error ") {
-        return Err(RobotError::NotReady(format!("sadp-ursim scene: {why}")));
-    }
-    let Some(rest) = line.strip_prefix("points") else {
-        return Err(RobotError::Other(format!(
-            "unexpected points reply {line:?}"
-        )));
-    };
-    rest.split_whitespace()
-        .map(|t| {
-            let v: Vec<f32> = t.split(',').filter_map(|x| x.parse().ok()).collect();
-            match v[..] {
-                [x, y, z] if v.iter().all(|c| c.is_finite()) => Ok([x, y, z]),
-                _ => Err(RobotError::Other(format!(
-                    "bad point {t:?} in points reply"
-                ))),
-            }
-        })
-        .collect()
+pub(super) fn points(shared: &Shared, objects: &[String]) -> Result<Vec<[f32; 3]>, RobotError> {
+    lock(&shared.scene).scene()?.target_points(objects)
 }
 
-/// Target points served by an emulator's embedded scene.
+pub(super) fn task_success(shared: &Shared) -> Result<Option<bool>, RobotError> {
+    Ok(lock(&shared.scene).scene()?.task_success())
+}
+
+/// Target points (and resets, and the task judge) served by an emulator's embedded scene, in
+/// the same process.
 #[derive(Debug, Clone)]
 pub struct UrSimPoints {
     shared: Arc<Shared>,
@@ -148,18 +225,17 @@ impl UrSimPoints {
     }
 }
 
-fn scene_points(shared: &Shared, objects: &[String]) -> Result<Vec<[f32; 3]>, RobotError> {
-    match lock(&shared.scene).as_mut() {
-        Some(s) => s.target_points(objects),
-        None => Err(RobotError::NotReady(
-            "sadp-ursim has no scene embedded: no target points".into(),
-        )),
-    }
-}
-
 impl TargetPointSource for UrSimPoints {
     fn target_points(&mut self, objects: &[String]) -> Result<Vec<[f32; 3]>, RobotError> {
-        scene_points(&self.shared, objects)
+        points(&self.shared, objects)
+    }
+
+    fn reset_scene(&mut self, scene: SceneSpec) -> Result<Option<[f64; 6]>, RobotError> {
+        reset(&self.shared, scene)
+    }
+
+    fn task_success(&mut self) -> Result<Option<bool>, RobotError> {
+        task_success(&self.shared)
     }
 }
 
