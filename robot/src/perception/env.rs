@@ -3,7 +3,8 @@
 //! (the D435 through the sidecar). `SADP_CAMERA_CALIBRATION=FILE` gives the eye-to-hand
 //! calibration (required for a RealSense; for a replay it replaces the recorded camera pose),
 //! `SADP_PERCEPTION_MAX_AGE` the stale-frame limit in seconds (default 0.5) and
-//! `SADP_UR_PICK=object=index,…` picks clusters of the first frame without the TUI (headless runs).
+//! `SADP_UR_PICK=object=index,…` picks clusters of the first frame without the TUI (headless runs)
+//! and `SADP_SEGMENTER_URL=http://…` lets a segmentation service pick the others (default off).
 
 use std::path::Path;
 use std::sync::{Arc, Mutex};
@@ -14,6 +15,7 @@ use super::PerceptionError;
 use super::extrinsic::CameraExtrinsic;
 use super::realsense::{RealSenseCamera, RealSenseConfig};
 use super::replay::{Playback, ReplayCamera};
+use super::segmenter::HttpSegmenter;
 use super::target::{CameraPose, CameraTargetPoints, PerceptionConfig, PerceptionHandle};
 use crate::camera::Camera;
 
@@ -91,7 +93,11 @@ pub fn source_from_env(
                 "expected replay:FILE or realsense[:SERIAL]",
             ));
         };
-    let source = CameraTargetPoints::new(camera, pose, clock, config)?;
+    let mut source = CameraTargetPoints::new(camera, pose, clock, config)?;
+    if let Some(url) = var("SADP_SEGMENTER_URL") {
+        let seg = HttpSegmenter::new(&url, std::time::Duration::from_secs(5))?;
+        source = source.with_segmenter(Box::new(seg));
+    }
     let handle = source.handle();
     if let Some(picks) = var("SADP_UR_PICK") {
         for item in picks.split(',').filter(|s| !s.trim().is_empty()) {

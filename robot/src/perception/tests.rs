@@ -568,3 +568,88 @@ fn source_from_env_replays_a_file_with_headless_picks() {
         .to_string();
     assert!(err.contains("SADP_CAMERA_CALIBRATION"), "{err}");
 }
+
+#[test]
+fn a_segmentation_service_picks_what_the_operator_did_not() {
+    use std::io::{BufRead, BufReader, Read, Write};
+    // A stand-in for an open-vocabulary segmentation service (none can be reached from here):
+    // for "rubbish" it answers the cluster with the smallest y (the rubbish is at y < 0).
+    let listener = std::net::TcpListener::bind("127.0.0.1:0").unwrap();
+    let port = listener.local_addr().unwrap().port();
+    let server = std::thread::spawn(move || {
+        let (s, _) = listener.accept().unwrap();
+        let mut r = BufReader::new(s.try_clone().unwrap());
+        let mut len = 0usize;
+        loop {
+            let mut line = String::new();
+            r.read_line(&mut line).unwrap();
+            if let Some(v) = line.to_ascii_lowercase().strip_prefix("content-length:") {
+                len = v.trim().parse().unwrap();
+            }
+            if line == "\r\n" {
+                break;
+            }
+        }
+        let mut body = vec![0u8; len];
+        r.read_exact(&mut body).unwrap();
+        let v: serde_json::Value = serde_json::from_slice(&body).unwrap();
+        assert_eq!(v["object"], "rubbish");
+        let w = v["width"].as_u64().unwrap() as usize;
+        let h = v["height"].as_u64().unwrap() as usize;
+        assert_eq!(
+            v["image_rgb8_base64"].as_str().unwrap().len(),
+            (w * h * 3).div_ceil(3) * 4
+        );
+        let best = v["clusters"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .min_by(|a, b| {
+                a["centroid"][1]
+                    .as_f64()
+                    .unwrap()
+                    .total_cmp(&b["centroid"][1].as_f64().unwrap())
+            })
+            .unwrap()["index"]
+            .as_u64()
+            .unwrap();
+        let reply = format!("{{\"index\": {best}}}");
+        let mut s = s;
+        write!(
+            s,
+            "HTTP/1.1 200 OK\r\nContent-Length: {}\r\nConnection: close\r\n\r\n{reply}",
+            reply.len()
+        )
+        .unwrap();
+        best as usize
+    });
+    let (_dir, path, robot) = record(TaskId::PutRubbishInBin, 0, 2, (320, 240));
+    let clock = Arc::new(SteppedClock::new(0.0));
+    let camera =
+        ReplayCamera::open(&path, Playback::PerCapture { looped: true }, clock.clone()).unwrap();
+    let segmenter = HttpSegmenter::new(
+        &format!("http://127.0.0.1:{port}/segment"),
+        std::time::Duration::from_secs(5),
+    )
+    .unwrap();
+    let mut source = CameraTargetPoints::new(
+        Box::new(camera),
+        CameraPose::FromFrames,
+        clock,
+        PerceptionConfig::default(),
+    )
+    .unwrap()
+    .with_segmenter(Box::new(segmenter));
+    let pts = source.target_points(&["rubbish".to_string()]).unwrap();
+    let picked = server.join().unwrap();
+    let view = source.handle().view().unwrap();
+    assert_eq!(view.selected["rubbish"], picked);
+    let at = robot.object_pose("rubbish").unwrap().position;
+    assert!(
+        pts.iter()
+            .all(|p| (0..2).all(|i| (f64::from(p[i]) - at[i]).abs() < 0.03)),
+        "points at the rubbish"
+    );
+    // Picked once: the next observation tracks it without asking the (now gone) service.
+    assert!(source.target_points(&["rubbish".to_string()]).is_ok());
+}
