@@ -1,0 +1,343 @@
+//! Headless SADP rollouts against the real `sadp-ursim` binary with the simulator's
+//! `put_rubbish_in_bin` embedded (`--robot ur5e`, `SADP_UR_POINTS=ursim`): the same script run on
+//! `--robot sim` and on the emulator gives episodes that agree (start pose, TCP path, target
+//! points), and an emulator killed mid-rollout is reported in one line with the frames recorded
+//! so far saved. Every emulator and workstation process is killed by a guard, even on failure.
+
+use std::io::{BufRead, BufReader};
+use std::net::TcpListener;
+use std::path::{Path, PathBuf};
+use std::process::{Child, ChildStderr, Command, Output, Stdio};
+use std::sync::OnceLock;
+
+use sadp_core::FrameSource;
+use sadp_e2e::{Workspace, assert_ok, sadp_tui, workspace_root};
+use sadp_sessions::{EpisodeReader, StepRecord, Store};
+
+/// Rollout (scripted hold steps, no policy bundle), then a teleop demonstration that moves the
+/// arm down, closes the gripper, lifts and moves sideways; both saved.
+const SCRIPT: &str = r#"
+set_task "put the rubbish in the bin"
+plan
+plan_accept
+step 8
+save_episode
+teleop_start
+twist 0.0 0.0 -0.05 0 0 0
+teleop_step 6
+gripper_toggle
+twist 0 0 0.05 0 0 0
+teleop_step 5
+twist 0.05 0.05 0 0 0 0
+teleop_step 8
+teleop_finish
+quit
+"#;
+
+/// Child processes die with the test, pass or fail.
+struct Killed(Child);
+
+impl Drop for Killed {
+    fn drop(&mut self) {
+        let _ = self.0.kill();
+        let _ = self.0.wait();
+    }
+}
+
+/// The `sadp-ursim` binary, built once per test run.
+fn sadp_ursim() -> PathBuf {
+    static BIN: OnceLock<PathBuf> = OnceLock::new();
+    BIN.get_or_init(|| {
+        let root = workspace_root();
+        let cargo = std::env::var("CARGO").unwrap_or_else(|_| "cargo".into());
+        let status = Command::new(cargo)
+            .args(["build", "-p", "sadp-robot", "--bin", "sadp-ursim"])
+            .current_dir(&root)
+            .status();
+        assert!(
+            status.is_ok_and(|s| s.success()),
+            "cargo build -p sadp-robot --bin sadp-ursim failed"
+        );
+        let target = std::env::var_os("CARGO_TARGET_DIR")
+            .map(PathBuf::from)
+            .unwrap_or_else(|| root.join("target"));
+        target.join("debug").join("sadp-ursim")
+    })
+    .clone()
+}
+
+/// A running `sadp-ursim --scene put_rubbish_in_bin --seed 0 --powered` and its port base.
+struct Emulator {
+    child: Killed,
+    base: u16,
+}
+
+impl Emulator {
+    /// Starts the emulator on the first port base whose 7 ports are free (another test or
+    /// process may take one between the check and the bind: then the next base is tried).
+    fn start() -> Emulator {
+        let first = 20_000 + (std::process::id() % 2_000) as u16 * 16;
+        for attempt in 0..40u16 {
+            let base = first.wrapping_add(attempt * 8);
+            if !(1024..60_000).contains(&base) || !ports_free(base) {
+                continue;
+            }
+            let mut child = Killed(
+                Command::new(sadp_ursim())
+                    .args(["--port-base", &base.to_string(), "--powered"])
+                    .args(["--scene", "put_rubbish_in_bin", "--seed", "0"])
+                    .stdout(Stdio::piped())
+                    .stderr(Stdio::piped())
+                    .spawn()
+                    .expect("spawn sadp-ursim"),
+            );
+            let mut line = String::new();
+            if let Some(out) = child.0.stdout.take() {
+                let _ = BufReader::new(out).read_line(&mut line);
+            }
+            if line.starts_with("sadp-ursim listening") {
+                assert!(line.contains("scene put_rubbish_in_bin seed 0"), "{line}");
+                return Emulator { child, base };
+            }
+            // It exited (a port was taken after all): try the next base.
+            let _ = child.0.wait();
+        }
+        panic!("no free port base for sadp-ursim");
+    }
+
+    fn kill(&mut self) {
+        let _ = self.child.0.kill();
+        let _ = self.child.0.wait();
+    }
+
+    /// `sadp-tui` headless against this emulator, with `script` in `ws`.
+    fn tui(&self, ws: &Workspace, name: &str, script: &str) -> Command {
+        let mut cmd = tui_command(ws, name, script, "ur5e");
+        cmd.env("SADP_UR_HOST", "127.0.0.1")
+            .env("SADP_UR_PORT_BASE", self.base.to_string())
+            .env("SADP_UR_POINTS", "ursim");
+        cmd
+    }
+}
+
+fn ports_free(base: u16) -> bool {
+    (0..7).all(|i| TcpListener::bind(("127.0.0.1", base + i)).is_ok())
+}
+
+/// The headless command `Workspace::run_script` builds, for any robot and environment.
+fn tui_command(ws: &Workspace, name: &str, script: &str, robot: &str) -> Command {
+    let path = ws.dir.path().join(format!("{name}.script"));
+    std::fs::write(&path, script).expect("write script");
+    let mut cmd = Command::new(sadp_tui());
+    cmd.arg("--store")
+        .arg(ws.data())
+        .arg("--headless")
+        .arg("--script")
+        .arg(&path)
+        .arg("--snapshots")
+        .arg(ws.snapshots())
+        .arg("--robot")
+        .arg(robot)
+        // Scripted steps: no policy bundle (as in the other end-to-end flows).
+        .arg("--policy")
+        .arg(ws.dir.path().join("no-policy"))
+        .current_dir(workspace_root());
+    cmd
+}
+
+fn output(mut cmd: Command) -> Output {
+    cmd.output().expect("run sadp-tui")
+}
+
+/// The rollout episode and the teleop demonstration of a run of [`SCRIPT`].
+fn episodes(ws: &Workspace) -> (Vec<StepRecord>, Vec<StepRecord>, Vec<PathBuf>) {
+    let files = ws.episode_files();
+    assert_eq!(files.len(), 2, "{files:?}");
+    let read = |p: &Path| {
+        let r = EpisodeReader::open(p).expect("episode readable");
+        assert!(!r.is_interrupted(), "{} closed", p.display());
+        r.read_steps().expect("steps decode")
+    };
+    let teleop = files
+        .iter()
+        .find(|f| f.to_string_lossy().contains("teleop"))
+        .expect("a teleop episode");
+    let rollout = files.iter().find(|f| *f != teleop).expect("a rollout");
+    (read(rollout), read(teleop), files.clone())
+}
+
+fn dist(a: &[f64; 3], b: &[f64; 3]) -> f64 {
+    (0..3).map(|i| (a[i] - b[i]).powi(2)).sum::<f64>().sqrt()
+}
+
+fn commanded(s: &StepRecord) -> [f64; 3] {
+    [0, 1, 2].map(|i| f64::from(s.frame.action[i]))
+}
+
+fn worst_point_gap(a: &StepRecord, b: &StepRecord) -> f64 {
+    assert_eq!(a.target_points.len(), b.target_points.len());
+    a.target_points
+        .iter()
+        .zip(&b.target_points)
+        .map(|(p, q)| dist(&p.map(f64::from), &q.map(f64::from)))
+        .fold(0.0, f64::max)
+}
+
+#[test]
+fn rollout_and_teleop_on_ursim_run_as_on_the_simulator() {
+    let emu = Emulator::start();
+    let ws = Workspace::new();
+    let out = output(emu.tui(&ws, "ursim", SCRIPT));
+    assert_ok(&out);
+    let (rollout, teleop, files) = episodes(&ws);
+
+    // The simulator, same script.
+    let sim_ws = Workspace::new();
+    let sim_out = output(tui_command(&sim_ws, "sim", SCRIPT, "sim"));
+    assert_ok(&sim_out);
+    let (sim_rollout, sim_teleop, _) = episodes(&sim_ws);
+
+    // Rollout: 8 scripted hold steps; the arm stays at the simulator's start pose.
+    assert_eq!(rollout.len(), 8);
+    assert_eq!(sim_rollout.len(), 8);
+    let meta = EpisodeReader::open(&files[0]).expect("open").meta().clone();
+    assert_eq!(meta.scene, "put_rubbish_in_bin");
+    for (u, s) in rollout.iter().zip(&sim_rollout) {
+        assert_eq!(u.frame.source, FrameSource::Script);
+        assert_eq!(u.frame.proprio.len(), 20);
+        assert!(
+            dist(&u.tcp.position, &s.tcp.position) < 1e-3,
+            "step {}: ursim TCP {:?}, simulator {:?}",
+            u.frame.step,
+            u.tcp.position,
+            s.tcp.position
+        );
+        assert!(
+            !u.target_points.is_empty(),
+            "points from the embedded scene"
+        );
+        // The embedded world settles under gravity like the simulator's.
+        let gap = worst_point_gap(u, s);
+        assert!(
+            gap < 5e-3,
+            "step {}: points differ by {gap} m",
+            u.frame.step
+        );
+    }
+
+    // Teleop: 6 + 1 (gripper) + 5 + 8 steps; the TCP follows the commanded twist.
+    assert_eq!(teleop.len(), 20);
+    assert_eq!(sim_teleop.len(), 20);
+    assert!(teleop.iter().all(|s| s.frame.source == FrameSource::Teleop));
+    for w in teleop.windows(2) {
+        let gap = dist(&w[1].tcp.position, &commanded(&w[0]));
+        assert!(
+            gap < 1.5e-3,
+            "step {}: TCP {:?} is {gap} m from the command {:?}",
+            w[1].frame.step,
+            w[1].tcp.position,
+            commanded(&w[0])
+        );
+    }
+    let (z0, z6) = (teleop[0].tcp.position[2], teleop[6].tcp.position[2]);
+    assert!(
+        (z0 - z6 - 0.03).abs() < 2e-3,
+        "6 steps down 5 mm each: {z0} → {z6}"
+    );
+    let (p12, p19) = (teleop[12].tcp.position, teleop[19].tcp.position);
+    assert!(
+        (p19[0] - p12[0] - 0.035).abs() < 2e-3,
+        "x: {p12:?} → {p19:?}"
+    );
+    assert!(
+        (p19[1] - p12[1] - 0.035).abs() < 2e-3,
+        "y: {p12:?} → {p19:?}"
+    );
+    for (u, s) in teleop.iter().zip(&sim_teleop) {
+        assert!(
+            dist(&u.tcp.position, &s.tcp.position) < 2e-3,
+            "step {}: ursim {:?} vs simulator {:?}",
+            u.frame.step,
+            u.tcp.position,
+            s.tcp.position
+        );
+        assert!(!u.target_points.is_empty());
+    }
+    assert_eq!(teleop[6].frame.action[7], 0.0, "gripper closed at frame 6");
+
+    // The store has both, recorded on the ur5e.
+    let store = Store::open(&ws.data()).expect("store");
+    let eps = store.episodes().expect("episodes");
+    assert_eq!(eps.len(), 2);
+    let mut frames: Vec<u32> = eps.iter().map(|e| e.n_frames).collect();
+    frames.sort();
+    assert_eq!(frames, vec![8, 20]);
+    for f in &files {
+        let meta = EpisodeReader::open(f).expect("open").meta().clone();
+        assert_eq!(meta.robot_kind, "ur5e", "{}", f.display());
+    }
+}
+
+/// Reads `sadp-tui`'s status lines until one contains `marker`; returns what it read.
+fn read_until(stderr: &mut BufReader<ChildStderr>, marker: &str) -> String {
+    let mut seen = String::new();
+    loop {
+        let mut line = String::new();
+        let n = stderr.read_line(&mut line).expect("read sadp-tui stderr");
+        seen.push_str(&line);
+        if n == 0 || line.contains(marker) {
+            return seen;
+        }
+    }
+}
+
+#[test]
+fn emulator_killed_mid_rollout_is_reported_and_the_episode_is_saved() {
+    let mut emu = Emulator::start();
+    let ws = Workspace::new();
+    let script = "set_task \"put the rubbish in the bin\"\nplan\nplan_accept\nstep 4\n\
+                  step 100000\nsave_episode\nquit\n";
+    let mut cmd = emu.tui(&ws, "killed", script);
+    cmd.stdout(Stdio::null()).stderr(Stdio::piped());
+    let mut tui = Killed(cmd.spawn().expect("spawn sadp-tui"));
+    let mut stderr = BufReader::new(tui.0.stderr.take().expect("stderr"));
+    let before = read_until(&mut stderr, "ran 4 steps");
+    assert!(before.contains("ran 4 steps"), "{before}");
+    // Line 5's long run is going: the controller disappears under it.
+    emu.kill();
+    let mut after = String::new();
+    let _ = std::io::Read::read_to_string(&mut stderr, &mut after);
+    let status = tui.0.wait().expect("sadp-tui exits");
+    let log = format!("{before}{after}");
+    assert!(!log.contains("panicked"), "{log}");
+    assert!(!status.success(), "the script reports the error: {log}");
+    let errors: Vec<&str> = log
+        .lines()
+        .filter(|l| l.starts_with("[line 5] error:"))
+        .collect();
+    assert_eq!(
+        errors.len(),
+        1,
+        "one line for the dropped connection: {log}"
+    );
+    assert!(errors[0].contains("connection"), "{}", errors[0]);
+    assert!(
+        log.contains("[line 5] info: stopped by an error after"),
+        "{log}"
+    );
+
+    // The frames recorded before the drop are saved and registered.
+    let files = ws.episode_files();
+    assert_eq!(files.len(), 1, "{files:?}");
+    let reader = EpisodeReader::open(&files[0]).expect("saved episode opens");
+    assert!(!reader.is_interrupted(), "save_episode closed it");
+    let n = reader.n_frames();
+    assert!(n >= 4, "at least the first run's 4 frames: {n}");
+    let steps = reader.read_steps().expect("steps");
+    assert_eq!(steps.len() as u64, n);
+    assert!(steps.iter().all(|s| !s.target_points.is_empty()));
+    let store = Store::open(&ws.data()).expect("store");
+    let eps = store.episodes().expect("episodes");
+    assert_eq!(eps.len(), 1);
+    assert_eq!(u64::from(eps[0].n_frames), n);
+}
