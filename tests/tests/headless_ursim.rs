@@ -112,7 +112,10 @@ impl Emulator {
 
     /// `sadp-tui` headless against this emulator, with `script` in `ws`.
     fn tui(&self, ws: &Workspace, name: &str, script: &str) -> Command {
-        let mut cmd = tui_command(ws, name, script, "ur5e");
+        self.with_env(tui_command(ws, name, script, "ur5e"))
+    }
+
+    fn with_env(&self, mut cmd: Command) -> Command {
         cmd.env("SADP_UR_HOST", "127.0.0.1")
             .env("SADP_UR_PORT_BASE", self.base.to_string())
             .env("SADP_UR_POINTS", "ursim");
@@ -126,6 +129,18 @@ fn ports_free(base: u16) -> bool {
 
 /// The headless command `Workspace::run_script` builds, for any robot and environment.
 fn tui_command(ws: &Workspace, name: &str, script: &str, robot: &str) -> Command {
+    // Scripted steps: no policy bundle (as in the other end-to-end flows).
+    tui_command_with(ws, name, script, robot, &ws.dir.path().join("no-policy"))
+}
+
+/// [`tui_command`] with the policy bundle `policy`.
+fn tui_command_with(
+    ws: &Workspace,
+    name: &str,
+    script: &str,
+    robot: &str,
+    policy: &Path,
+) -> Command {
     let path = ws.dir.path().join(format!("{name}.script"));
     std::fs::write(&path, script).expect("write script");
     let mut cmd = Command::new(sadp_tui());
@@ -138,9 +153,8 @@ fn tui_command(ws: &Workspace, name: &str, script: &str, robot: &str) -> Command
         .arg(ws.snapshots())
         .arg("--robot")
         .arg(robot)
-        // Scripted steps: no policy bundle (as in the other end-to-end flows).
         .arg("--policy")
-        .arg(ws.dir.path().join("no-policy"))
+        .arg(policy)
         .current_dir(workspace_root());
     cmd
 }
@@ -340,4 +354,44 @@ fn emulator_killed_mid_rollout_is_reported_and_the_episode_is_saved() {
     let eps = store.episodes().expect("episodes");
     assert_eq!(eps.len(), 1);
     assert_eq!(u64::from(eps[0].n_frames), n);
+}
+
+#[test]
+fn the_shipped_policy_drives_ursim_like_the_simulator() {
+    let policy = workspace_root().join("policies").join("default");
+    if !policy.join("policy.json").is_file() {
+        eprintln!("skipped: no shipped policy at {}", policy.display());
+        return;
+    }
+    let emu = Emulator::start();
+    let ws = Workspace::new();
+    let script = "set_task \"put the rubbish in the bin\"\nplan\nplan_accept\nstep 12\n\
+                  save_episode\nquit\n";
+    let out = output(emu.with_env(tui_command_with(&ws, "policy", script, "ur5e", &policy)));
+    let log = String::from_utf8_lossy(&out.stderr);
+    assert!(out.status.success(), "{log}");
+    assert!(log.contains("ran 12 steps"), "{log}");
+    let files = ws.episode_files();
+    assert_eq!(files.len(), 1, "{files:?}");
+    let steps = EpisodeReader::open(&files[0])
+        .expect("episode opens")
+        .read_steps()
+        .expect("steps decode");
+    assert_eq!(steps.len(), 12);
+    for s in &steps {
+        assert_eq!(s.frame.source, FrameSource::Policy, "step {}", s.frame.step);
+        let p = s.frame.p_t.expect("the bundle's head scores every step");
+        assert!((0.0..=1.0).contains(&p), "p_t {p}");
+        assert!(
+            !s.target_points.is_empty(),
+            "points from the embedded scene"
+        );
+    }
+    // The arm follows the policy: the TCP leaves the start pose.
+    let start = steps[0].tcp.position;
+    let moved = steps
+        .iter()
+        .map(|s| dist(&s.tcp.position, &start))
+        .fold(0.0, f64::max);
+    assert!(moved > 0.01, "the TCP moved {moved} m");
 }
