@@ -395,3 +395,39 @@ fn the_shipped_policy_drives_ursim_like_the_simulator() {
         .fold(0.0, f64::max);
     assert!(moved > 0.01, "the TCP moved {moved} m");
 }
+
+#[test]
+fn eval_on_ursim_is_judged_by_the_embedded_scene() {
+    let policy = workspace_root().join("policies").join("default");
+    if !policy.join("policy.json").is_file() {
+        eprintln!("skipped: no shipped policy at {}", policy.display());
+        return;
+    }
+    let emu = Emulator::start();
+    let ws = Workspace::new();
+    let json = ws.dir.path().join("eval.json");
+    let mut cmd = Command::new(sadp_tui());
+    cmd.arg("--store")
+        .arg(ws.data())
+        .args(["eval", "--robot", "ur5e", "--task", "put_rubbish_in_bin"])
+        .args(["--episodes", "1", "--seeds", "1", "--max-steps", "5"])
+        .arg("--policy")
+        .arg(&policy)
+        .arg("--out")
+        .arg(ws.dir.path().join("report"))
+        .arg("--json")
+        .arg(&json)
+        .current_dir(workspace_root());
+    let out = output(emu.with_env(cmd));
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let v: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&json).expect("eval json")).expect("json");
+    assert_eq!(v["robot"], "ur5e");
+    let seed = &v["tasks"][0]["seeds"][0];
+    assert_eq!(seed["episodes"], 1, "{v}");
+    assert!(seed["successes"].as_u64().is_some_and(|s| s <= 1), "{v}");
+}

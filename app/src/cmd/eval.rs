@@ -82,9 +82,38 @@ fn open_judged(kind: &str) -> Result<(Box<dyn Robot>, Box<dyn Judge>)> {
             let sim = SharedSim(Arc::new(Mutex::new(SimRobot::new(SimConfig::default()))));
             Ok((Box::new(sim.clone()), Box::new(sim)))
         }
+        // A real arm has no success predicate; `sadp-ursim --scene` judges its embedded world.
+        "ur5e" => {
+            let (cfg, base, _) =
+                sadp_robot::ur5e::Ur5eConfig::from_vars(|k| std::env::var(k).ok())?;
+            let control = std::net::SocketAddr::new(cfg.host, base.wrapping_add(6));
+            let robot = sadp_robot::ur5e::connect_from_env().context("--robot ur5e")?;
+            let judge = UrsimJudge(Mutex::new(sadp_robot::ur5e::RemoteScenePoints::new(
+                control,
+                cfg.connect_timeout,
+            )));
+            Ok((Box::new(robot), Box::new(judge)))
+        }
         other => bail!(
-            "robot {other:?} has no success predicate: eval runs on the simulator (--robot sim)"
+            "robot {other:?} has no success predicate: eval runs on the simulator (--robot sim) \
+             or on sadp-ursim --scene (--robot ur5e)"
         ),
+    }
+}
+
+/// The success judge of `sadp-ursim --scene`'s embedded simulator, over its control channel.
+struct UrsimJudge(Mutex<sadp_robot::ur5e::RemoteScenePoints>);
+
+impl Judge for UrsimJudge {
+    fn task_success(&self) -> Result<bool> {
+        use sadp_robot::ur5e::TargetPointSource;
+        let mut judge = self.0.lock().unwrap_or_else(|e| e.into_inner());
+        judge.task_success()?.with_context(
+            || "the controller cannot judge task success: run sadp-ursim with --scene TASK",
+        )
+    }
+    fn subgoal_complete(&self, _: &Subgoal) -> Result<bool> {
+        bail!("oracle switching needs the simulator's subgoal predicates (--robot sim)")
     }
 }
 
