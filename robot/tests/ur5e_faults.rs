@@ -10,7 +10,7 @@ use std::net::TcpStream;
 use std::time::Duration;
 
 use sadp_core::{Action, Pose};
-use sadp_robot::ur5e::{DashboardClient, RtdeClient, RtdeError, Ur5eRobot};
+use sadp_robot::ur5e::{DashboardClient, RtdeClient, RtdeError, Ur5eConfig, Ur5eRobot};
 use sadp_robot::ursim::{Fault, Malformation, UrSim};
 use sadp_robot::{Robot, RobotStatus};
 use ur5e_common::{config, dist, sim, wait_for};
@@ -109,6 +109,23 @@ fn late_packages_hold_motion_and_recover() {
     let mut robot = Ur5eRobot::connect(config(&sim)).unwrap();
     let line = fault_mid_motion(&sim, &mut robot, Fault::LatePackets { ms: 800 });
     assert!(line.contains("RTDE packages late"), "{line}");
+    recover_and_move(&sim, &mut robot);
+}
+
+/// The default threshold (100 ms, what `--robot ur5e` uses unless `SADP_UR_LATE_MS` says
+/// otherwise) on its own: a 600 ms gap is called late, and names the 100 ms.
+#[test]
+fn late_packages_at_the_default_threshold_hold_motion() {
+    let sim = sim();
+    let cfg = Ur5eConfig {
+        late_after: Ur5eConfig::default().late_after,
+        ..config(&sim)
+    };
+    assert_eq!(cfg.late_after, Duration::from_millis(100));
+    let mut robot = Ur5eRobot::connect(cfg).unwrap();
+    let line = fault_mid_motion(&sim, &mut robot, Fault::LatePackets { ms: 600 });
+    assert!(line.contains("RTDE packages late"), "{line}");
+    assert!(line.contains("for 100 ms"), "{line}");
     recover_and_move(&sim, &mut robot);
 }
 

@@ -2,8 +2,10 @@
 //! recovered and the store lists the episode as interrupted.
 //!
 //! The parent re-runs this test binary as the child (`child_records_until_killed`, ignored in
-//! normal runs). The child prints `step N` after each step; the parent reads those lines from
-//! the pipe (no sleeping), kills the child once enough steps are written, then recovers.
+//! normal runs). The child prints `step N` after each step and, after step `PAUSE_AT`, `paused`,
+//! then blocks on its stdin with the episode still open (no summary written): the parent kills it
+//! there, so exactly `PAUSE_AT + 1` steps were handed to the writer however loaded the machine is
+//! (no sleeping, no race between the last printed step and the kill).
 #![allow(clippy::unwrap_used)]
 
 mod common;
@@ -19,6 +21,8 @@ use sadp_sessions::{
 const CHILD_ENV: &str = "SADP_SIGKILL_CHILD_FILE";
 const SEED: u64 = 11;
 const POINTS: usize = 512;
+/// The child stops writing after this step and waits to be killed.
+const PAUSE_AT: u32 = 300;
 
 #[test]
 #[ignore = "run only as the child of recording_killed_mid_episode_is_recovered"]
@@ -34,12 +38,18 @@ fn child_records_until_killed() {
         EpisodeWriter::create_with_options(&PathBuf::from(path), &common::meta(SEED), options)
             .unwrap();
     let mut out = std::io::stdout().lock();
-    // Bounded so that a parent that never kills cannot leave a runaway process.
-    for i in 0..200_000 {
+    for i in 0..=PAUSE_AT {
         w.write_step(&common::step(SEED, i, POINTS, false)).unwrap();
         writeln!(out, "step {i}").unwrap();
         out.flush().unwrap();
     }
+    writeln!(out, "paused").unwrap();
+    out.flush().unwrap();
+    // Blocks until the parent kills us; a parent that dies closes the pipe (EOF), and then the
+    // child exits without finishing the episode, so no runaway process is left either way.
+    let mut line = String::new();
+    let _ = std::io::stdin().read_line(&mut line);
+    std::process::exit(1);
 }
 
 #[test]
@@ -57,24 +67,27 @@ fn recording_killed_mid_episode_is_recovered() {
             "1",
         ])
         .env(CHILD_ENV, &path)
+        .stdin(Stdio::piped())
         .stdout(Stdio::piped())
         .stderr(Stdio::null())
         .spawn()
         .unwrap();
     let stdout = child.stdout.take().unwrap();
-    let mut written = None;
+    let mut last_step = None;
+    let mut paused = false;
     for line in BufReader::new(stdout).lines() {
         let line = line.unwrap();
         if let Some(n) = line.strip_prefix("step ") {
-            let n: u32 = n.parse().unwrap();
-            if n >= 300 {
-                written = Some(n + 1);
-                break;
-            }
+            last_step = Some(n.parse::<u32>().unwrap());
+        } else if line == "paused" {
+            paused = true;
+            break;
         }
     }
-    let written = written.expect("the child stopped before writing 300 steps");
-    child.kill().unwrap(); // SIGKILL on Unix
+    assert!(paused, "the child stopped before pausing (last step {last_step:?})");
+    assert_eq!(last_step, Some(PAUSE_AT));
+    let written = PAUSE_AT + 1;
+    child.kill().unwrap(); // SIGKILL on Unix, while the child waits with the episode open
     let status = child.wait().unwrap();
     assert!(!status.success());
 
@@ -85,7 +98,8 @@ fn recording_killed_mid_episode_is_recovered() {
     let report = reader.recovery().unwrap().clone();
     // 300 steps of 512 points are ~1.8 MB: many 64 kB chunks are complete, the last may not be.
     assert!(report.frames >= 200, "{report:?}");
-    assert!(report.frames <= u64::from(written) + 1, "{report:?}");
+    // Only complete chunks are recovered, so never more than the child wrote.
+    assert!(report.frames <= u64::from(written), "{report:?}");
     assert!(report.complete_chunks >= 10, "{report:?}");
     assert_eq!(reader.meta().instruction, common::meta(SEED).instruction);
     assert_eq!(reader.meta().success, None);

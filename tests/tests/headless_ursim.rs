@@ -118,10 +118,16 @@ impl Emulator {
     fn with_env(&self, mut cmd: Command) -> Command {
         cmd.env("SADP_UR_HOST", "127.0.0.1")
             .env("SADP_UR_PORT_BASE", self.base.to_string())
-            .env("SADP_UR_POINTS", "ursim");
+            .env("SADP_UR_POINTS", "ursim")
+            .env("SADP_UR_LATE_MS", LATE_MS);
         cmd
     }
 }
+
+/// RTDE lateness threshold for these runs: the emulator and `sadp-tui` share a loaded 2-core CI
+/// machine, where a 100 ms gap between packages happens without any fault. The 100 ms default and
+/// its fault path are tested on their own (`sadp-ur5e`'s `late_packages_*` tests).
+pub(crate) const LATE_MS: &str = "1000";
 
 fn ports_free(base: u16) -> bool {
     (0..7).all(|i| TcpListener::bind(("127.0.0.1", base + i)).is_ok())

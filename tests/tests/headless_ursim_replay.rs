@@ -147,6 +147,9 @@ fn replayed_sequence_drives_a_headless_rollout_on_ursim() {
         .env("SADP_UR_PORT_BASE", base.to_string())
         .env("SADP_UR_POINTS", format!("replay:{}", seq.display()))
         .env("SADP_UR_PICK", format!("rubbish={rubbish},bin={bin}"))
+        // A loaded 2-core CI machine leaves 100 ms gaps between packages without any fault; the
+        // 100 ms default and its fault path are tested on their own in the UR5e driver's tests.
+        .env("SADP_UR_LATE_MS", "1000")
         .current_dir(workspace_root())
         .output()
         .expect("run sadp-tui");

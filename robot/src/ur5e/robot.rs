@@ -202,8 +202,9 @@ pub enum PointsFrom {
 impl Ur5eConfig {
     /// The config `--robot ur5e` uses, from variables: `SADP_UR_HOST` (default 127.0.0.1),
     /// `SADP_UR_PORT_BASE` (default 29999: the controller's real ports), `SADP_UR_POINTS`
-    /// (`ursim`, `replay:FILE`, `realsense[:SERIAL]` or `none`, default `none`). Errors name the
-    /// variable and value.
+    /// (`ursim`, `replay:FILE`, `realsense[:SERIAL]` or `none`, default `none`),
+    /// `SADP_UR_LATE_MS` (milliseconds without an RTDE package before motion is held as "packages
+    /// late", 10..=10000, default 100). Errors name the variable and value.
     pub fn from_vars(
         var: impl Fn(&str) -> Option<String>,
     ) -> Result<(Ur5eConfig, u16, PointsFrom), RobotError> {
@@ -224,6 +225,14 @@ impl Ur5eConfig {
             None => 29999,
         };
         cfg.ports = Ur5ePorts::from_base(base);
+        if let Some(ms) = var("SADP_UR_LATE_MS") {
+            let late = ms
+                .parse::<u64>()
+                .ok()
+                .filter(|ms| (10..=10_000).contains(ms))
+                .ok_or_else(|| bad("SADP_UR_LATE_MS", &ms, "not a time in ms (10..=10000)"))?;
+            cfg.late_after = Duration::from_millis(late);
+        }
         let points = match var("SADP_UR_POINTS").as_deref() {
             None | Some("none") => PointsFrom::None,
             Some("ursim") => PointsFrom::Ursim,
@@ -870,5 +879,13 @@ mod tests {
         assert!(err.to_string().contains("SADP_UR_HOST=\"robot!\""), "{err}");
         let err = Ur5eConfig::from_vars(vars(&[("SADP_UR_PORT_BASE", "0")])).unwrap_err();
         assert!(err.to_string().contains("SADP_UR_PORT_BASE"), "{err}");
+        let (cfg, _, _) = Ur5eConfig::from_vars(vars(&[])).unwrap();
+        assert_eq!(cfg.late_after, Duration::from_millis(100));
+        let (cfg, _, _) = Ur5eConfig::from_vars(vars(&[("SADP_UR_LATE_MS", "1000")])).unwrap();
+        assert_eq!(cfg.late_after, Duration::from_secs(1));
+        for bad in ["0", "fast", "20000"] {
+            let err = Ur5eConfig::from_vars(vars(&[("SADP_UR_LATE_MS", bad)])).unwrap_err();
+            assert!(err.to_string().contains("SADP_UR_LATE_MS"), "{err}");
+        }
     }
 }
