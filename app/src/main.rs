@@ -29,6 +29,7 @@ mod update;
 #[cfg(test)]
 mod update_tests;
 mod view;
+mod wiring;
 
 use clap::{Parser, Subcommand};
 

@@ -211,7 +211,7 @@ impl RerunLog {
         &self,
         step: u32,
         t: f64,
-        view: &sadp_robot::perception::PerceptionView,
+        view: &sadp_perception::PerceptionView,
     ) -> Result<()> {
         let Some(rec) = self.at(step, t) else {
             return Ok(());

@@ -7,13 +7,13 @@ use sadp_robot::{ApplyReport, Robot, RobotError, RobotStatus, SceneSpec};
 /// reason the backend could not be opened (the app keeps running and shows it).
 pub(crate) fn open(kind: &str) -> (Box<dyn Robot>, Option<String>) {
     let result: Result<Box<dyn Robot>, String> = match kind {
-        "sim" => Ok(Box::new(sadp_robot::sim::SimRobot::new(
-            sadp_robot::sim::SimConfig::default(),
+        "sim" => Ok(Box::new(sadp_sim::SimRobot::new(
+            sadp_sim::SimConfig::default(),
         ))),
         "kinematic" => Ok(Box::new(crate::kinematic_robot::KinematicRobot::new())),
         // SADP_UR_HOST, SADP_UR_PORT_BASE, SADP_UR_POINTS (see docs/OPERATOR.md); a real arm
         // or `sadp-ursim`.
-        "ur5e" => sadp_robot::ur5e::connect_from_env()
+        "ur5e" => crate::wiring::ur5e::connect_from_env()
             .map(|r| Box::new(r) as Box<dyn Robot>)
             .map_err(|e| format!("UR5e: {e}")),
         other => Err(format!(

@@ -223,7 +223,7 @@ impl Rollout {
         let report = self.robot.apply(&action).context("applying the action")?;
         let t = current.t;
         self.rerun.log_observation(step, &current)?;
-        if let Some(view) = sadp_robot::perception::active_handle().and_then(|h| h.view()) {
+        if let Some(view) = crate::wiring::perception::active_handle().and_then(|h| h.view()) {
             self.rerun.log_perception(step, t, &view)?;
         }
         self.rerun.log_scores(step, t, p_t, self.tau)?;

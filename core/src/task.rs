@@ -22,6 +22,22 @@ pub enum TaskId {
 }
 
 impl TaskId {
+    /// The canonical objects of the task's scene, as plans name them and the simulator builds
+    /// them (docs/FORMATS.md): the plan contract's object vocabulary.
+    pub fn scene_objects(self) -> &'static [&'static str] {
+        match self {
+            TaskId::PutRubbishInBin => &["rubbish", "bin"],
+            TaskId::SlideBlockToTarget => &["block", "target"],
+            TaskId::MeatOffGrill => &["meat", "grill"],
+            TaskId::OpenDrawer => &["drawer", "handle"],
+            TaskId::CloseDrawer => &["drawer", "handle"],
+            TaskId::PutItemInDrawer => &["item", "drawer", "handle"],
+            TaskId::SpongeInPlate => &["sponge", "plate"],
+            TaskId::ToyInBoxClose => &["toy", "box", "lid"],
+            TaskId::ToyInDrawerClose => &["toy", "drawer", "handle"],
+        }
+    }
+
     pub const ALL: [TaskId; 9] = [
         Self::PutRubbishInBin,
         Self::SlideBlockToTarget,

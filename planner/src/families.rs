@@ -1,6 +1,6 @@
 //! The plan of each of the nine task families: scene object names and subgoals.
 //!
-//! The object names are those of the simulator's scenes (`sadp_robot::sim`, documented in
+//! The object names are those of the simulator's scenes (`TaskId::scene_objects` in core, documented in
 //! docs/ARCHITECTURE.md); the primitives are the closed vocabulary of [`Primitive`], each judged
 //! complete by the simulator.
 
@@ -17,7 +17,7 @@ pub const OBJECT_NAMES: [&str; 14] = [
 /// The objects of a task family's scene that its plan names, in plan order: the simulator's
 /// scene objects, so planner and simulator cannot disagree.
 pub fn task_objects(task: TaskId) -> &'static [&'static str] {
-    sadp_robot::sim::scene_objects(task)
+    task.scene_objects()
 }
 
 /// (primitive, target, subgoal text) of each subgoal of a task family, in order.
@@ -133,7 +133,7 @@ mod tests {
             // The plan lists the scene's objects (their points are the policy's target points;
             // e.g. a drawer's handle is listed even when every subgoal names the drawer), and
             // every subgoal acts on one of them.
-            let scene: Vec<&str> = sadp_robot::sim::scene_objects(task).to_vec();
+            let scene: Vec<&str> = task.scene_objects().to_vec();
             let listed: Vec<&str> = plan.objects.iter().map(String::as_str).collect();
             assert_eq!(listed, scene, "{task}");
             for s in &plan.subgoals {

@@ -84,7 +84,10 @@ fn recording_killed_mid_episode_is_recovered() {
             break;
         }
     }
-    assert!(paused, "the child stopped before pausing (last step {last_step:?})");
+    assert!(
+        paused,
+        "the child stopped before pausing (last step {last_step:?})"
+    );
     assert_eq!(last_step, Some(PAUSE_AT));
     let written = PAUSE_AT + 1;
     child.kill().unwrap(); // SIGKILL on Unix, while the child waits with the episode open

@@ -79,7 +79,10 @@ impl Workspace {
             .args(if extra.contains(&"--policy") {
                 vec![]
             } else {
-                vec!["--policy".to_owned(), self.dir.path().join("no-policy").display().to_string()]
+                vec![
+                    "--policy".to_owned(),
+                    self.dir.path().join("no-policy").display().to_string(),
+                ]
             })
             .args(extra)
             .current_dir(workspace_root())

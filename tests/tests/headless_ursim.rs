@@ -51,12 +51,12 @@ fn sadp_ursim() -> PathBuf {
         let root = workspace_root();
         let cargo = std::env::var("CARGO").unwrap_or_else(|_| "cargo".into());
         let status = Command::new(cargo)
-            .args(["build", "-p", "sadp-robot", "--bin", "sadp-ursim"])
+            .args(["build", "-p", "sadp-ursim", "--bin", "sadp-ursim"])
             .current_dir(&root)
             .status();
         assert!(
             status.is_ok_and(|s| s.success()),
-            "cargo build -p sadp-robot --bin sadp-ursim failed"
+            "cargo build -p sadp-ursim --bin sadp-ursim failed"
         );
         let target = std::env::var_os("CARGO_TARGET_DIR")
             .map(PathBuf::from)

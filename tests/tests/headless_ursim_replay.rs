@@ -13,12 +13,13 @@ use std::sync::{Arc, OnceLock};
 
 use sadp_core::{SystemClock, TaskId};
 use sadp_e2e::{Workspace, assert_ok, sadp_tui, workspace_root};
-use sadp_robot::SceneSpec;
-use sadp_robot::perception::{
+use sadp_perception::{
     CameraPose, CameraTargetPoints, PerceptionConfig, Playback, ReplayCamera, read_sequence,
-    record_sim_sequence, segment_frame,
+    record_sequence, segment_frame,
 };
+use sadp_robot::{Robot, SceneSpec};
 use sadp_sessions::EpisodeReader;
+use sadp_sim::{SimConfig, SimRobot};
 
 struct Killed(Child);
 
@@ -35,7 +36,7 @@ fn sadp_ursim() -> PathBuf {
         let root = workspace_root();
         let cargo = std::env::var("CARGO").unwrap_or_else(|_| "cargo".into());
         let status = Command::new(cargo)
-            .args(["build", "-p", "sadp-robot", "--bin", "sadp-ursim"])
+            .args(["build", "-p", "sadp-ursim", "--bin", "sadp-ursim"])
             .current_dir(&root)
             .status();
         assert!(
@@ -92,7 +93,12 @@ fn replayed_sequence_drives_a_headless_rollout_on_ursim() {
         task: TaskId::PutRubbishInBin,
         seed: 0,
     };
-    let sim = record_sim_sequence(&seq, scene, 4, (320, 240)).expect("record the sequence");
+    let mut sim = SimRobot::new(SimConfig {
+        image_size: (320, 240),
+        ..SimConfig::default()
+    });
+    sim.reset(scene).expect("reset the simulator");
+    record_sequence(&seq, "sim", &mut sim, 4).expect("record the sequence");
 
     // The operator's picks: the listed clusters nearest the rubbish and the bin.
     let clock = Arc::new(SystemClock::new());

@@ -13,7 +13,7 @@ use std::time::Instant;
 
 use anyhow::{Context, Result, anyhow, bail};
 use indicatif::{ProgressBar, ProgressStyle};
-use sadp_robot::calibration::{
+use sadp_perception::calibration::{
     Board, BoardCamera, Calibration, CalibrationError, CalibrationSettings, Detection,
     LiveBoardCamera, MoveSettings, PosePlan, Progress, Sample, Sidecar, SimBoardCamera, capture,
     detect, distance, estimate, plan_poses, rotation_angle,
@@ -154,7 +154,7 @@ pub(crate) fn run(global: &GlobalArgs, args: CalibrateArgs) -> Result<()> {
         seed: args.plan_seed,
         ..PosePlan::default()
     };
-    let mount = sadp_robot::calibration::default_mount();
+    let mount = sadp_perception::calibration::default_mount();
     let poses = plan_poses(&kin, start, &nominal, &board, &mount, &plan)?;
     let serial = camera.serial();
     eprintln!(
@@ -255,8 +255,8 @@ pub(crate) fn run(global: &GlobalArgs, args: CalibrateArgs) -> Result<()> {
 /// The attached RealSense (colour at 1280 × 720) as a board camera, or the adapter's one-line
 /// reason there is none.
 fn open_realsense() -> Result<Box<dyn BoardCamera>> {
+    use sadp_perception::{RealSenseCamera, RealSenseConfig};
     use sadp_robot::camera::Camera;
-    use sadp_robot::perception::{RealSenseCamera, RealSenseConfig};
     let config = RealSenseConfig {
         width: 1280,
         height: 720,
@@ -323,7 +323,7 @@ fn file_stem(serial: &str) -> String {
 mod tests {
     use super::*;
     use clap::Parser;
-    use sadp_robot::perception::CameraExtrinsic;
+    use sadp_perception::CameraExtrinsic;
 
     #[derive(Parser)]
     struct Cli {

@@ -16,8 +16,9 @@ use indicatif::{ProgressBar, ProgressStyle};
 
 use sadp_annotate::{Provenance, SeedSuccess, TaskSuccess, eval_report, table1};
 use sadp_core::{Action as RobotAction, Observation, SteppedClock, Subgoal, TaskId};
-use sadp_robot::sim::{SimConfig, SimRobot};
-use sadp_robot::{ApplyReport, Robot, RobotError, RobotStatus, SceneSpec};
+use sadp_robot::{ApplyReport, Robot, RobotError, RobotStatus, SceneSpec, SuccessJudge};
+use sadp_sim::{SimConfig, SimRobot};
+use sadp_ursim::RemoteScenePoints;
 
 use crate::config::GlobalArgs;
 use crate::rerun_log::RerunLog;
@@ -68,11 +69,17 @@ pub(crate) struct EvalArgs {
     pub(crate) json: Option<PathBuf>,
 }
 
-/// What judges a rollout: the simulator's task-success predicate and, for oracle switching, its
-/// primitive-completion predicate. The simulator shares its state with the rollout's robot.
-trait Judge {
-    fn task_success(&self) -> Result<bool>;
-    fn subgoal_complete(&self, subgoal: &Subgoal) -> Result<bool>;
+/// What judges a rollout: a [`SuccessJudge`] that sees the same scene as the rollout's robot
+/// and, for oracle switching, the simulator's primitive-completion predicate.
+trait Judge: SuccessJudge {
+    fn subgoal_complete(&mut self, subgoal: &Subgoal) -> Result<bool>;
+}
+
+/// The judge's verdict on the whole task; a judge that cannot tell is an error that says why.
+fn task_succeeded(judge: &mut dyn Judge) -> Result<bool> {
+    judge.task_success()?.with_context(
+        || "the controller cannot judge task success: run sadp-ursim with --scene TASK",
+    )
 }
 
 /// A robot for the rollout loop plus the judge that sees the same scene.
@@ -84,14 +91,10 @@ fn open_judged(kind: &str) -> Result<(Box<dyn Robot>, Box<dyn Judge>)> {
         }
         // A real arm has no success predicate; `sadp-ursim --scene` judges its embedded world.
         "ur5e" => {
-            let (cfg, base, _) =
-                sadp_robot::ur5e::Ur5eConfig::from_vars(|k| std::env::var(k).ok())?;
+            let (cfg, base, _) = crate::wiring::ur5e::from_vars(|k| std::env::var(k).ok())?;
             let control = std::net::SocketAddr::new(cfg.host, base.wrapping_add(6));
-            let robot = sadp_robot::ur5e::connect_from_env().context("--robot ur5e")?;
-            let judge = UrsimJudge(Mutex::new(sadp_robot::ur5e::RemoteScenePoints::new(
-                control,
-                cfg.connect_timeout,
-            )));
+            let robot = crate::wiring::ur5e::connect_from_env().context("--robot ur5e")?;
+            let judge = RemoteScenePoints::new(control, cfg.connect_timeout);
             Ok((Box::new(robot), Box::new(judge)))
         }
         other => bail!(
@@ -101,18 +104,9 @@ fn open_judged(kind: &str) -> Result<(Box<dyn Robot>, Box<dyn Judge>)> {
     }
 }
 
-/// The success judge of `sadp-ursim --scene`'s embedded simulator, over its control channel.
-struct UrsimJudge(Mutex<sadp_robot::ur5e::RemoteScenePoints>);
-
-impl Judge for UrsimJudge {
-    fn task_success(&self) -> Result<bool> {
-        use sadp_robot::ur5e::TargetPointSource;
-        let mut judge = self.0.lock().unwrap_or_else(|e| e.into_inner());
-        judge.task_success()?.with_context(
-            || "the controller cannot judge task success: run sadp-ursim with --scene TASK",
-        )
-    }
-    fn subgoal_complete(&self, _: &Subgoal) -> Result<bool> {
+/// `sadp-ursim --scene`'s embedded simulator judges the task over its control channel.
+impl Judge for RemoteScenePoints {
+    fn subgoal_complete(&mut self, _: &Subgoal) -> Result<bool> {
         bail!("oracle switching needs the simulator's subgoal predicates (--robot sim)")
     }
 }
@@ -151,11 +145,14 @@ impl Robot for SharedSim {
     }
 }
 
-impl Judge for SharedSim {
-    fn task_success(&self) -> Result<bool> {
-        Ok(self.lock().task_success())
+impl SuccessJudge for SharedSim {
+    fn task_success(&mut self) -> Result<Option<bool>, RobotError> {
+        SuccessJudge::task_success(&mut *self.lock())
     }
-    fn subgoal_complete(&self, subgoal: &Subgoal) -> Result<bool> {
+}
+
+impl Judge for SharedSim {
+    fn subgoal_complete(&mut self, subgoal: &Subgoal) -> Result<bool> {
         Ok(self.lock().primitive_complete(subgoal))
     }
 }
@@ -174,7 +171,7 @@ pub(crate) fn run(global: &GlobalArgs, args: EvalArgs) -> Result<()> {
                 .map_err(|e| anyhow::anyhow!("--task {t}: {e}"))
         })
         .collect::<Result<_>>()?;
-    let (robot, judge) = open_judged(&robot_kind)?;
+    let (robot, mut judge) = open_judged(&robot_kind)?;
     let kind = robot.kind().to_owned();
     let runner = crate::policy_runner::load(&policy_dir, &kind)?;
     let describe = runner.describe();
@@ -243,7 +240,7 @@ pub(crate) fn run(global: &GlobalArgs, args: EvalArgs) -> Result<()> {
                         break;
                     }
                 }
-                if judge.task_success()? {
+                if task_succeeded(judge.as_mut())? {
                     successes += 1;
                 }
                 bar.inc(1);

@@ -9,12 +9,11 @@ use std::time::Instant;
 use anyhow::{Context, bail};
 use indicatif::{ProgressBar, ProgressStyle};
 use sadp_core::{EpisodeMeta, Frame, FrameSource, Plan, RECORDER_VERSION, TaskId};
-use sadp_planner::{
-    BuiltinPlanner, Demonstration, ExecutorConfig, LlmConfig, LlmPlanner, Planner, execute,
-};
-use sadp_robot::sim::SimRobot;
+use sadp_executor::{Demonstration, ExecutorConfig, execute};
+use sadp_planner::{BuiltinPlanner, LlmConfig, LlmPlanner, Planner};
 use sadp_robot::{Robot, SceneSpec};
 use sadp_sessions::{EpisodeWriter, EventLevel, StepRecord, Store};
+use sadp_sim::SimRobot;
 
 use crate::config::GlobalArgs;
 
@@ -66,7 +65,8 @@ pub(crate) fn run(global: &GlobalArgs, args: GenerateArgs) -> anyhow::Result<()>
         .instruction
         .clone()
         .unwrap_or_else(|| task.instruction().to_owned());
-    let scene_objects: Vec<String> = sadp_robot::sim::scene_objects(task)
+    let scene_objects: Vec<String> = task
+        .scene_objects()
         .iter()
         .map(|s| (*s).to_owned())
         .collect();

@@ -1,0 +1,168 @@
+//! `--robot ur5e` configured from the environment: `SADP_UR_HOST`, `SADP_UR_PORT_BASE`,
+//! `SADP_UR_POINTS`, `SADP_UR_LATE_MS` (docs/OPERATOR.md), and the target-point source they name.
+
+use std::net::SocketAddr;
+use std::time::Duration;
+
+use sadp_ur5e::{Ur5eConfig, Ur5ePorts, Ur5eRobot};
+use sadp_ursim::RemoteScenePoints;
+
+/// A variable of the environment with a value that cannot be used; the message names both.
+#[derive(Debug, thiserror::Error)]
+#[error("{0}")]
+pub(crate) struct ConfigError(String);
+
+/// Where [`connect_from_env`] takes target points from.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub(crate) enum PointsFrom {
+    /// No perception configured: observations carry no target points.
+    None,
+    /// `sadp-ursim`'s embedded scene, over its control channel (port base + 6).
+    Ursim,
+    /// A camera through perception: `replay:FILE` or `realsense[:SERIAL]` (see
+    /// [`super::perception::source_from_env`]).
+    Camera(String),
+}
+
+/// The config `--robot ur5e` uses, from variables: `SADP_UR_HOST` (default 127.0.0.1),
+/// `SADP_UR_PORT_BASE` (default 29999: the controller's real ports), `SADP_UR_POINTS`
+/// (`ursim`, `replay:FILE`, `realsense[:SERIAL]` or `none`, default `none`),
+/// `SADP_UR_LATE_MS` (milliseconds without an RTDE package before motion is held as "packages
+/// late", 10..=10000, default 100). Errors name the variable and value.
+pub(crate) fn from_vars(
+    var: impl Fn(&str) -> Option<String>,
+) -> Result<(Ur5eConfig, u16, PointsFrom), ConfigError> {
+    let bad = |k: &str, v: &str, why: &str| ConfigError(format!("{k}={v:?}: {why}"));
+    let mut cfg = Ur5eConfig::default();
+    if let Some(h) = var("SADP_UR_HOST") {
+        cfg.host = h
+            .parse()
+            .map_err(|_| bad("SADP_UR_HOST", &h, "not an IP address"))?;
+    }
+    let base = match var("SADP_UR_PORT_BASE") {
+        Some(b) => b
+            .parse::<u16>()
+            .ok()
+            .filter(|b| *b > 0 && *b <= u16::MAX - 6)
+            .ok_or_else(|| bad("SADP_UR_PORT_BASE", &b, "not a port base (1..65529)"))?,
+        None => 29999,
+    };
+    cfg.ports = Ur5ePorts::from_base(base);
+    if let Some(ms) = var("SADP_UR_LATE_MS") {
+        let late = ms
+            .parse::<u64>()
+            .ok()
+            .filter(|ms| (10..=10_000).contains(ms))
+            .ok_or_else(|| bad("SADP_UR_LATE_MS", &ms, "not a time in ms (10..=10000)"))?;
+        cfg.late_after = Duration::from_millis(late);
+    }
+    let points = match var("SADP_UR_POINTS").as_deref() {
+        None | Some("none") => PointsFrom::None,
+        Some("ursim") => PointsFrom::Ursim,
+        Some(spec) if super::perception::is_camera_spec(spec) => {
+            PointsFrom::Camera(spec.to_owned())
+        }
+        Some(other) => {
+            let why = "expected ursim, replay:FILE, realsense[:SERIAL] or none";
+            return Err(bad("SADP_UR_POINTS", other, why));
+        }
+    };
+    Ok((cfg, base, points))
+}
+
+/// Connects as `--robot ur5e` does, configured by the environment (see
+/// [`from_vars`]).
+pub(crate) fn connect_from_env() -> anyhow::Result<Ur5eRobot> {
+    let (cfg, base, points) = from_vars(|k| std::env::var(k).ok())?;
+    let control = SocketAddr::new(cfg.host, base.saturating_add(6));
+    let timeout = cfg.connect_timeout;
+    // A camera opens before the arm connects: no camera or a wrong calibration stops here.
+    let camera = match &points {
+        PointsFrom::Camera(spec) => Some(super::perception::source_from_env(spec, |k| {
+            std::env::var(k).ok()
+        })?),
+        _ => None,
+    };
+    let robot = Ur5eRobot::connect(cfg)?;
+    Ok(match (points, camera) {
+        (_, Some(c)) => robot.with_target_points(Box::new(c)),
+        (PointsFrom::Ursim, None) => {
+            robot.with_target_points(Box::new(RemoteScenePoints::new(control, timeout)))
+        }
+        (_, None) => robot,
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn config_from_variables_names_bad_values() {
+        let vars = |pairs: &'static [(&'static str, &'static str)]| {
+            move |k: &str| {
+                pairs
+                    .iter()
+                    .find(|(n, _)| *n == k)
+                    .map(|(_, v)| v.to_string())
+            }
+        };
+        let (cfg, base, points) = from_vars(vars(&[])).unwrap();
+        assert_eq!((base, points), (29999, PointsFrom::None));
+        assert_eq!(
+            cfg.ports,
+            Ur5ePorts {
+                dashboard: 29999,
+                script: 30003,
+                rtde: 30004
+            }
+        );
+        let (cfg, _, points) = from_vars(vars(&[
+            ("SADP_UR_PORT_BASE", "40000"),
+            ("SADP_UR_POINTS", "ursim"),
+        ]))
+        .unwrap();
+        assert_eq!(cfg.ports.rtde, 40005);
+        assert_eq!(points, PointsFrom::Ursim);
+        let err = from_vars(vars(&[("SADP_UR_HOST", "robot!")])).unwrap_err();
+        assert!(err.to_string().contains("SADP_UR_HOST=\"robot!\""), "{err}");
+        let err = from_vars(vars(&[("SADP_UR_PORT_BASE", "0")])).unwrap_err();
+        assert!(err.to_string().contains("SADP_UR_PORT_BASE"), "{err}");
+        let (cfg, _, _) = from_vars(vars(&[])).unwrap();
+        assert_eq!(cfg.late_after, Duration::from_millis(100));
+        let (cfg, _, _) = from_vars(vars(&[("SADP_UR_LATE_MS", "1000")])).unwrap();
+        assert_eq!(cfg.late_after, Duration::from_secs(1));
+        for bad in [
+            &[("SADP_UR_LATE_MS", "0")],
+            &[("SADP_UR_LATE_MS", "fast")],
+            &[("SADP_UR_LATE_MS", "20000")],
+        ] {
+            let err = from_vars(vars(bad)).unwrap_err();
+            assert!(err.to_string().contains("SADP_UR_LATE_MS"), "{err}");
+        }
+    }
+
+    #[test]
+    fn ur5e_points_variable_names_camera_sources() {
+        let points = |v: &'static str| {
+            from_vars(move |k| (k == "SADP_UR_POINTS").then(|| v.to_string())).map(|r| r.2)
+        };
+        assert_eq!(
+            points("replay:/data/seq.mcap").unwrap(),
+            PointsFrom::Camera("replay:/data/seq.mcap".into())
+        );
+        assert_eq!(
+            points("realsense").unwrap(),
+            PointsFrom::Camera("realsense".into())
+        );
+        assert_eq!(
+            points("realsense:843112071234").unwrap(),
+            PointsFrom::Camera("realsense:843112071234".into())
+        );
+        let err = points("camera").unwrap_err().to_string();
+        assert!(
+            err.contains("SADP_UR_POINTS=\"camera\"") && err.contains("replay:FILE"),
+            "{err}"
+        );
+    }
+}

@@ -1,0 +1,65 @@
+//! Acceptance of the scripted executor in the simulator: for each of the nine task families, the
+//! first 30 seeds keep at least 28 successful demonstrations, and every kept demonstration's
+//! label set matches the executor's segment ends (one segment per subgoal, 0 on each end).
+
+#![allow(clippy::unwrap_used)] // test helpers outside #[test] fns
+
+use sadp_core::TaskId;
+use sadp_executor::{ExecutorConfig, execute};
+use sadp_planner::{BuiltinPlanner, Planner};
+use sadp_robot::{Robot, SceneSpec};
+use sadp_sim::SimRobot;
+
+fn run(task: TaskId, seed: u64) -> (bool, Option<String>) {
+    let plan = BuiltinPlanner::new().plan(task.instruction(), &[]).unwrap();
+    let mut sim = SimRobot::default();
+    sim.reset(SceneSpec { task, seed }).unwrap();
+    sim.set_target_objects(&plan.objects).unwrap();
+    let config = ExecutorConfig {
+        seed,
+        ..ExecutorConfig::default()
+    };
+    let demo = execute(&mut sim, &plan, &config).unwrap();
+    if demo.success {
+        let labels = demo.labels(&plan).unwrap();
+        assert_eq!(labels.segments().len(), plan.subgoals.len());
+        let ends: Vec<u32> = labels.segments().iter().map(|s| s.last).collect();
+        assert_eq!(ends, demo.segment_ends);
+        let cont = labels.continuation();
+        assert_eq!(
+            cont.iter().filter(|&&y| y == 0).count(),
+            plan.subgoals.len()
+        );
+        for (i, step) in demo.steps.iter().enumerate() {
+            let seg = labels.segment_of(i as u32).unwrap() as u32;
+            assert_eq!(step.subgoal_index, seg, "step {i}");
+        }
+        assert!(sim.task_success());
+    }
+    (demo.success, demo.failure)
+}
+
+#[test]
+fn every_family_keeps_at_least_28_of_30() {
+    let mut report = Vec::new();
+    let mut ok = true;
+    for task in TaskId::ALL {
+        let mut kept = 0;
+        let mut first_failure = None;
+        for seed in 0..30 {
+            let (success, failure) = run(task, seed);
+            if success {
+                kept += 1;
+            } else if first_failure.is_none() {
+                first_failure = Some(format!("seed {seed}: {}", failure.unwrap_or_default()));
+            }
+        }
+        report.push(format!(
+            "{task}: {kept}/30 {}",
+            first_failure.unwrap_or_default()
+        ));
+        ok &= kept >= 28;
+    }
+    println!("{}", report.join("\n"));
+    assert!(ok, "{}", report.join("\n"));
+}

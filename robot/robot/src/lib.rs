@@ -1,0 +1,19 @@
+//! `sadp-robot`: the interfaces every robot backend and sensor implements — [`Robot`],
+//! [`camera::Camera`], [`TargetPointSource`], [`SuccessJudge`], [`DemoScene`] — the [`Limited`]
+//! decorator, UR5e kinematics and the pinhole camera model. No I/O: the simulator (`sadp-sim`),
+//! the UR5e driver (`sadp-ur5e`), the emulator (`sadp-ursim`) and perception (`sadp-perception`)
+//! are crates of their own.
+
+pub mod camera;
+mod demo;
+pub mod kinematics;
+mod limits;
+mod robot;
+pub mod shape;
+mod target;
+
+pub use demo::DemoScene;
+pub use limits::{Limited, Limits};
+pub use robot::{ApplyReport, Robot, RobotError, RobotStatus, SceneSpec};
+pub use shape::Shape;
+pub use target::{SuccessJudge, TargetPointSource};

@@ -1,0 +1,420 @@
+//! [`SimRobot`]: the simulator behind the [`Robot`] trait, plus the privileged queries the
+//! scripted executor and the tests use (object poses, grasp state, fixture openings, predicates).
+
+// Index loops over parallel fixed-size arrays (xyz, six joints) read clearer here.
+#![allow(clippy::needless_range_loop)]
+
+use sadp_core::{Action, Observation, Pose, Proprio, Subgoal, TaskId, check_finite};
+
+use super::judge;
+use super::world::{SUBSTEP_DT, World};
+use sadp_robot::camera::{Camera, CameraFrame, PinholeCamera, RenderItem};
+use sadp_robot::kinematics::{Transform, Ur5eKinematics};
+use sadp_robot::{ApplyReport, DemoScene, Robot, RobotError, RobotStatus, SceneSpec, SuccessJudge};
+
+/// Simulator settings.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct SimConfig {
+    /// Physics substeps per control step (each [`SUBSTEP_DT`] = 10 ms).
+    pub substeps: usize,
+    /// Largest joint speed (rad/s); the UR5e's is π.
+    pub max_joint_speed: f64,
+    /// TCP offset from the flange along its z axis (m): the fingertip centre.
+    pub tool_length: f64,
+    /// Render an RGB-D image with every observation.
+    pub render: bool,
+    /// Image size of the rendered camera.
+    pub image_size: (u32, u32),
+}
+
+impl Default for SimConfig {
+    fn default() -> Self {
+        Self {
+            substeps: 10,
+            max_joint_speed: std::f64::consts::PI,
+            tool_length: 0.15,
+            render: false,
+            image_size: (128, 128),
+        }
+    }
+}
+
+/// Quaternion (xyzw) of the gripper pointing straight down, rotated `yaw` about world z
+/// (fingers close along world y at yaw 0).
+pub fn gripper_down(yaw: f64) -> [f64; 4] {
+    let (s, c) = (yaw / 2.0).sin_cos();
+    // Rz(yaw) * Rx(pi)
+    [c, s, 0.0, 0.0]
+}
+
+/// The simulated UR5e tabletop (robot kind `"sim"`).
+pub struct SimRobot {
+    config: SimConfig,
+    world: World,
+    scene: SceneSpec,
+    targets: Vec<usize>,
+    time: f64,
+    qd: [f64; 6],
+    status: RobotStatus,
+    camera: PinholeCamera,
+}
+
+impl SimRobot {
+    /// A simulator reset to `PutRubbishInBin`, seed 0.
+    pub fn new(config: SimConfig) -> Self {
+        let scene = SceneSpec {
+            task: TaskId::PutRubbishInBin,
+            seed: 0,
+        };
+        let (w, h) = config.image_size;
+        Self {
+            world: Self::build(&config, scene),
+            config,
+            scene,
+            targets: Vec::new(),
+            time: 0.0,
+            qd: [0.0; 6],
+            status: RobotStatus::Ready,
+            camera: PinholeCamera::scene_default(w, h),
+        }
+    }
+
+    fn kinematics(config: &SimConfig) -> Ur5eKinematics {
+        Ur5eKinematics::new().with_tool(Transform::from_translation([0.0, 0.0, config.tool_length]))
+    }
+
+    /// The home joints: TCP at (0.4, 0, 0.3), gripper down, elbow up.
+    pub fn home_joints(&self) -> [f64; 6] {
+        home(&Self::kinematics(&self.config))
+    }
+
+    fn build(config: &SimConfig, scene: SceneSpec) -> World {
+        let kin = Self::kinematics(config);
+        let mut w = World::new(kin, home(&kin));
+        super::scenes::build(&mut w, scene.task, scene.seed);
+        w
+    }
+
+    /// The scene the simulator is in.
+    pub fn scene(&self) -> SceneSpec {
+        self.scene
+    }
+
+    /// The canonical object names of the current scene (plans' `objects`).
+    pub fn scene_objects(&self) -> &'static [&'static str] {
+        self.scene.task.scene_objects()
+    }
+
+    /// Pose of a named object (its frame: the centre of free objects, the footprint centre on
+    /// the table of containers, cabinets and drawers).
+    pub fn object_pose(&self, name: &str) -> Option<Pose> {
+        judge::index(&self.world, name).map(|i| self.world.objects[i].pose.to_pose())
+    }
+
+    /// World axis-aligned bounding box (min, max) of a named object.
+    pub fn object_aabb(&self, name: &str) -> Option<([f64; 3], [f64; 3])> {
+        judge::index(&self.world, name).map(|i| self.world.objects[i].aabb())
+    }
+
+    /// Pose of the drawer handle bar (grasp it from above, gripper yaw 0, pull along −x).
+    pub fn handle_pose(&self) -> Option<Pose> {
+        self.object_pose("handle")
+    }
+
+    /// Name of the object held by the gripper ("handle" when holding the drawer handle).
+    pub fn grasped_object(&self) -> Option<&'static str> {
+        self.world.grasp.map(|g| self.world.objects[g.object].name)
+    }
+
+    /// Drawer opening as a fraction of its travel (0 closed, 1 fully open), if there is one.
+    pub fn drawer_opening(&self) -> Option<f64> {
+        judge::fixture_fraction(&self.world, "drawer")
+    }
+
+    /// Lid opening as a fraction of its range (0 closed, 1 open), if there is one.
+    pub fn lid_opening(&self) -> Option<f64> {
+        judge::fixture_fraction(&self.world, "lid")
+    }
+
+    /// Where to let go of a held object to put it into / onto `name`: the centre of the top of
+    /// the bin, box, plate, or of the drawer's exposed interior (None if the drawer is shut).
+    pub fn drop_point(&self, name: &str) -> Option<[f64; 3]> {
+        let (lo, hi) = if name == "drawer" {
+            judge::drawer_opening_aabb(&self.world)?
+        } else {
+            self.object_aabb(name)?
+        };
+        Some([(lo[0] + hi[0]) / 2.0, (lo[1] + hi[1]) / 2.0, hi[2]])
+    }
+
+    /// Current joints, TCP pose and gripper opening (0 closed … 1 open).
+    pub fn joints(&self) -> [f64; 6] {
+        self.world.q
+    }
+    pub fn tcp_pose(&self) -> Pose {
+        self.world.tcp().to_pose()
+    }
+    pub fn gripper_opening(&self) -> f64 {
+        self.world.opening
+    }
+
+    /// Whether the subgoal's primitive is complete on its target now.
+    pub fn primitive_complete(&self, subgoal: &Subgoal) -> bool {
+        judge::primitive_complete(&self.world, subgoal)
+    }
+
+    /// Whether the scene's task is achieved now.
+    pub fn task_success(&self) -> bool {
+        judge::task_success(&self.world, self.scene.task)
+    }
+
+    /// Turns the RGB-D render on or off for later observations.
+    pub fn set_render(&mut self, on: bool) {
+        self.config.render = on;
+    }
+
+    /// Simulated time (s): control steps × control period.
+    pub fn time(&self) -> f64 {
+        self.time
+    }
+
+    /// Length of one control step (s).
+    pub fn control_period(&self) -> f64 {
+        self.config.substeps as f64 * SUBSTEP_DT
+    }
+
+    fn render_items(&self) -> Vec<RenderItem> {
+        let mut items = Vec::new();
+        for (i, o) in self.world.objects.iter().enumerate() {
+            for p in &o.parts {
+                let pose = o.pose.mul(&p.local);
+                items.push(RenderItem {
+                    pose,
+                    inverse: pose.inverse(),
+                    shape: p.shape,
+                    colour: p.colour,
+                    id: 3 + i as u16,
+                });
+            }
+        }
+        let tcp = self.world.tcp();
+        let half_gap = self.world.gap() / 2.0 + 0.006;
+        let parts = [
+            ([0.0, 0.0, -0.095], [0.03, 0.05, 0.045]),
+            ([0.0, half_gap, -0.023], [0.012, 0.006, 0.025]),
+            ([0.0, -half_gap, -0.023], [0.012, 0.006, 0.025]),
+            ([0.0, 0.0, -0.19], [0.04, 0.04, 0.04]),
+        ];
+        for (at, half) in parts {
+            let pose = tcp.mul(&Transform::from_translation(at));
+            items.push(RenderItem {
+                pose,
+                inverse: pose.inverse(),
+                shape: sadp_robot::Shape::Cuboid { half },
+                colour: [90, 90, 100],
+                id: 2,
+            });
+        }
+        items
+    }
+
+    fn target_points(&self) -> Vec<[f32; 3]> {
+        let mut out = Vec::new();
+        for &i in &self.targets {
+            let o = &self.world.objects[i];
+            out.extend(o.samples.iter().map(|s| {
+                let p = o.pose.transform_point(*s);
+                [p[0] as f32, p[1] as f32, p[2] as f32]
+            }));
+        }
+        out
+    }
+}
+
+impl Default for SimRobot {
+    fn default() -> Self {
+        Self::new(SimConfig::default())
+    }
+}
+
+/// Elbow-up home joints for the TCP at (0.4, 0, 0.3) pointing down.
+fn home(kin: &Ur5eKinematics) -> [f64; 6] {
+    let target = Transform::from_position_quaternion([0.4, 0.0, 0.3], gripper_down(0.0));
+    let reference = [0.0, -2.0, 2.0, -1.57, -1.57, 0.0];
+    let fallback = [0.0, -1.571, 1.571, -1.571, -1.571, 0.0];
+    let Ok(sols) = kin.inverse_all(&target) else {
+        return fallback;
+    };
+    sols.into_iter()
+        .filter(|q| kin.link_frames(q)[2].translation[2] > 0.3)
+        .map(|q| sadp_robot::kinematics::nearest_equivalent(&q, &reference))
+        .min_by(|a, b| {
+            let d = |q: &[f64; 6]| {
+                q.iter()
+                    .zip(reference)
+                    .map(|(x, y)| (x - y).powi(2))
+                    .sum::<f64>()
+            };
+            d(a).total_cmp(&d(b))
+        })
+        .unwrap_or(fallback)
+}
+
+impl Robot for SimRobot {
+    fn kind(&self) -> &str {
+        "sim"
+    }
+
+    fn reset(&mut self, scene: SceneSpec) -> Result<Observation, RobotError> {
+        self.world = Self::build(&self.config, scene);
+        self.scene = scene;
+        self.time = 0.0;
+        self.qd = [0.0; 6];
+        self.status = RobotStatus::Ready;
+        let names: Vec<String> = self
+            .scene_objects()
+            .iter()
+            .map(|s| (*s).to_owned())
+            .collect();
+        self.set_target_objects(&names)?;
+        Robot::observe(self)
+    }
+
+    fn set_target_objects(&mut self, names: &[String]) -> Result<(), RobotError> {
+        let mut idx = Vec::with_capacity(names.len());
+        for n in names {
+            let i =
+                judge::index(&self.world, n).ok_or_else(|| RobotError::UnknownObject(n.clone()))?;
+            idx.push(i);
+        }
+        self.targets = idx;
+        Ok(())
+    }
+
+    fn observe(&mut self) -> Result<Observation, RobotError> {
+        let (rgb, depth) = if self.config.render {
+            let f = self.camera.render(&self.render_items(), self.time);
+            (Some(f.rgb), Some(f.depth))
+        } else {
+            (None, None)
+        };
+        let obs = Observation {
+            t: self.time,
+            proprio: Proprio {
+                joint_positions: self.world.q,
+                joint_velocities: self.qd,
+                tcp: self.world.tcp().to_pose(),
+                gripper: self.world.opening,
+            },
+            target_points: self.target_points(),
+            rgb,
+            depth,
+        };
+        obs.validate().map_err(|e| {
+            RobotError::Fault(format!("simulator produced an invalid observation: {e}"))
+        })?;
+        Ok(obs)
+    }
+
+    fn apply(&mut self, action: &Action) -> Result<ApplyReport, RobotError> {
+        if let RobotStatus::Stopped { reason } = &self.status {
+            return Err(RobotError::NotReady(format!(
+                "simulator stopped ({reason}); reset it"
+            )));
+        }
+        check_finite("action", &action.to_array())
+            .map_err(|e| RobotError::InvalidAction(e.to_string()))?;
+        let mut report = ApplyReport::default();
+        let mut gripper = action.gripper;
+        if !(0.0..=1.0).contains(&gripper) {
+            report
+                .clamped
+                .push(format!("gripper command {gripper} clamped to [0, 1]"));
+            gripper = gripper.clamp(0.0, 1.0);
+        }
+        let qn = action
+            .tcp
+            .orientation
+            .iter()
+            .map(|v| v * v)
+            .sum::<f64>()
+            .sqrt();
+        if qn < 1e-9 {
+            return Err(RobotError::InvalidAction(format!(
+                "action.tcp.orientation {:?}: quaternion must not be zero",
+                action.tcp.orientation
+            )));
+        }
+        let target = Transform::from_pose(&action.tcp);
+        let q_goal = self
+            .world
+            .kin
+            .inverse_nearest(&target, &self.world.q)
+            .map_err(|e| RobotError::Unreachable(e.to_string()))?;
+        let q0 = self.world.q;
+        let max_step = self.config.max_joint_speed * SUBSTEP_DT;
+        // Joint-space interpolation spread over the control period (as a servo loop would),
+        // each substep also capped by the joint speed limit.
+        let n = self.config.substeps.max(1);
+        for k in 1..=n {
+            let s = k as f64 / n as f64;
+            let via: [f64; 6] = std::array::from_fn(|i| q0[i] + (q_goal[i] - q0[i]) * s);
+            self.world.substep(&via, max_step, gripper);
+        }
+        let dt = self.control_period().max(1e-9);
+        for i in 0..6 {
+            self.qd[i] = (self.world.q[i] - q0[i]) / dt;
+        }
+        self.time += dt;
+        Ok(report)
+    }
+
+    fn stop(&mut self) -> Result<(), RobotError> {
+        self.qd = [0.0; 6];
+        self.status = RobotStatus::Stopped {
+            reason: "stop requested".into(),
+        };
+        Ok(())
+    }
+
+    fn status(&self) -> RobotStatus {
+        self.status.clone()
+    }
+}
+
+impl Camera for SimRobot {
+    fn capture(&mut self) -> Result<CameraFrame, RobotError> {
+        Ok(self.camera.render(&self.render_items(), self.time))
+    }
+}
+
+/// The simulator's task predicate, as the one judge of generation, eval and the emulator.
+impl SuccessJudge for SimRobot {
+    fn task_success(&mut self) -> Result<Option<bool>, RobotError> {
+        Ok(Some(SimRobot::task_success(self)))
+    }
+}
+
+/// The scripted executor's privileged view of the simulated scene.
+impl DemoScene for SimRobot {
+    fn observe(&mut self) -> Result<Observation, String> {
+        Robot::observe(self).map_err(|e| e.to_string())
+    }
+    fn apply(&mut self, action: &Action) -> Result<(), String> {
+        Robot::apply(self, action)
+            .map(|_| ())
+            .map_err(|e| e.to_string())
+    }
+    fn object_aabb(&self, name: &str) -> Option<([f64; 3], [f64; 3])> {
+        SimRobot::object_aabb(self, name)
+    }
+    fn drop_point(&self, name: &str) -> Option<[f64; 3]> {
+        SimRobot::drop_point(self, name)
+    }
+    fn drawer_opening(&self) -> Option<f64> {
+        SimRobot::drawer_opening(self)
+    }
+    fn primitive_complete(&self, subgoal: &Subgoal) -> bool {
+        SimRobot::primitive_complete(self, subgoal)
+    }
+}

@@ -1,0 +1,686 @@
+//! [`Ur5eRobot`]: the [`Robot`] trait over RTDE + dashboard + the servo program, with the safety
+//! gate on every command, client-side workspace and speed limits, and recovery from protective
+//! stops, dropped connections and late packages.
+
+use std::net::{IpAddr, Ipv4Addr, SocketAddr};
+use std::sync::Arc;
+use std::sync::atomic::Ordering;
+use std::thread::JoinHandle;
+use std::time::{Duration, Instant};
+
+use sadp_core::{Action, Observation, Pose, Proprio};
+
+use sadp_robot::kinematics::{axis_angle_to_quaternion, quaternion_to_axis_angle};
+use sadp_robot::{ApplyReport, Robot, RobotError, RobotStatus, SceneSpec, TargetPointSource};
+
+use super::dashboard::{DashboardClient, DashboardError};
+use super::gripper::{DigitalOutputGripper, GripperAdapter};
+use super::link::{self, Command, Link, LinkConfig};
+use super::rtde_client::{RtdeClient, RtdeError};
+use super::safety::{ArmState, Workspace, gate};
+use super::script;
+
+/// The controller's ports (the real UR ones by default).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Ur5ePorts {
+    pub dashboard: u16,
+    pub script: u16,
+    pub rtde: u16,
+}
+
+impl Ur5ePorts {
+    /// The ports of `sadp-ursim --port-base B` (B = 29999 gives the real controller's).
+    pub fn from_base(base: u16) -> Self {
+        Self {
+            dashboard: base,
+            script: base.saturating_add(4),
+            rtde: base.saturating_add(5),
+        }
+    }
+}
+
+impl Default for Ur5ePorts {
+    fn default() -> Self {
+        Self {
+            dashboard: 29999,
+            script: 30003,
+            rtde: 30004,
+        }
+    }
+}
+
+/// How to reach and drive the arm.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Ur5eConfig {
+    pub host: IpAddr,
+    pub ports: Ur5ePorts,
+    /// RTDE output frequency (≤ 500 Hz on e-Series).
+    pub frequency: f64,
+    /// servoj lookahead time (0.03–0.2 s) and gain (100–2000).
+    pub lookahead: f64,
+    pub gain: f64,
+    /// Client-side TCP speed limit for servo targets (m/s) and rotation limit (rad/s).
+    pub max_tcp_speed: f64,
+    pub max_rot_speed: f64,
+    /// Targets further than this (m) from the TCP go by moveL instead of servoing.
+    pub move_threshold: f64,
+    /// moveL speed (m/s) and acceleration (m/s²).
+    pub move_speed: f64,
+    pub move_accel: f64,
+    pub workspace: Workspace,
+    /// `apply` returns once the TCP is within this distance (m) of the target …
+    pub settle_tolerance: f64,
+    /// … or after this long (then the report says so).
+    pub apply_timeout: Duration,
+    pub connect_timeout: Duration,
+    /// No RTDE package for this long is a "late packages" fault.
+    pub late_after: Duration,
+    /// How long recovery keeps asking to unlock a protective stop.
+    pub unlock_timeout: Duration,
+    /// Power on and release the brakes on connect if the arm is off.
+    pub power_on: bool,
+    /// Joint positions `reset` moves to (moveJ); `None` leaves the arm where it is.
+    pub home_q: Option<[f64; 6]>,
+    /// After a gripper command changes, `apply` waits this long in controller time (a
+    /// digital-output gripper reports no position).
+    pub gripper_settle: Duration,
+}
+
+impl Default for Ur5eConfig {
+    fn default() -> Self {
+        Self {
+            host: IpAddr::V4(Ipv4Addr::LOCALHOST),
+            ports: Ur5ePorts::default(),
+            frequency: 500.0,
+            lookahead: 0.1,
+            gain: 300.0,
+            max_tcp_speed: 0.25,
+            max_rot_speed: 1.0,
+            move_threshold: 0.1,
+            move_speed: 0.25,
+            move_accel: 1.2,
+            workspace: Workspace::default(),
+            settle_tolerance: 0.001,
+            apply_timeout: Duration::from_secs(5),
+            connect_timeout: Duration::from_secs(2),
+            late_after: Duration::from_millis(100),
+            unlock_timeout: Duration::from_secs(10),
+            power_on: true,
+            home_q: Some(sadp_robot::kinematics::HOME_Q),
+            gripper_settle: Duration::from_millis(900),
+        }
+    }
+}
+
+/// A UR5e (or `sadp-ursim`) driven over its real interfaces.
+pub struct Ur5eRobot {
+    config: Ur5eConfig,
+    dashboard: DashboardClient,
+    link: Arc<Link>,
+    thread: Option<JoinHandle<()>>,
+    gripper: DigitalOutputGripper,
+    points: Option<Box<dyn TargetPointSource>>,
+    objects: Vec<String>,
+    stopped: Option<String>,
+    seq: i32,
+    polyscope: String,
+}
+
+impl std::fmt::Debug for Ur5eRobot {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("Ur5eRobot")
+            .field("config", &self.config)
+            .field("polyscope", &self.polyscope)
+            .finish_non_exhaustive()
+    }
+}
+
+fn dash_err(e: DashboardError) -> RobotError {
+    match e {
+        DashboardError::Io {
+            endpoint, reason, ..
+        } => RobotError::Connection { endpoint, reason },
+        other => RobotError::NotReady(other.to_string()),
+    }
+}
+
+fn rtde_err(e: RtdeError) -> RobotError {
+    RobotError::Connection {
+        endpoint: "RTDE".into(),
+        reason: e.to_string(),
+    }
+}
+
+fn pose_to_wire(p: &Pose) -> [f64; 6] {
+    let rv = quaternion_to_axis_angle(p.orientation);
+    [
+        p.position[0],
+        p.position[1],
+        p.position[2],
+        rv[0],
+        rv[1],
+        rv[2],
+    ]
+}
+
+fn wire_to_pose(p: &[f64; 6]) -> Pose {
+    Pose {
+        position: [p[0], p[1], p[2]],
+        orientation: axis_angle_to_quaternion([p[3], p[4], p[5]]),
+    }
+}
+
+fn distance(a: &[f64; 6], b: &[f64; 6]) -> f64 {
+    (0..3).map(|i| (a[i] - b[i]).powi(2)).sum::<f64>().sqrt()
+}
+
+impl Ur5eRobot {
+    /// Connects: dashboard (power on + brake release if asked), RTDE recipes, program upload;
+    /// returns once the program runs and holds the current pose.
+    pub fn connect(config: Ur5eConfig) -> Result<Self, RobotError> {
+        let dash_addr = SocketAddr::new(config.host, config.ports.dashboard);
+        let mut dashboard =
+            DashboardClient::connect(dash_addr, config.connect_timeout).map_err(dash_err)?;
+        let polyscope = dashboard.polyscope_version().map_err(dash_err)?;
+        let mut robot = Self {
+            config,
+            dashboard,
+            link: Arc::new(Link::default()),
+            thread: None,
+            gripper: DigitalOutputGripper::default(),
+            points: None,
+            objects: Vec::new(),
+            stopped: None,
+            seq: 0,
+            polyscope,
+        };
+        robot.power_up()?;
+        robot.open_link()?;
+        robot.start_program()?;
+        Ok(robot)
+    }
+
+    /// The target-point source for observations (none: observations carry no points).
+    pub fn with_target_points(mut self, source: Box<dyn TargetPointSource>) -> Self {
+        self.points = Some(source);
+        self
+    }
+
+    /// Whether the task is achieved, as the point source judges it (`sadp-ursim --scene`: the
+    /// simulator's predicate); `None` where nothing can judge (a real arm with a camera).
+    pub fn task_success(&mut self) -> Result<Option<bool>, RobotError> {
+        match self.points.as_mut().and_then(|p| p.judge()) {
+            Some(judge) => judge.task_success(),
+            None => Ok(None),
+        }
+    }
+
+    /// The controller's `PolyscopeVersion` reply.
+    pub fn polyscope_version(&self) -> &str {
+        &self.polyscope
+    }
+
+    /// The latest controller state.
+    pub fn arm_state(&self) -> Option<ArmState> {
+        link::lock(&self.link).arm
+    }
+
+    /// Round trips from a new command to the program's acknowledgement, in seconds.
+    pub fn round_trips(&self) -> Vec<f64> {
+        link::lock(&self.link).round_trips.clone()
+    }
+
+    /// RTDE output packages received so far on the current link (each answered by one input).
+    pub fn packages(&self) -> u64 {
+        link::lock(&self.link).packages
+    }
+
+    /// Servo tracking error so far: (mean, max) distance in metres from the actual TCP to the
+    /// target sent the cycle before, over the cycles spent servoing.
+    pub fn tracking_error(&self) -> (f64, f64) {
+        let g = link::lock(&self.link);
+        let mean = if g.tracking_n > 0 {
+            g.tracking_sum / g.tracking_n as f64
+        } else {
+            0.0
+        };
+        (mean, g.tracking_max)
+    }
+
+    /// The servo target last sent to the controller (`[x, y, z, rx, ry, rz]`).
+    pub fn last_sent_target(&self) -> Option<[f64; 6]> {
+        link::lock(&self.link).sent
+    }
+
+    /// Why the robot cannot move now, as one line; `None` when ready.
+    pub fn fault(&self) -> Option<String> {
+        if let Some(s) = &self.stopped {
+            return Some(s.clone());
+        }
+        let g = link::lock(&self.link);
+        if let Some(f) = &g.fault {
+            return Some(f.clone());
+        }
+        match &g.arm {
+            None => Some("no RTDE data yet".into()),
+            Some(a) => gate(a),
+        }
+    }
+
+    fn power_up(&mut self) -> Result<(), RobotError> {
+        let mode = self.dashboard.robot_mode().map_err(dash_err)?;
+        if mode == "RUNNING" || !self.config.power_on {
+            return Ok(());
+        }
+        let safety = self.dashboard.safety_status().map_err(dash_err)?;
+        if safety.contains("EMERGENCY") {
+            return Err(RobotError::NotReady(
+                "emergency stop engaged: release the e-stop button, then recover".into(),
+            ));
+        }
+        self.dashboard.power_on().map_err(dash_err)?;
+        self.poll_mode(&["IDLE", "RUNNING"])?;
+        self.dashboard.brake_release().map_err(dash_err)?;
+        self.poll_mode(&["RUNNING"])
+    }
+
+    /// Polls `robotmode` (each poll is a round trip to the controller) until one of `want`.
+    fn poll_mode(&mut self, want: &[&str]) -> Result<(), RobotError> {
+        let deadline = Instant::now() + Duration::from_secs(10);
+        loop {
+            let m = self.dashboard.robot_mode().map_err(dash_err)?;
+            if want.contains(&m.as_str()) {
+                return Ok(());
+            }
+            if Instant::now() > deadline {
+                return Err(RobotError::NotReady(format!(
+                    "robot mode stayed {m}, expected {want:?}"
+                )));
+            }
+        }
+    }
+
+    fn open_link(&mut self) -> Result<(), RobotError> {
+        self.close_link();
+        let addr = SocketAddr::new(self.config.host, self.config.ports.rtde);
+        let deadline = Instant::now() + self.config.connect_timeout;
+        // A controller may still hold the old connection's inputs for a moment: retry IN_USE.
+        let (client, recipe) = loop {
+            let mut client =
+                RtdeClient::connect(addr, self.config.connect_timeout).map_err(rtde_err)?;
+            match link::setup(&mut client, self.config.frequency, &self.gripper) {
+                Ok(r) => break (client, r),
+                Err(RtdeError::InUse { .. }) if Instant::now() < deadline => {
+                    client.close();
+                }
+                Err(e) => return Err(rtde_err(e)),
+            }
+        };
+        self.link = Arc::new(Link::default());
+        let cfg = LinkConfig {
+            frequency: self.config.frequency,
+            max_tcp_speed: self.config.max_tcp_speed,
+            max_rot_speed: self.config.max_rot_speed,
+            late_after: self.config.late_after,
+        };
+        self.thread = Some(link::spawn(
+            client,
+            recipe,
+            Box::new(self.gripper),
+            self.link.clone(),
+            cfg,
+        ));
+        if !self
+            .link
+            .wait_until(self.config.connect_timeout, |s| s.arm.is_some())
+        {
+            return Err(RobotError::Connection {
+                endpoint: addr.to_string(),
+                reason: "no RTDE data package after START".into(),
+            });
+        }
+        Ok(())
+    }
+
+    fn close_link(&mut self) {
+        self.link.stop.store(true, Ordering::SeqCst);
+        if let Some(t) = self.thread.take() {
+            let _ = t.join();
+        }
+    }
+
+    /// Uploads the servo program, waits until it runs, and primes the target to the TCP.
+    fn start_program(&mut self) -> Result<(), RobotError> {
+        // The controller's state after a power-up or unlock arrives within a few packages.
+        self.link.wait_until(Duration::from_secs(1), |s| {
+            s.arm
+                .is_some_and(|a| a.robot_mode == 7 && a.safety_mode == 1)
+        });
+        let arm = self.wait_arm()?;
+        if let Some(why) = gate(&arm).filter(|_| arm.robot_mode != 7 || arm.safety_mode != 1) {
+            return Err(RobotError::NotReady(format!(
+                "cannot start the servo program: {why}"
+            )));
+        }
+        let gripper = self
+            .gripper
+            .opening(arm.digital_outputs, arm.digital_inputs);
+        self.seq = arm.ack.wrapping_add(1);
+        {
+            let mut g = link::lock(&self.link);
+            g.command = Some(Command {
+                mode: script::MODE_HOLD,
+                seq: self.seq,
+                goal: arm.tcp,
+                lookahead: self.config.lookahead,
+                gain: self.config.gain,
+                speed: self.config.move_speed,
+                accel: self.config.move_accel,
+                gripper,
+            });
+            g.sent = None;
+        }
+        let addr = SocketAddr::new(self.config.host, self.config.ports.script);
+        script::upload_program(addr, &script::program_text(), self.config.connect_timeout)
+            .map_err(|e| RobotError::Connection {
+                endpoint: addr.to_string(),
+                reason: format!("program upload failed: {e}"),
+            })?;
+        let seq = self.seq;
+        let ok = self.link.wait_until(Duration::from_secs(5), |s| {
+            s.fault.is_some()
+                || s.arm.is_some_and(|a| {
+                    a.runtime_state == 2 && a.robot_status_bits & 2 != 0 && a.ack == seq
+                })
+        });
+        if let Some(f) = link::lock(&self.link).fault.clone() {
+            return Err(RobotError::Fault(f));
+        }
+        if !ok {
+            return Err(RobotError::NotReady(
+                "servo program did not start within 5 s (runtime_state not PLAYING)".into(),
+            ));
+        }
+        // Prime: servo to where the arm is, and return once that target has gone out (the link
+        // starts the servo interpolation at the actual TCP).
+        let arm = self.wait_arm()?;
+        self.set_command(script::MODE_SERVO_POSE, arm.tcp, None);
+        self.link.wait_until(self.config.connect_timeout, |s| {
+            s.sent.is_some() || s.fault.is_some()
+        });
+        self.stopped = None;
+        Ok(())
+    }
+
+    fn wait_arm(&self) -> Result<ArmState, RobotError> {
+        self.link
+            .wait_until(self.config.connect_timeout, |s| s.arm.is_some());
+        link::lock(&self.link)
+            .arm
+            .ok_or_else(|| RobotError::NotReady("no RTDE data from the controller".into()))
+    }
+
+    fn set_command(&mut self, mode: i32, goal: [f64; 6], gripper: Option<f64>) {
+        let mut g = link::lock(&self.link);
+        if let Some(c) = g.command.as_mut() {
+            if mode != c.mode || mode == script::MODE_MOVE_L || mode == script::MODE_MOVE_J {
+                self.seq = self.seq.wrapping_add(1);
+            }
+            c.mode = mode;
+            c.seq = self.seq;
+            c.goal = goal;
+            if let Some(gr) = gripper {
+                c.gripper = gr;
+            }
+        }
+        if mode != script::MODE_SERVO_POSE {
+            g.sent = None;
+        }
+    }
+
+    fn check_ready(&self) -> Result<ArmState, RobotError> {
+        if let Some(f) = self.fault() {
+            return Err(RobotError::NotReady(f));
+        }
+        self.wait_arm()
+    }
+
+    /// Moves to joint positions by moveJ and waits for arrival.
+    pub fn move_joints(&mut self, q: [f64; 6]) -> Result<(), RobotError> {
+        self.check_ready()?;
+        if q.iter()
+            .any(|v| !v.is_finite() || v.abs() > sadp_robot::kinematics::JOINT_LIMIT)
+        {
+            return Err(RobotError::InvalidAction(format!(
+                "joint target {q:?} is not finite or beyond ±2π"
+            )));
+        }
+        self.set_command(script::MODE_MOVE_J, q, None);
+        self.wait_move()
+    }
+
+    fn wait_move(&mut self) -> Result<(), RobotError> {
+        let seq = self.seq;
+        let ok = self.link.wait_until(Duration::from_secs(30), |s| {
+            s.fault.is_some()
+                || s.arm.is_some_and(|a| {
+                    gate(&a).is_some()
+                        || (a.ack == seq && a.program_status == script::STATUS_ARRIVED)
+                })
+        });
+        if let Some(f) = self.fault() {
+            return Err(RobotError::Fault(f));
+        }
+        if !ok {
+            return Err(RobotError::Fault("move did not finish within 30 s".into()));
+        }
+        let arm = self.wait_arm()?;
+        self.set_command(script::MODE_SERVO_POSE, arm.tcp, None);
+        Ok(())
+    }
+
+    /// Recovers after a fault: reconnects a dropped link, unlocks a protective stop once the
+    /// controller allows it, powers up after a released e-stop, re-uploads the program and
+    /// re-primes the servo target to the actual pose. Refuses (one line) while an e-stop is
+    /// still engaged.
+    pub fn recover(&mut self) -> Result<(), RobotError> {
+        let dash_addr = SocketAddr::new(self.config.host, self.config.ports.dashboard);
+        if self.dashboard.safety_status().is_err() {
+            self.dashboard = DashboardClient::connect(dash_addr, self.config.connect_timeout)
+                .map_err(dash_err)?;
+        }
+        let safety = self.dashboard.safety_status().map_err(dash_err)?;
+        if safety.contains("EMERGENCY") {
+            return Err(RobotError::NotReady(
+                "emergency stop engaged: release the e-stop button, then recover".into(),
+            ));
+        }
+        if safety.contains("PROTECTIVE") {
+            let deadline = Instant::now() + self.config.unlock_timeout;
+            loop {
+                let reply = self
+                    .dashboard
+                    .command("unlock protective stop")
+                    .map_err(dash_err)?;
+                if reply.starts_with("Protective stop releasing") {
+                    break;
+                }
+                if Instant::now() > deadline {
+                    return Err(RobotError::NotReady(format!(
+                        "protective stop not unlocked: {reply}"
+                    )));
+                }
+                // The controller refuses for a few seconds: wait one RTDE package, ask again.
+                let n = link::lock(&self.link).packages;
+                self.link
+                    .wait_until(Duration::from_millis(50), |s| s.packages > n);
+            }
+        }
+        self.power_up()?;
+        let link_dead =
+            self.link.stop.load(Ordering::SeqCst) || link::lock(&self.link).fault.is_some();
+        if link_dead {
+            self.open_link()?;
+        }
+        self.start_program()
+    }
+
+    fn observe_now(&mut self) -> Result<Observation, RobotError> {
+        let arm = self.wait_arm()?;
+        if let Some(f) = link::lock(&self.link).fault.clone()
+            && f.starts_with("connection")
+        {
+            return Err(RobotError::Connection {
+                endpoint: format!("{}:{}", self.config.host, self.config.ports.rtde),
+                reason: f,
+            });
+        }
+        let proprio = Proprio {
+            joint_positions: arm.q,
+            joint_velocities: arm.qd,
+            tcp: wire_to_pose(&arm.tcp),
+            gripper: self
+                .gripper
+                .opening(arm.digital_outputs, arm.digital_inputs),
+        };
+        let target_points = match self.points.as_mut() {
+            Some(p) => p.target_points(&self.objects)?,
+            None => Vec::new(),
+        };
+        let obs = Observation {
+            t: arm.timestamp,
+            proprio,
+            target_points,
+            rgb: None,
+            depth: None,
+        };
+        obs.validate()
+            .map_err(|e| RobotError::Fault(format!("controller state invalid: {e}")))?;
+        Ok(obs)
+    }
+}
+
+impl Robot for Ur5eRobot {
+    fn kind(&self) -> &str {
+        "ur5e"
+    }
+
+    /// Re-arranges the scene where the point source owns it (the emulator's simulator: it names
+    /// the start joints), then moves to those joints, or to `home_q`, by moveJ.
+    fn reset(&mut self, scene: SceneSpec) -> Result<Observation, RobotError> {
+        let start = match self.points.as_mut() {
+            Some(p) => p.reset_scene(scene)?,
+            None => None,
+        };
+        if let Some(q) = start.or(self.config.home_q) {
+            self.move_joints(q)?;
+        }
+        self.observe_now()
+    }
+
+    fn set_target_objects(&mut self, names: &[String]) -> Result<(), RobotError> {
+        self.objects = names.to_vec();
+        Ok(())
+    }
+
+    fn observe(&mut self) -> Result<Observation, RobotError> {
+        self.observe_now()
+    }
+
+    fn apply(&mut self, action: &Action) -> Result<ApplyReport, RobotError> {
+        let arm = self.check_ready()?;
+        let mut report = ApplyReport::default();
+        let pose = Pose::new(action.tcp.position, action.tcp.orientation)
+            .map_err(|e| RobotError::InvalidAction(e.to_string()))?;
+        if !action.gripper.is_finite() {
+            return Err(RobotError::InvalidAction(format!(
+                "gripper command {} is not finite",
+                action.gripper
+            )));
+        }
+        let mut position = pose.position;
+        report.clamped = self.config.workspace.clamp(&mut position);
+        let goal = pose_to_wire(&Pose { position, ..pose });
+        let far = distance(&goal, &arm.tcp) > self.config.move_threshold;
+        let gripper = action.gripper.clamp(0.0, 1.0);
+        let grip_changed = link::lock(&self.link)
+            .command
+            .is_some_and(|c| (c.gripper >= 0.5) != (gripper >= 0.5));
+        if grip_changed {
+            self.set_command(script::MODE_SERVO_POSE, arm.tcp, Some(gripper));
+            let until = arm.timestamp + self.config.gripper_settle.as_secs_f64();
+            let wait = self.config.gripper_settle + self.config.connect_timeout;
+            self.link.wait_until(wait, |s| {
+                s.fault.is_some() || s.arm.is_some_and(|a| a.timestamp >= until)
+            });
+            if let Some(f) = self.fault() {
+                return Err(RobotError::Fault(f));
+            }
+        }
+        if far {
+            report.clamped.push(format!(
+                "target {:.3} m away: moved by moveL at {} m/s",
+                distance(&goal, &arm.tcp),
+                self.config.move_speed
+            ));
+            self.set_command(script::MODE_MOVE_L, goal, Some(gripper));
+            self.wait_move()?;
+            return Ok(report);
+        }
+        self.set_command(script::MODE_SERVO_POSE, goal, Some(gripper));
+        let tol = self.config.settle_tolerance;
+        let settled = self.link.wait_until(self.config.apply_timeout, |s| {
+            s.fault.is_some()
+                || s.arm.is_some_and(|a| {
+                    gate(&a).is_some()
+                        || a.program_status == script::STATUS_NO_IK
+                        || (distance(&a.tcp, &goal) <= tol && s.sent == Some(goal))
+                })
+        });
+        if let Some(f) = self.fault() {
+            return Err(RobotError::Fault(f));
+        }
+        if self
+            .arm_state()
+            .is_some_and(|a| a.program_status == script::STATUS_NO_IK)
+        {
+            let sent = self.last_sent_target().unwrap_or(goal);
+            return Err(RobotError::Unreachable(format!(
+                "no inverse-kinematics solution for the servo target {:?} (goal {:?})",
+                &sent[..3],
+                &goal[..3]
+            )));
+        }
+        if !settled {
+            report.clamped.push(format!(
+                "target not reached within {:.1} s (tolerance {} m)",
+                self.config.apply_timeout.as_secs_f64(),
+                tol
+            ));
+        }
+        Ok(report)
+    }
+
+    fn stop(&mut self) -> Result<(), RobotError> {
+        if let Some(arm) = self.arm_state() {
+            self.set_command(script::MODE_STOP, arm.tcp, None);
+        }
+        self.stopped = Some("stopped by the operator".into());
+        let _ = self.dashboard.stop();
+        Ok(())
+    }
+
+    fn status(&self) -> RobotStatus {
+        match self.fault() {
+            None => RobotStatus::Ready,
+            Some(s) if self.stopped.is_some() => RobotStatus::Stopped { reason: s },
+            Some(reason) => RobotStatus::Fault { reason },
+        }
+    }
+}
+
+impl Drop for Ur5eRobot {
+    fn drop(&mut self) {
+        self.close_link();
+    }
+}
