@@ -106,12 +106,14 @@ impl Store {
         Ok(out)
     }
 
-    /// Marks `id` as the deployed bundle (and no other).
+    /// Marks `id` as the deployed bundle (and no other) and, in the same transaction, moves the
+    /// queue entries trained on it from `trained` to `deployed`.
     pub fn deploy_bundle(&self, id: &str) -> Result<BundleRecord, StoreError> {
         self.bundle(id)?;
         self.write(|conn| {
             conn.execute("UPDATE bundles SET deployed = (id = ?1)", [id])
                 .map_err(|e| self.sql(e))?;
+            super::queue::deploy_entries(self, conn, id)?;
             Ok(())
         })?;
         self.bundle(id)

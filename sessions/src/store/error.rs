@@ -59,6 +59,14 @@ pub enum StoreError {
         to: String,
         hint: String,
     },
+    /// A training run over a queue entry that is not ready for it (only `exported` entries
+    /// start training; `training` ones only when the run resumes).
+    #[error("store: queue entry {entry} is {state}; only exported entries can be trained{hint}")]
+    NotTrainable {
+        entry: i64,
+        state: String,
+        hint: String,
+    },
     /// A stored value that does not parse (the store was edited by hand or damaged).
     #[error("store: {table} row {id}: {detail}")]
     BadRow {

@@ -260,6 +260,63 @@ impl Store {
         self.queue_entry(id)
     }
 
+    /// Starts a training run on the entries of one training set: moves every `exported` entry
+    /// to `training`, all or none, and returns the entries it moved. With `resume` (continuing an
+    /// interrupted run) entries already `training` are accepted and left as they are; any other
+    /// state refuses the run with [`StoreError::NotTrainable`] and changes nothing.
+    pub fn start_training(
+        &self,
+        ids: &[QueueEntryId],
+        resume: bool,
+    ) -> Result<Vec<QueueEntryId>, StoreError> {
+        self.write(|conn| {
+            let mut to_start = Vec::with_capacity(ids.len());
+            for &id in ids {
+                match entry_state(self, conn, id)? {
+                    QueueState::Exported => to_start.push(id),
+                    QueueState::Training if resume => {}
+                    other => {
+                        return Err(StoreError::NotTrainable {
+                            entry: id.0,
+                            state: other.to_string(),
+                            hint: if other == QueueState::Training {
+                                " (resume the interrupted run to continue it)".into()
+                            } else {
+                                String::new()
+                            },
+                        });
+                    }
+                }
+            }
+            for &id in &to_start {
+                move_entry(self, conn, id, QueueState::Training, None, None)?;
+            }
+            Ok(to_start)
+        })
+    }
+
+    /// Ends a training run that produced the registered bundle `bundle`: moves the entries
+    /// `training` → `trained` and records the bundle on them, all or none.
+    pub fn finish_training(&self, ids: &[QueueEntryId], bundle: &str) -> Result<(), StoreError> {
+        self.advance_queue_entries(ids, QueueState::Trained, Some(bundle))
+    }
+
+    /// Ends a training run that failed: marks every entry `failed` with the reason, all or none.
+    pub fn fail_training(&self, ids: &[QueueEntryId], reason: &str) -> Result<(), StoreError> {
+        if reason.trim().is_empty() {
+            return Err(StoreError::Invalid {
+                field: "reason",
+                reason: "a failed queue entry needs a reason".into(),
+            });
+        }
+        self.write(|conn| {
+            for &id in ids {
+                move_entry(self, conn, id, QueueState::Failed, Some(reason), None)?;
+            }
+            Ok(())
+        })
+    }
+
     /// Records an export and moves its entries from `queued` to `exported`, atomically.
     pub(crate) fn record_export(
         &self,
@@ -341,18 +398,7 @@ fn move_entry(
     reason: Option<&str>,
     export: Option<ExportId>,
 ) -> Result<(), StoreError> {
-    let current: Option<String> = conn
-        .query_row("SELECT state FROM queue WHERE id = ?1", [id.0], |r| {
-            r.get(0)
-        })
-        .optional()
-        .map_err(|e| store.sql(e))?;
-    let current = current.ok_or_else(|| StoreError::not_found("queue entry", id))?;
-    let from = QueueState::parse(&current).ok_or_else(|| StoreError::BadRow {
-        table: "queue",
-        id: id.0,
-        detail: format!("unknown state `{current}`"),
-    })?;
+    let from = entry_state(store, conn, id)?;
     if !from.can_move_to(to) {
         let hint = match from.next() {
             Some(next) => format!(" (from {from} the next state is {next}, or failed)"),
@@ -371,6 +417,49 @@ fn move_entry(
     )
     .map_err(|e| store.sql(e))?;
     history(store, conn, id.0, Some(from), to, reason)
+}
+
+/// The state of one entry, read inside a write transaction.
+fn entry_state(
+    store: &Store,
+    conn: &Connection,
+    id: QueueEntryId,
+) -> Result<QueueState, StoreError> {
+    let current: Option<String> = conn
+        .query_row("SELECT state FROM queue WHERE id = ?1", [id.0], |r| {
+            r.get(0)
+        })
+        .optional()
+        .map_err(|e| store.sql(e))?;
+    let current = current.ok_or_else(|| StoreError::not_found("queue entry", id))?;
+    QueueState::parse(&current).ok_or_else(|| StoreError::BadRow {
+        table: "queue",
+        id: id.0,
+        detail: format!("unknown state `{current}`"),
+    })
+}
+
+/// Moves every `trained` entry trained on `bundle` to `deployed` (inside a write transaction).
+pub(super) fn deploy_entries(
+    store: &Store,
+    conn: &Connection,
+    bundle: &str,
+) -> Result<Vec<QueueEntryId>, StoreError> {
+    let ids: Vec<QueueEntryId> = {
+        let mut stmt = conn
+            .prepare("SELECT id FROM queue WHERE state = 'trained' AND bundle_id = ?1 ORDER BY id")
+            .map_err(|e| store.sql(e))?;
+        let rows = stmt
+            .query_map([bundle], |r| r.get::<_, i64>(0))
+            .map_err(|e| store.sql(e))?;
+        rows.map(|r| r.map(QueueEntryId))
+            .collect::<Result<_, _>>()
+            .map_err(|e| store.sql(e))?
+    };
+    for &id in &ids {
+        move_entry(store, conn, id, QueueState::Deployed, None, None)?;
+    }
+    Ok(ids)
 }
 
 fn history(

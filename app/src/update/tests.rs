@@ -1,0 +1,184 @@
+//! Tests of `update` and `on_event` without workers: the channels exist, nobody answers, so these check what
+//! update does to the state and which commands it sends.
+
+use std::sync::Arc;
+use std::sync::mpsc;
+
+use sadp_panes::Screen;
+use sadp_panes::status::Level;
+
+use crate::action::Action;
+use crate::keymap::Keymap;
+use crate::report::{Event, PolicyReport, Report};
+use crate::state::{AppState, Settings, Workers};
+
+fn app() -> (AppState, mpsc::Receiver<crate::workers::robot::RobotCmd>) {
+    let (robot, robot_rx) = mpsc::channel();
+    let (io, io_rx) = mpsc::channel();
+    std::mem::forget(io_rx);
+    let (reports, _) = mpsc::channel();
+    let workers = Workers {
+        robot,
+        io,
+        planner: Arc::new(sadp_planner::BuiltinPlanner::new()),
+        reports,
+    };
+    let settings = Settings {
+        data_dir: std::env::temp_dir(),
+        policy_dir: "policies/default".into(),
+        seed: 0,
+        paced: false,
+        max_steps: 100,
+    };
+    (
+        AppState::new(Keymap::defaults().unwrap(), workers, settings),
+        robot_rx,
+    )
+}
+
+fn run(app: &mut AppState, a: Action) {
+    let mut next = Some(a);
+    while let Some(a) = next {
+        next = app.update(a).unwrap();
+    }
+}
+
+/// A worker event on the way (not ending a command, so `pending` is left alone).
+fn event(app: &mut AppState, e: Event) {
+    app.report(Report::progress(e)).unwrap();
+}
+
+fn planned(app: &mut AppState) {
+    let plan = sadp_planner::plan_for_task(
+        sadp_core::TaskId::PutRubbishInBin,
+        "put the rubbish in the bin",
+    )
+    .unwrap();
+    run(app, Action::SetTask("put the rubbish in the bin".into()));
+    app.task = Some(sadp_core::TaskId::PutRubbishInBin);
+    event(app, Event::PlanReady(Ok(plan)));
+}
+
+#[test]
+fn typing_goes_to_the_instruction_and_enter_asks_for_a_plan() {
+    let (mut app, _rx) = app();
+    run(&mut app, Action::EditTask);
+    assert_eq!(app.mode(), "text");
+    for c in "open the drawer".chars() {
+        run(&mut app, Action::InputChar(c));
+    }
+    run(&mut app, Action::InputBackspace);
+    assert_eq!(app.ui.task.input, "open the drawe");
+    run(&mut app, Action::InputSubmit);
+    assert_eq!(app.mode(), "plan");
+    assert!(app.ui.task.planning, "Enter asked the planner");
+    assert_eq!(app.pending, 1);
+}
+
+#[test]
+fn plan_edits_change_the_draft_and_errors_show_in_the_status_line() {
+    let (mut app, _rx) = app();
+    planned(&mut app);
+    let n = app.ui.plan.rows.len();
+    run(&mut app, Action::PlanReword(2, "lift it high".into()));
+    assert_eq!(app.ui.plan.rows[1].text, "lift it high");
+    run(
+        &mut app,
+        Action::PlanInsert(1, "look at the rubbish".into()),
+    );
+    assert_eq!(app.ui.plan.rows.len(), n + 1);
+    assert_eq!(app.ui.plan.rows[0].text, "look at the rubbish");
+    run(&mut app, Action::PlanMove(1, 1));
+    assert_eq!(app.ui.plan.rows[1].text, "look at the rubbish");
+    run(&mut app, Action::PlanDelete(2));
+    assert_eq!(app.ui.plan.rows.len(), n);
+    run(&mut app, Action::PlanDelete(99));
+    let (level, text) = app.ui.status.message.clone().unwrap();
+    assert_eq!(level, Level::Error);
+    assert!(text.contains("subgoal 99 does not exist"), "{text}");
+    assert_eq!(app.ui.plan.rows.len(), n, "a refused edit changes nothing");
+    // Keyboard reword: e, type, Enter.
+    run(&mut app, Action::PlanDown);
+    run(&mut app, Action::PlanEditSelected);
+    run(&mut app, Action::InputBackspace);
+    run(&mut app, Action::InputChar('H'));
+    run(&mut app, Action::InputSubmit);
+    assert_eq!(app.ui.plan.rows[1].text, "lift it higH");
+}
+
+#[test]
+fn accept_starts_an_episode_and_steps_go_to_the_robot_worker() {
+    let (mut app, rx) = app();
+    planned(&mut app);
+    run(&mut app, Action::PlanAccept);
+    assert_eq!(app.ui.screen, Screen::Rollout);
+    assert!(app.ui.plan.accepted);
+    assert!(matches!(
+        rx.try_recv(),
+        Ok(crate::workers::robot::RobotCmd::Begin { .. })
+    ));
+    run(&mut app, Action::Step(3));
+    assert!(matches!(
+        rx.try_recv(),
+        Ok(crate::workers::robot::RobotCmd::Steps { n: 3, .. })
+    ));
+    // The UI answers at once while the worker is busy: a second run is refused, not queued.
+    run(&mut app, Action::Run);
+    assert!(rx.try_recv().is_err());
+    run(&mut app, Action::Estop);
+    assert!(matches!(
+        rx.try_recv(),
+        Ok(crate::workers::robot::RobotCmd::Estop)
+    ));
+    assert_eq!(app.ui.rollout.mode, sadp_panes::rollout::RunMode::EStopped);
+}
+
+#[test]
+fn worker_errors_show_and_the_app_keeps_running() {
+    let (mut app, _rx) = app();
+    event(
+        &mut app,
+        Event::WorkerError("robot sim: connection lost".into()),
+    );
+    let (level, text) = app.ui.status.message.clone().unwrap();
+    assert_eq!(level, Level::Error);
+    assert!(text.contains("connection lost"));
+    assert!(!app.quit);
+    event(
+        &mut app,
+        Event::PlanReady(Err("LLM endpoint unreachable".into())),
+    );
+    assert!(
+        app.ui
+            .status
+            .message
+            .as_ref()
+            .unwrap()
+            .1
+            .contains("LLM endpoint unreachable")
+    );
+    event(
+        &mut app,
+        Event::PolicyStatus(PolicyReport::Missing("bundle refused: dims".into())),
+    );
+    assert!(matches!(
+        app.ui.rollout.policy,
+        sadp_panes::rollout::PolicyLine::Missing(_)
+    ));
+}
+
+#[test]
+fn the_help_line_follows_the_screen() {
+    let (mut app, _rx) = app();
+    assert!(
+        app.ui.status.help.contains("a plan_accept"),
+        "{}",
+        app.ui.status.help
+    );
+    run(&mut app, Action::Screen(Screen::Rollout));
+    assert!(
+        app.ui.status.help.contains("s step_once"),
+        "{}",
+        app.ui.status.help
+    );
+}
