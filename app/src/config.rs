@@ -2,6 +2,10 @@
 
 use std::path::{Path, PathBuf};
 
+use crate::planners::PlannerKind;
+use crate::rerun_log::RerunSink;
+use crate::robots::RobotKind;
+
 /// Options that apply to the workstation and to every subcommand.
 #[derive(Debug, Clone, clap::Args)]
 pub(crate) struct GlobalArgs {
@@ -18,20 +22,20 @@ pub(crate) struct GlobalArgs {
     /// Folder for the text of each `snapshot` in a headless script.
     #[arg(long, requires = "headless")]
     pub(crate) snapshots: Option<PathBuf>,
-    /// Robot backend: `sim` (in-process simulator), `ur5e` (RTDE; `sadp-ursim` on loopback) or
-    /// `kinematic` (no physics: the TCP follows each reachable target; for scripts and tests).
-    #[arg(long, default_value = "sim", env = "SADP_ROBOT")]
-    pub(crate) robot: String,
+    /// Robot backend.
+    #[arg(long, value_enum, default_value_t = RobotKind::Sim, env = "SADP_ROBOT")]
+    pub(crate) robot: RobotKind,
     /// Policy bundle folder (policy.json + encoder.onnx + denoiser.onnx) [default: the bundle
     /// deployed in the data folder's store, else the shipped policies/default].
     #[arg(long, env = "SADP_POLICY")]
     pub(crate) policy: Option<PathBuf>,
-    /// Planner: `builtin` (embedded) or `llm` (SADP_LLM_URL, SADP_LLM_MODEL, OPENAI_API_KEY).
-    #[arg(long, default_value = "builtin", env = "SADP_PLANNER")]
-    pub(crate) planner: String,
-    /// Rerun sink: `off`, `spawn`, `connect`, `connect=URL`, `save=FILE` (or a `FILE.rrd`).
-    #[arg(long, default_value = "off", env = "SADP_RERUN")]
-    pub(crate) rerun: String,
+    /// Planner of the workstation's instructions.
+    #[arg(long, value_enum, default_value_t = PlannerKind::Builtin, env = "SADP_PLANNER")]
+    pub(crate) planner: PlannerKind,
+    /// Rerun sink: `off`, `spawn`, `connect` (the local viewer), `connect=URL`, `save=FILE`, or a
+    /// bare `FILE.rrd`.
+    #[arg(long, default_value = "off", env = "SADP_RERUN", value_parser = parse_rerun)]
+    pub(crate) rerun: RerunSink,
     /// Keymap TOML overriding the defaults (see docs/OPERATOR.md).
     #[arg(long, env = "SADP_KEYMAP")]
     pub(crate) keymap: Option<PathBuf>,
@@ -67,6 +71,11 @@ impl GlobalArgs {
         }
         deployed_bundle(&self.data_dir()).unwrap_or_else(|| PathBuf::from(DEFAULT_POLICY))
     }
+}
+
+/// `--rerun`'s value parser.
+fn parse_rerun(text: &str) -> Result<RerunSink, String> {
+    RerunSink::parse(text).map_err(|e| format!("{e:#}"))
 }
 
 /// The shipped default policy bundle (relative to the workspace root).

@@ -1,34 +1,65 @@
-//! Opening the robot backend named by `--robot`.
+//! The robot backends `--robot` names, and the one factory that opens them (the workstation,
+//! `calibrate` and `eval` all go through [`connect`]).
+
+use anyhow::Context;
 
 use sadp_core::{Action as RobotAction, Observation};
 use sadp_robot::{ApplyReport, Robot, RobotError, RobotStatus, SceneSpec};
 
-/// The robot for `kind` (`sim`, `ur5e`), or a stand-in that refuses every command with the
-/// reason the backend could not be opened (the app keeps running and shows it).
-pub(crate) fn open(kind: &str) -> (Box<dyn Robot>, Option<String>) {
-    let result: Result<Box<dyn Robot>, String> = match kind {
-        "sim" => Ok(Box::new(sadp_robot::sim::SimRobot::new(
-            sadp_robot::sim::SimConfig::default(),
-        ))),
-        "kinematic" => Ok(Box::new(crate::kinematic_robot::KinematicRobot::new())),
+/// A robot backend (`--robot`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub(crate) enum RobotKind {
+    /// The in-process simulator.
+    Sim,
+    /// A UR5e over RTDE (SADP_UR_HOST, SADP_UR_PORT_BASE, SADP_UR_POINTS); `sadp-ursim` on
+    /// loopback.
+    Ur5e,
+    /// No physics: the TCP follows each reachable target (for scripts and tests).
+    Kinematic,
+}
+
+impl RobotKind {
+    /// The `--robot` value.
+    pub(crate) fn name(self) -> &'static str {
+        match self {
+            Self::Sim => "sim",
+            Self::Ur5e => "ur5e",
+            Self::Kinematic => "kinematic",
+        }
+    }
+}
+
+/// The simulator with its default configuration (`--robot sim`).
+pub(crate) fn sim() -> sadp_robot::sim::SimRobot {
+    sadp_robot::sim::SimRobot::new(sadp_robot::sim::SimConfig::default())
+}
+
+/// Opens the robot backend `kind`.
+pub(crate) fn connect(kind: RobotKind) -> anyhow::Result<Box<dyn Robot>> {
+    Ok(match kind {
+        RobotKind::Sim => Box::new(sim()),
+        RobotKind::Kinematic => Box::new(crate::kinematic_robot::KinematicRobot::new()),
         // SADP_UR_HOST, SADP_UR_PORT_BASE, SADP_UR_POINTS (see docs/OPERATOR.md); a real arm
         // or `sadp-ursim`.
-        "ur5e" => sadp_robot::ur5e::connect_from_env()
-            .map(|r| Box::new(r) as Box<dyn Robot>)
-            .map_err(|e| format!("UR5e: {e}")),
-        other => Err(format!(
-            "unknown robot {other:?} (expected sim, ur5e or kinematic)"
-        )),
-    };
-    match result {
+        RobotKind::Ur5e => Box::new(sadp_robot::ur5e::connect_from_env().context("UR5e")?),
+    })
+}
+
+/// The robot for `kind`, or a stand-in that refuses every command with the reason the backend
+/// could not be opened (the app keeps running and shows it).
+pub(crate) fn open(kind: RobotKind) -> (Box<dyn Robot>, Option<String>) {
+    match connect(kind) {
         Ok(r) => (r, None),
-        Err(why) => (
-            Box::new(Unavailable {
-                kind: kind.to_owned(),
-                why: why.clone(),
-            }),
-            Some(why),
-        ),
+        Err(e) => {
+            let why = format!("{e:#}");
+            (
+                Box::new(Unavailable {
+                    kind: kind.name().to_owned(),
+                    why: why.clone(),
+                }),
+                Some(why),
+            )
+        }
     }
 }
 

@@ -22,6 +22,7 @@ use sadp_robot::camera::{Intrinsics, PinholeCamera};
 use sadp_robot::kinematics::{Transform, Ur5eKinematics};
 
 use crate::config::GlobalArgs;
+use crate::robots::RobotKind;
 
 /// Options of `sadp-tui calibrate` (the robot is the global `--robot`: `sim` or `ur5e`).
 #[derive(Debug, clap::Args)]
@@ -119,8 +120,8 @@ pub(crate) fn run(global: &GlobalArgs, args: CalibrateArgs) -> Result<()> {
         args.camera_look_at,
     );
     // The camera first: without one the arm must not move.
-    let camera_kind = match (args.camera.as_str(), global.robot.as_str()) {
-        ("auto", "sim") => "sim",
+    let camera_kind = match (args.camera.as_str(), global.robot) {
+        ("auto", RobotKind::Sim) => "sim",
         ("auto", _) => "realsense",
         (other, _) => other,
     };
@@ -137,7 +138,7 @@ pub(crate) fn run(global: &GlobalArgs, args: CalibrateArgs) -> Result<()> {
         "realsense" => (open_realsense()?, None),
         other => bail!("unknown --camera {other:?} (expected auto, sim or realsense)"),
     };
-    let (mut robot, unavailable) = crate::robots::open(&global.robot);
+    let (mut robot, unavailable) = crate::robots::open(global.robot);
     if let Some(why) = unavailable {
         bail!("calibration needs a robot: {why}");
     }

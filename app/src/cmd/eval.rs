@@ -16,11 +16,12 @@ use indicatif::{ProgressBar, ProgressStyle};
 
 use sadp_annotate::{Provenance, SeedSuccess, TaskSuccess, eval_report, table1};
 use sadp_core::{Action as RobotAction, Observation, SteppedClock, Subgoal, TaskId};
-use sadp_robot::sim::{SimConfig, SimRobot};
+use sadp_robot::sim::SimRobot;
 use sadp_robot::{ApplyReport, Robot, RobotError, RobotStatus, SceneSpec};
 
 use crate::config::GlobalArgs;
 use crate::rerun_log::RerunLog;
+use crate::robots::RobotKind;
 use crate::rollout::{Drive, Rollout, Ticker};
 
 /// How the active subgoal advances during evaluation.
@@ -51,8 +52,8 @@ pub(crate) struct EvalArgs {
     #[arg(long, value_enum, default_value_t = SwitchArg::Predicted)]
     pub(crate) switch: SwitchArg,
     /// Robot backend; the simulator judges success [default: the global --robot].
-    #[arg(long)]
-    pub(crate) robot: Option<String>,
+    #[arg(long, value_enum)]
+    pub(crate) robot: Option<RobotKind>,
     /// Step limit per rollout (paper: 150 on the real robot).
     #[arg(long, default_value_t = 150)]
     pub(crate) max_steps: u32,
@@ -76,27 +77,28 @@ trait Judge {
 }
 
 /// A robot for the rollout loop plus the judge that sees the same scene.
-fn open_judged(kind: &str) -> Result<(Box<dyn Robot>, Box<dyn Judge>)> {
+fn open_judged(kind: RobotKind) -> Result<(Box<dyn Robot>, Box<dyn Judge>)> {
     match kind {
-        "sim" => {
-            let sim = SharedSim(Arc::new(Mutex::new(SimRobot::new(SimConfig::default()))));
+        RobotKind::Sim => {
+            let sim = SharedSim(Arc::new(Mutex::new(crate::robots::sim())));
             Ok((Box::new(sim.clone()), Box::new(sim)))
         }
         // A real arm has no success predicate; `sadp-ursim --scene` judges its embedded world.
-        "ur5e" => {
+        RobotKind::Ur5e => {
             let (cfg, base, _) =
                 sadp_robot::ur5e::Ur5eConfig::from_vars(|k| std::env::var(k).ok())?;
             let control = std::net::SocketAddr::new(cfg.host, base.wrapping_add(6));
-            let robot = sadp_robot::ur5e::connect_from_env().context("--robot ur5e")?;
+            let robot = crate::robots::connect(kind).context("--robot ur5e")?;
             let judge = UrsimJudge(Mutex::new(sadp_robot::ur5e::RemoteScenePoints::new(
                 control,
                 cfg.connect_timeout,
             )));
-            Ok((Box::new(robot), Box::new(judge)))
+            Ok((robot, Box::new(judge)))
         }
-        other => bail!(
-            "robot {other:?} has no success predicate: eval runs on the simulator (--robot sim) \
-             or on sadp-ursim --scene (--robot ur5e)"
+        RobotKind::Kinematic => bail!(
+            "robot {:?} has no success predicate: eval runs on the simulator (--robot sim) \
+             or on sadp-ursim --scene (--robot ur5e)",
+            kind.name()
         ),
     }
 }
@@ -162,7 +164,7 @@ impl Judge for SharedSim {
 
 pub(crate) fn run(global: &GlobalArgs, args: EvalArgs) -> Result<()> {
     let policy_dir = args.policy.clone().unwrap_or_else(|| global.policy_dir());
-    let robot_kind = args.robot.clone().unwrap_or_else(|| global.robot.clone());
+    let robot_kind = args.robot.unwrap_or(global.robot);
     if args.episodes == 0 || args.seeds.is_empty() {
         bail!("--episodes and --seeds must not be empty");
     }
@@ -174,7 +176,7 @@ pub(crate) fn run(global: &GlobalArgs, args: EvalArgs) -> Result<()> {
                 .map_err(|e| anyhow::anyhow!("--task {t}: {e}"))
         })
         .collect::<Result<_>>()?;
-    let (robot, judge) = open_judged(&robot_kind)?;
+    let (robot, judge) = open_judged(robot_kind)?;
     let kind = robot.kind().to_owned();
     let runner = crate::policy_runner::load(&policy_dir, &kind)?;
     let describe = runner.describe();
@@ -268,7 +270,11 @@ pub(crate) fn run(global: &GlobalArgs, args: EvalArgs) -> Result<()> {
         notes: vec![
             format!("switching: {:?}", args.switch).to_lowercase(),
             format!("episodes ended early because the robot refused an action: {refused}"),
-            format!("robot: {robot_kind}, step limit {}", args.max_steps),
+            format!(
+                "robot: {}, step limit {}",
+                robot_kind.name(),
+                args.max_steps
+            ),
         ],
     };
     std::fs::create_dir_all(&args.out)
@@ -280,7 +286,7 @@ pub(crate) fn run(global: &GlobalArgs, args: EvalArgs) -> Result<()> {
     if let Some(json) = &args.json {
         let value = results_json(
             &args,
-            &robot_kind,
+            robot_kind.name(),
             &policy_dir,
             &policy_ref,
             &describe,

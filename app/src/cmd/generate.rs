@@ -9,24 +9,13 @@ use std::time::Instant;
 use anyhow::{Context, bail};
 use indicatif::{ProgressBar, ProgressStyle};
 use sadp_core::{EpisodeMeta, Frame, FrameSource, Plan, RECORDER_VERSION, TaskId};
-use sadp_planner::{
-    BuiltinPlanner, Demonstration, ExecutorConfig, LlmConfig, LlmPlanner, Planner, execute,
-};
+use sadp_planner::{Demonstration, ExecutorConfig, execute};
 use sadp_robot::sim::SimRobot;
 use sadp_robot::{Robot, SceneSpec};
 use sadp_sessions::{EpisodeWriter, EventLevel, StepRecord, Store};
 
 use crate::config::GlobalArgs;
-
-/// Which planner decomposes the instruction.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
-pub(crate) enum PlannerKind {
-    /// The embedded rule-based planner (no network).
-    Builtin,
-    /// An OpenAI-compatible endpoint (SADP_LLM_URL, SADP_LLM_MODEL, OPENAI_API_KEY or the
-    /// config file).
-    Llm,
-}
+use crate::planners::PlannerKind;
 
 /// Options of `sadp-tui generate`.
 #[derive(Debug, clap::Args)]
@@ -70,13 +59,7 @@ pub(crate) fn run(global: &GlobalArgs, args: GenerateArgs) -> anyhow::Result<()>
         .iter()
         .map(|s| (*s).to_owned())
         .collect();
-    let planner: Box<dyn Planner> = match args.planner {
-        PlannerKind::Builtin => Box::new(BuiltinPlanner::new()),
-        PlannerKind::Llm => {
-            let file = args.llm_config.clone().or_else(LlmConfig::default_file);
-            Box::new(LlmPlanner::new(LlmConfig::load(file.as_deref())?)?)
-        }
-    };
+    let planner = crate::planners::build(args.planner, args.llm_config.as_deref())?;
     // Plan once: the instruction and the scene's objects are the same for every attempt.
     let plan = planner
         .plan(&instruction, &scene_objects)
