@@ -1,19 +1,22 @@
-//! The one `Action` enum: every state change of the workstation — a key press, a gamepad button,
-//! a headless script line, a worker's report — is an `Action` handled by `AppState::update`.
+//! The one `Action` enum: everything the operator can do in the workstation — a key press, a
+//! gamepad button, a headless script line — is an `Action` handled by `AppState::update`, which
+//! routes it to its screen's handler by [`Action::scope`]. What workers report is a separate
+//! type (`crate::report::Event`).
 //!
-//! Bindable actions deserialize from snake_case (keymap TOML values and script lines); the ones
-//! workers send back are `#[serde(skip)]` and cannot be typed.
+//! Actions deserialize from snake_case (keymap TOML values and script lines); `InputChar` is
+//! `#[serde(skip)]` (typed characters come from the terminal, not from a keymap).
 
-use serde::Deserialize;
+use serde::{Deserialize, Deserializer};
 
-use crate::report::{EpisodeOpened, StepReport};
-use sadp_panes::episodes::EpisodeRow;
-use sadp_panes::queue::{BundleRow, QueueRow};
+use sadp_panes::Screen;
 
-/// A tab of the workstation (script form: `screen rollout`).
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize)]
-#[serde(rename_all = "snake_case")]
-pub(crate) enum ScreenName {
+/// Which part of the app handles an action.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub(crate) enum Scope {
+    /// Quit, screen switching, snapshots, the status line.
+    Global,
+    /// Text input (instruction, reword, filter).
+    Input,
     Plan,
     Rollout,
     Teleop,
@@ -22,13 +25,35 @@ pub(crate) enum ScreenName {
     Queue,
 }
 
+/// The script / keymap name of a screen (`screen rollout`).
+pub(crate) fn screen_name(screen: Screen) -> &'static str {
+    match screen {
+        Screen::Plan => "plan",
+        Screen::Rollout => "rollout",
+        Screen::Teleop => "teleop",
+        Screen::Episodes => "episodes",
+        Screen::Annotate => "annotate",
+        Screen::Queue => "queue",
+    }
+}
+
+/// Deserializes a [`Screen`] from its snake_case name.
+fn screen_by_name<'de, D: Deserializer<'de>>(d: D) -> Result<Screen, D::Error> {
+    const NAMES: &[&str] = &["plan", "rollout", "teleop", "episodes", "annotate", "queue"];
+    let name = String::deserialize(d)?;
+    Screen::ALL
+        .into_iter()
+        .find(|s| screen_name(*s) == name)
+        .ok_or_else(|| serde::de::Error::unknown_variant(&name, NAMES))
+}
+
 /// Everything that can happen in the workstation. Indices in scripts are 1-based, as on screen.
 #[derive(Debug, Clone, PartialEq, Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub(crate) enum Action {
     // ── global ──
     Quit,
-    Screen(ScreenName),
+    Screen(#[serde(deserialize_with = "screen_by_name")] Screen),
     NextScreen,
     PrevScreen,
     /// Headless: write the screen as text to `<snapshots>/<name>.txt`.
@@ -145,52 +170,81 @@ pub(crate) enum Action {
     BundleUp,
     BundleDown,
     DeploySelected,
-
-    // ── worker reports (not bindable) ──
-    #[serde(skip)]
-    PlanReady(Result<sadp_core::Plan, String>),
-    #[serde(skip)]
-    PolicyStatus(PolicyReport),
-    #[serde(skip)]
-    Stepped(Box<StepReport>),
-    #[serde(skip)]
-    RunStopped(String),
-    #[serde(skip)]
-    RobotReady(String),
-    #[serde(skip)]
-    Marked(u32, Option<usize>),
-    #[serde(skip)]
-    EpisodeClosed(std::path::PathBuf, u32, sadp_core::FrameSource),
-    #[serde(skip)]
-    EpisodeSaved(String),
-    #[serde(skip)]
-    EpisodesListed(Vec<EpisodeRow>),
-    #[serde(skip)]
-    EpisodeLoaded(Box<EpisodeOpened>),
-    #[serde(skip)]
-    QueueListed(Vec<QueueRow>, Vec<BundleRow>),
-    #[serde(skip)]
-    JobProgress(String, f64),
-    #[serde(skip)]
-    LabelsSaved(String),
-    #[serde(skip)]
-    Reviewed(String, String),
-    #[serde(skip)]
-    Exported(String),
-    #[serde(skip)]
-    Notice(String),
-    #[serde(skip)]
-    DeviceStatus(String),
-    #[serde(skip)]
-    WorkerError(String),
 }
 
-/// What the robot worker says about the policy.
-#[derive(Debug, Clone, PartialEq)]
-pub(crate) enum PolicyReport {
-    /// Description and the bundle's tau.
-    Loaded(String, f32),
-    Missing(String),
+impl Action {
+    /// The handler of this action (an exhaustive match: a new action must be routed).
+    pub(crate) fn scope(&self) -> Scope {
+        use Action as A;
+        match self {
+            A::Quit
+            | A::Screen(_)
+            | A::NextScreen
+            | A::PrevScreen
+            | A::Snapshot(_)
+            | A::Dismiss => Scope::Global,
+            A::InputSubmit | A::InputCancel | A::InputBackspace | A::InputChar(_) => Scope::Input,
+            A::EditTask
+            | A::SetTask(_)
+            | A::Plan
+            | A::PlanUp
+            | A::PlanDown
+            | A::PlanEditSelected
+            | A::PlanInsertAfterSelected
+            | A::PlanDeleteSelected
+            | A::PlanMoveSelectedUp
+            | A::PlanMoveSelectedDown
+            | A::PlanReword(..)
+            | A::PlanInsert(..)
+            | A::PlanDelete(_)
+            | A::PlanMove(..)
+            | A::PlanAccept => Scope::Plan,
+            A::Step(_)
+            | A::StepOnce
+            | A::Run
+            | A::Pause
+            | A::RunUntilDone(_)
+            | A::Reset
+            | A::Estop
+            | A::ForceSwitch
+            | A::ToggleHold
+            | A::SetTau(_)
+            | A::TauUp
+            | A::TauDown
+            | A::SaveEpisode
+            | A::SaveEpisodeFailed
+            | A::LoadPolicy(_) => Scope::Rollout,
+            A::TeleopStart
+            | A::Twist(..)
+            | A::TeleopStep(_)
+            | A::Jog(_)
+            | A::GripperToggle
+            | A::MarkSubgoalEnd
+            | A::Unmark
+            | A::TeleopFinish => Scope::Teleop,
+            A::RefreshEpisodes
+            | A::EpisodeUp
+            | A::EpisodeDown
+            | A::OpenEpisode(_)
+            | A::OpenSelected
+            | A::EditFilter
+            | A::Filter(_)
+            | A::EpisodeAccept
+            | A::EpisodeReject
+            | A::QueueEpisode => Scope::Episodes,
+            A::Cursor(_)
+            | A::BoundaryNext
+            | A::BoundaryPrev
+            | A::BoundaryMove(..)
+            | A::BoundaryNudge(_)
+            | A::BoundaryToCursor
+            | A::RenameSegment(..)
+            | A::Undo
+            | A::Redo
+            | A::LabelsSave => Scope::Annotate,
+            A::Export | A::Train | A::BundleUp | A::BundleDown | A::DeploySelected => Scope::Queue,
+        }
+    }
 }
 
 /// The snake_case name of an action with its arguments (`jog x-`, `cursor -10`), for help lines

@@ -10,7 +10,7 @@ use anyhow::{Context, Result, bail};
 
 use sadp_panes::status::Level;
 
-use crate::robot_worker::Report;
+use crate::report::Report;
 use crate::script::ScriptLine;
 use crate::state::AppState;
 use crate::view::{SNAPSHOT_SIZE, screen_text};

@@ -6,29 +6,27 @@
 mod action;
 mod cmd;
 mod config;
-mod gamepad;
 mod headless;
-mod io_worker;
 mod keymap;
 mod kinematic_robot;
 mod labels;
+mod plan_edit;
+mod planners;
 mod policy_runner;
 mod recorder;
 mod report;
 mod rerun_log;
-mod robot_worker;
 mod robots;
 mod rollout;
+mod rows;
 mod script;
 mod state;
-mod store_ops;
 mod teleop;
 mod time;
 mod tui;
 mod update;
-#[cfg(test)]
-mod update_tests;
 mod view;
+mod workers;
 
 use clap::{Parser, Subcommand};
 

@@ -1,6 +1,79 @@
-//! What workers report back to the app (carried by internal `Action`s).
+//! What workers report back to the app: [`Event`]s, carried by [`Report`]s over one channel.
+//! User actions ([`Action`]) and worker events are separate types: `AppState::update` handles
+//! the first, `AppState::on_event` the second.
 
-use sadp_core::LabelSet;
+use std::path::PathBuf;
+
+use sadp_core::{FrameSource, LabelSet, Plan};
+use sadp_sessions::{BundleRecord, EpisodeRecord, QueueEntry};
+
+use crate::action::Action;
+
+/// A worker's message to the app: an event, and whether it ends the command it answers.
+pub(crate) struct Report {
+    pub(crate) event: Event,
+    pub(crate) done: bool,
+}
+
+impl Report {
+    /// The final report of a command.
+    pub(crate) fn done(event: Event) -> Self {
+        Self { event, done: true }
+    }
+
+    /// A report on the way (progress, a step of a run, a gamepad button).
+    pub(crate) fn progress(event: Event) -> Self {
+        Self { event, done: false }
+    }
+}
+
+/// Everything a worker (robot, store, planner, gamepad) can tell the app.
+#[derive(Debug)]
+pub(crate) enum Event {
+    /// A user action from an input device that is not the keyboard (the gamepad).
+    Input(Action),
+    PlanReady(Result<Plan, String>),
+    PolicyStatus(PolicyReport),
+    Stepped(Box<StepReport>),
+    RunStopped(String),
+    RobotReady(String),
+    /// A subgoal end was marked at this frame; the next active subgoal.
+    Marked(u32, Option<usize>),
+    EpisodeClosed(PathBuf, u32, FrameSource),
+    /// The store id of the registered episode.
+    EpisodeSaved(String),
+    EpisodesListed(Listing),
+    EpisodeLoaded(Box<EpisodeOpened>),
+    QueueListed(Listing),
+    /// A long job's progress: its label and the done ratio.
+    JobProgress(String, f64),
+    /// The new label revision.
+    LabelsSaved(String),
+    /// Episode id and its new review state.
+    Reviewed(String, String),
+    /// The folder of the exported training set.
+    Exported(String),
+    Notice(String),
+    DeviceStatus(String),
+    WorkerError(String),
+}
+
+/// What the robot worker says about the policy.
+#[derive(Debug, Clone, PartialEq)]
+pub(crate) enum PolicyReport {
+    /// Description and the bundle's tau.
+    Loaded(String, f32),
+    Missing(String),
+}
+
+/// The store's episodes, retraining queue and bundles, as the store worker read them (the app
+/// builds the pane rows, see `rows.rs`).
+#[derive(Debug, Clone, Default, PartialEq)]
+pub(crate) struct Listing {
+    pub(crate) episodes: Vec<EpisodeRecord>,
+    pub(crate) queue: Vec<QueueEntry>,
+    pub(crate) bundles: Vec<BundleRecord>,
+}
 
 /// The outcome of one control step (DESIGN.md §3), as shown in the rollout pane.
 #[derive(Debug, Clone, PartialEq)]

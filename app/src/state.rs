@@ -1,5 +1,5 @@
 //! The workstation's state: what every pane shows plus the handles of the workers. Only
-//! `update` (update.rs) changes it; rendering reads `ui`.
+//! `update` and `on_event` (update/) change it; rendering reads `ui`.
 
 use std::path::PathBuf;
 use std::sync::Arc;
@@ -11,9 +11,10 @@ use sadp_panes::ScreenState;
 use sadp_panes::status::Level;
 use sadp_planner::Planner;
 
-use crate::io_worker::IoCmd;
 use crate::keymap::Keymap;
-use crate::robot_worker::{Report, RobotCmd};
+use crate::report::Report;
+use crate::workers::io::IoCmd;
+use crate::workers::robot::RobotCmd;
 
 /// Where typed characters go.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -67,7 +68,6 @@ pub(crate) struct AppState {
     pub(crate) task: Option<TaskId>,
     pub(crate) seed: u64,
     pub(crate) recording: Option<Recording>,
-    pub(crate) running: bool,
     pub(crate) editor: Option<(String, Editor)>,
     /// Commands sent to workers and not yet answered (headless waits for zero).
     pub(crate) pending: u32,
@@ -105,7 +105,6 @@ impl AppState {
             task: None,
             seed,
             recording: None,
-            running: false,
             editor: None,
             pending: 0,
             quit: false,
@@ -117,20 +116,18 @@ impl AppState {
         app
     }
 
-    /// The keymap section that applies now.
+    /// The keymap section that applies now: `text` while typing, else the screen's name.
     pub(crate) fn mode(&self) -> &'static str {
-        use sadp_panes::Screen;
         if self.input.is_some() {
             return "text";
         }
-        match self.ui.screen {
-            Screen::Plan => "plan",
-            Screen::Rollout => "rollout",
-            Screen::Teleop => "teleop",
-            Screen::Episodes => "episodes",
-            Screen::Annotate => "annotate",
-            Screen::Queue => "queue",
-        }
+        crate::action::screen_name(self.ui.screen)
+    }
+
+    /// Whether a continuous run is in progress. The rollout pane's run mode is the one record of
+    /// it: set to running when a run starts, changed when the robot worker reports it stopped.
+    pub(crate) fn running(&self) -> bool {
+        self.ui.rollout.mode == sadp_panes::rollout::RunMode::Running
     }
 
     /// Regenerates the help line from the keymap.

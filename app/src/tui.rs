@@ -16,7 +16,7 @@ use ratatui::backend::CrosstermBackend;
 
 use crate::action::Action;
 use crate::keymap::Key;
-use crate::robot_worker::Report;
+use crate::report::Report;
 use crate::state::AppState;
 
 const FRAME: Duration = Duration::from_millis(33);

@@ -38,9 +38,10 @@ impl RunMode {
     }
 }
 
-/// Whether the switcher may advance on its own.
+/// The operator's control over the subgoal switcher: whether it may advance on its own. (How it
+/// decides to advance, predicted p_t < tau or an oracle, is `sadp_policy::SwitchMode`.)
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
-pub enum SwitchMode {
+pub enum SwitchControl {
     /// Advance when p_t < tau.
     #[default]
     Auto,
@@ -66,7 +67,7 @@ pub struct RolloutState {
     pub robot: String,
     pub policy: PolicyLine,
     pub mode: RunMode,
-    pub switch: SwitchMode,
+    pub switch: SwitchControl,
     pub step: u32,
     pub max_steps: u32,
     /// Recent p_t values, oldest first (only the newest that fit are drawn).
@@ -125,8 +126,8 @@ fn render_info(state: &RolloutState, area: Rect, buf: &mut Buffer) {
         .latency_ms
         .map_or("—".to_owned(), |ms| format!("{ms:.1} ms"));
     let switch = match state.switch {
-        SwitchMode::Auto => "auto",
-        SwitchMode::Hold => "HOLD",
+        SwitchControl::Auto => "auto",
+        SwitchControl::Hold => "HOLD",
     };
     let rec = state
         .recording

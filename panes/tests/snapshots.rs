@@ -9,7 +9,7 @@ use sadp_panes::annotation::{AnnotationState, SegmentRow};
 use sadp_panes::episodes::{EpisodeRow, EpisodesState};
 use sadp_panes::plan::{PlanRow, PlanState};
 use sadp_panes::queue::{BundleRow, Progress, QueueRow, QueueState};
-use sadp_panes::rollout::{PolicyLine, RolloutState, RunMode, SwitchMode};
+use sadp_panes::rollout::{PolicyLine, RolloutState, RunMode, SwitchControl};
 use sadp_panes::status::{Level, StatusState};
 use sadp_panes::task::TaskState;
 use sadp_panes::teleop::TeleopState;
@@ -43,7 +43,7 @@ fn rollout_state() -> RolloutState {
         robot: "sim".into(),
         policy: PolicyLine::Loaded("policies/default (sadp)".into()),
         mode: RunMode::Running,
-        switch: SwitchMode::Auto,
+        switch: SwitchControl::Auto,
         step: 42,
         max_steps: 300,
         p_history: (0..60)
@@ -149,7 +149,7 @@ fn rollout_pane() {
     );
     let stopped = RolloutState {
         mode: RunMode::EStopped,
-        switch: SwitchMode::Hold,
+        switch: SwitchControl::Hold,
         ..rollout_state()
     };
     insta::assert_snapshot!(

@@ -1,13 +1,14 @@
 //! `sadp-tui train`: runs `sadp-train fit` (the venv's Python trainer) on an exported training
 //! set as a subprocess, streams its progress, registers the resulting bundle in the store and
-//! moves the export's queue entries exported → training → trained (or failed, with the reason).
+//! has the store move the export's queue entries exported → training → trained (or failed, with
+//! the reason): `Store::start_training`, `finish_training`, `fail_training`.
 
 use std::io::{BufRead, BufReader, Write};
 use std::path::{Path, PathBuf};
 use std::process::{Command, Stdio};
 
-use anyhow::{Context, Result, bail};
-use sadp_sessions::{QueueEntryId, QueueState, Store};
+use anyhow::{Context, Result, anyhow, bail};
+use sadp_sessions::{QueueEntryId, Store, StoreError};
 
 use crate::config::GlobalArgs;
 
@@ -62,22 +63,22 @@ pub(crate) fn run(global: &GlobalArgs, args: TrainArgs) -> Result<()> {
         .out
         .clone()
         .unwrap_or_else(|| data_dir.join("runs").join(&bundle_id));
-    let mut states = Vec::with_capacity(entries.len());
-    for &id in &entries {
-        states.push((id, store.queue_entry(id)?.state));
-    }
-    let to_training = entries_to_start(&states, args.resume)?;
-    store.advance_queue_entries(&to_training, QueueState::Training, None)?;
+    // exported → training (all or none); `training` ones only when resuming.
+    store
+        .start_training(&entries, args.resume)
+        .map_err(|err| match err {
+            StoreError::NotTrainable {
+                entry, ref state, ..
+            } if state == "training" => anyhow!(
+                "queue entry {entry} is training; only exported entries can be trained \
+                 (use --resume to continue an interrupted run)"
+            ),
+            other => other.into(),
+        })?;
 
-    match run_trainer(&args, &dataset, &out) {
-        Ok(()) => {}
-        Err(err) => {
-            let reason = format!("training failed: {err:#}");
-            for &id in &entries {
-                store.fail_queue_entry(id, &reason)?;
-            }
-            return Err(err);
-        }
+    if let Err(err) = run_trainer(&args, &dataset, &out) {
+        store.fail_training(&entries, &format!("training failed: {err:#}"))?;
+        return Err(err);
     }
     let bundle = out.join("bundle");
     let policy_json = std::fs::read_to_string(bundle.join("policy.json")).with_context(|| {
@@ -95,15 +96,11 @@ pub(crate) fn run(global: &GlobalArgs, args: TrainArgs) -> Result<()> {
     let record = match store.register_bundle(&bundle_id, &bundle, &provenance) {
         Ok(record) => record,
         Err(err) => {
-            for &id in &entries {
-                store.fail_queue_entry(id, &format!("bundle registration failed: {err}"))?;
-            }
+            store.fail_training(&entries, &format!("bundle registration failed: {err}"))?;
             return Err(err.into());
         }
     };
-    if !entries.is_empty() {
-        store.advance_queue_entries(&entries, QueueState::Trained, Some(&bundle_id))?;
-    }
+    store.finish_training(&entries, &bundle_id)?;
     println!(
         "bundle {} registered ({}), {} queue entries trained",
         record.id,
@@ -133,29 +130,6 @@ fn queue_entries(dataset: &Path) -> Result<Vec<QueueEntryId>> {
     ids.sort();
     ids.dedup();
     Ok(ids)
-}
-
-/// The entries to move to `training`: all `exported` ones; `training` ones only when resuming.
-fn entries_to_start(
-    states: &[(QueueEntryId, QueueState)],
-    resume: bool,
-) -> Result<Vec<QueueEntryId>> {
-    let mut out = Vec::new();
-    for &(id, state) in states {
-        match state {
-            QueueState::Exported => out.push(id),
-            QueueState::Training if resume => {}
-            other => bail!(
-                "queue entry {id} is {other}; only exported entries can be trained{}",
-                if other == QueueState::Training {
-                    " (use --resume to continue an interrupted run)"
-                } else {
-                    ""
-                }
-            ),
-        }
-    }
-    Ok(out)
 }
 
 fn default_bundle_id(dataset: &Path, args: &TrainArgs) -> String {
@@ -309,33 +283,6 @@ mod tests {
             progress_text(r#"{"event":"bundle","path":"/x/bundle"}"#)
                 .is_some_and(|s| s.contains("/x/bundle"))
         );
-    }
-
-    #[test]
-    fn only_exported_entries_start_training() {
-        let s = [
-            (QueueEntryId(1), QueueState::Exported),
-            (QueueEntryId(2), QueueState::Exported),
-        ];
-        assert_eq!(
-            entries_to_start(&s, false).ok(),
-            Some(vec![QueueEntryId(1), QueueEntryId(2)])
-        );
-        let t = [
-            (QueueEntryId(1), QueueState::Training),
-            (QueueEntryId(2), QueueState::Exported),
-        ];
-        assert_eq!(entries_to_start(&t, true).ok(), Some(vec![QueueEntryId(2)]));
-        let err = entries_to_start(&t, false)
-            .err()
-            .map(|e| e.to_string())
-            .unwrap_or_default();
-        assert!(
-            err.contains("queue entry 1 is training") && err.contains("--resume"),
-            "{err}"
-        );
-        let q = [(QueueEntryId(3), QueueState::Queued)];
-        assert!(entries_to_start(&q, true).is_err());
     }
 
     /// The real trainer (workspace .venv) on a small synthetic set: the bundle is registered.

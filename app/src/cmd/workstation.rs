@@ -7,15 +7,15 @@ use std::sync::mpsc;
 use anyhow::{Context, Result, bail};
 
 use sadp_core::{SteppedClock, SystemClock};
-use sadp_planner::Planner;
 
 use crate::action::Action;
 use crate::config::GlobalArgs;
 use crate::keymap::Keymap;
-use crate::rerun_log::{RerunLog, RerunSink};
-use crate::robot_worker::{self, RobotCmd};
+use crate::report::Report;
+use crate::rerun_log::RerunLog;
 use crate::rollout::{Rollout, Ticker};
 use crate::state::{AppState, Settings, Workers};
+use crate::workers::robot::{self as robot_worker, RobotCmd};
 
 pub(crate) fn run(global: &GlobalArgs) -> Result<()> {
     let script = match (&global.headless, &global.script) {
@@ -69,7 +69,7 @@ pub(crate) fn run(global: &GlobalArgs) -> Result<()> {
 /// the robot worker after the first screen is up.
 type Built = (
     AppState,
-    mpsc::Receiver<robot_worker::Report>,
+    mpsc::Receiver<Report>,
     Vec<std::thread::JoinHandle<()>>,
 );
 
@@ -85,12 +85,11 @@ fn build(global: &GlobalArgs, headless: bool) -> Result<Built> {
     } else {
         Ticker::Wall(Arc::new(SystemClock::new()))
     };
-    let sink = RerunSink::parse(&global.rerun)?;
-    let (rerun, rerun_note) = match RerunLog::open(&sink) {
+    let (rerun, rerun_note) = match RerunLog::open(&global.rerun) {
         Ok(r) => (r, None),
         Err(e) => (RerunLog::off(), Some(format!("Rerun off: {e:#}"))),
     };
-    let (robot, robot_note) = crate::robots::open(&global.robot);
+    let (robot, robot_note) = crate::robots::open(global.robot);
     let rollout = Rollout::new(robot, ticker, rerun);
     let (robot_tx, robot_rx) = mpsc::channel();
     let tx = report_tx.clone();
@@ -103,18 +102,10 @@ fn build(global: &GlobalArgs, headless: bool) -> Result<Built> {
     let dir = data_dir.clone();
     let io_thread = std::thread::Builder::new()
         .name("sadp-io".into())
-        .spawn(move || crate::io_worker::run(dir, io_rx, tx))
+        .spawn(move || crate::workers::io::run(dir, io_rx, tx))
         .context("starting the store worker")?;
-    let planner: Arc<dyn Planner> = match global.planner.as_str() {
-        "builtin" => Arc::new(sadp_planner::BuiltinPlanner::new()),
-        "llm" => {
-            let file = sadp_planner::LlmConfig::default_file();
-            let config = sadp_planner::LlmConfig::load(file.as_deref())
-                .context("--planner llm: the LLM endpoint configuration")?;
-            Arc::new(sadp_planner::LlmPlanner::new(config).context("--planner llm")?)
-        }
-        other => bail!("--planner {other:?}: expected builtin or llm"),
-    };
+    let planner = crate::planners::build(global.planner, None)
+        .with_context(|| format!("--planner {}", global.planner.name()))?;
     let settings = Settings {
         data_dir,
         policy_dir: global.policy_dir(),
@@ -129,14 +120,14 @@ fn build(global: &GlobalArgs, headless: bool) -> Result<Built> {
         reports: report_tx.clone(),
     };
     let mut app = AppState::new(keymap, workers, settings);
-    app.ui.rollout.robot = global.robot.clone();
+    app.ui.rollout.robot = global.robot.name().to_owned();
     app.robot(RobotCmd::LoadPolicy(app.settings.policy_dir.clone()));
     // Files left by a session that was killed get registered (as interrupted) before anything
     // new is recorded.
-    app.io(crate::io_worker::IoCmd::RecoverUnlisted);
+    app.io(crate::workers::io::IoCmd::RecoverUnlisted);
     let _ = app.update(Action::RefreshEpisodes)?;
     if !headless {
-        crate::gamepad::start(report_tx);
+        crate::workers::gamepad::start(report_tx);
     }
     if let Some(note) = robot_note {
         app.error(note);

@@ -260,10 +260,7 @@ fn handle(rollout: &mut Rollout, cmd: RobotCmd, send: &dyn Fn(Event, bool)) {
             let frames = rollout.step_count();
             match rollout.finish(success) {
                 Ok(Some(path)) => send(Event::EpisodeClosed(path, frames, source), true),
-                Ok(None) => send(
-                    Event::WorkerError("nothing is being recorded".into()),
-                    true,
-                ),
+                Ok(None) => send(Event::WorkerError("nothing is being recorded".into()), true),
                 Err(e) => send(
                     Event::WorkerError(format!("saving the episode failed: {e:#}")),
                     true,

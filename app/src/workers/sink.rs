@@ -1,45 +1,18 @@
-//! The file / store worker: a thread that owns the store connection and does every file write
-//! and read the UI asks for (register an episode, list, open, save labels, review, queue, export,
-//! deploy), reporting back with actions. Episode files themselves are written by the recorder
-//! thread (recorder.rs) through [`sink_factory`].
+//! Where recordings go: the sessions crate's episode writer as the recorder's sink, created in
+//! the robot worker by a [`SinkFactory`] the app hands over with `RobotCmd::Begin`.
 
 use std::path::{Path, PathBuf};
-use std::sync::mpsc::{Receiver, Sender};
 
 use anyhow::{Context, Result};
 
-use sadp_core::{EpisodeMeta, LabelSet};
+use sadp_core::EpisodeMeta;
 use sadp_sessions::{EpisodeWriter, EventLevel, StepRecord};
 
-use crate::action::Action;
 use crate::recorder::{EpisodeSink, StepData};
-use crate::robot_worker::{Report, SinkFactory};
 
-/// What the app asks the store worker to do. Episode ids are store ids; `latest` names the most
-/// recently registered episode.
-#[derive(Debug, Clone)]
-pub(crate) enum IoCmd {
-    /// Registers a closed episode file with its first label revision.
-    Register {
-        path: PathBuf,
-        labels: LabelSet,
-        reason: String,
-    },
-    /// Registers a closed episode whose labels could not be built (kept, unreviewed).
-    RegisterUnlabelled(PathBuf),
-    /// Registers episode files in the data folder the store does not know (a killed session).
-    RecoverUnlisted,
-    List,
-    Open(String),
-    SaveLabels(String, LabelSet, String),
-    /// Accept (true) or reject (false).
-    Review(String, bool),
-    Queue(String),
-    ListQueue,
-    Export,
-    Train,
-    Deploy(String),
-}
+/// Builds the episode sink for a new recording (in the worker thread).
+pub(crate) type SinkFactory =
+    Box<dyn FnOnce(&EpisodeMeta) -> anyhow::Result<Box<dyn EpisodeSink>> + Send>;
 
 /// The episode writer of the sessions crate as a recorder sink.
 struct WriterSink(EpisodeWriter);
@@ -96,24 +69,4 @@ fn unique_path(dir: &Path, base: &str) -> PathBuf {
         n += 1;
     }
     path
-}
-
-/// Runs the worker until the command channel closes.
-pub(crate) fn run(data_dir: PathBuf, rx: Receiver<IoCmd>, tx: Sender<Report>) {
-    let send = |action: Action| {
-        let _ = tx.send(Report { action, done: true });
-    };
-    let mut store = crate::store_ops::StoreOps::open(&data_dir);
-    for cmd in rx {
-        let result = store.handle(cmd, &|a| {
-            let _ = tx.send(Report {
-                action: a,
-                done: false,
-            });
-        });
-        match result {
-            Ok(action) => send(action),
-            Err(e) => send(Action::WorkerError(format!("{e:#}"))),
-        }
-    }
 }

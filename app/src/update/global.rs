@@ -1,0 +1,96 @@
+//! Global actions (quit, screens, snapshots, the status line) and text input.
+
+use sadp_panes::Screen;
+
+use super::misrouted;
+use crate::action::Action;
+use crate::state::{AppState, InputTarget};
+
+impl AppState {
+    pub(super) fn update_global(&mut self, action: Action) -> Option<Action> {
+        match action {
+            Action::Quit => {
+                self.quit = true;
+                None
+            }
+            Action::Screen(s) => {
+                self.ui.screen = s;
+                self.on_screen_change()
+            }
+            Action::NextScreen | Action::PrevScreen => {
+                let all = Screen::ALL;
+                let i = all.iter().position(|s| *s == self.ui.screen).unwrap_or(0);
+                let n = all.len();
+                let j = if action == Action::NextScreen {
+                    (i + 1) % n
+                } else {
+                    (i + n - 1) % n
+                };
+                self.ui.screen = all[j];
+                self.on_screen_change()
+            }
+            Action::Snapshot(name) => {
+                self.snapshot = Some(name);
+                None
+            }
+            Action::Dismiss => {
+                self.ui.status.message = None;
+                None
+            }
+            other => misrouted(&other),
+        }
+    }
+
+    pub(super) fn update_input(&mut self, action: Action) -> Option<Action> {
+        match action {
+            Action::InputChar(c) => {
+                if let Some(buf) = self.input_buffer() {
+                    buf.push(c);
+                }
+                None
+            }
+            Action::InputBackspace => {
+                if let Some(buf) = self.input_buffer() {
+                    buf.pop();
+                }
+                None
+            }
+            Action::InputCancel => {
+                if let Some(InputTarget::Reword(_)) = self.input {
+                    self.ui.plan.editing = None;
+                }
+                self.end_input();
+                None
+            }
+            Action::InputSubmit => self.submit_input(),
+            other => misrouted(&other),
+        }
+    }
+
+    fn input_buffer(&mut self) -> Option<&mut String> {
+        match self.input? {
+            InputTarget::Task => Some(&mut self.ui.task.input),
+            InputTarget::Reword(_) => self.ui.plan.editing.as_mut(),
+            InputTarget::Filter => Some(&mut self.ui.episodes.filter),
+        }
+    }
+
+    fn end_input(&mut self) {
+        self.input = None;
+        self.ui.task.editing = false;
+        self.ui.episodes.filter_editing = false;
+    }
+
+    fn submit_input(&mut self) -> Option<Action> {
+        let target = self.input;
+        self.end_input();
+        match target? {
+            InputTarget::Task => Some(Action::Plan),
+            InputTarget::Reword(i) => {
+                let text = self.ui.plan.editing.take().unwrap_or_default();
+                Some(Action::PlanReword(i + 1, text))
+            }
+            InputTarget::Filter => None,
+        }
+    }
+}

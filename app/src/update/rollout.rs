@@ -1,0 +1,195 @@
+//! The rollout screen: starting an episode for the accepted plan, stepping and running it,
+//! the switcher (force, hold, tau), saving the episode, loading a policy.
+
+use sadp_core::{EpisodeMeta, FrameSource, Plan, RECORDER_VERSION};
+use sadp_panes::rollout::{PolicyLine, RunMode, SwitchControl};
+use sadp_robot::SceneSpec;
+
+use super::misrouted;
+use crate::action::Action;
+use crate::state::{AppState, Recording};
+use crate::workers::robot::{RobotCmd, StepDrive};
+
+/// How many p_t values the rollout pane keeps.
+const P_HISTORY: usize = 512;
+
+impl AppState {
+    pub(super) fn update_rollout(&mut self, action: Action) -> Option<Action> {
+        match action {
+            Action::Step(n) => self.steps(n, false),
+            Action::StepOnce => self.steps(1, false),
+            Action::Run => self.steps(self.settings.max_steps, true),
+            Action::RunUntilDone(n) => self.steps(n, true),
+            Action::Pause => {
+                self.robot(RobotCmd::Pause);
+                None
+            }
+            Action::Reset => {
+                self.seed += 1;
+                self.begin_episode(false)
+            }
+            Action::Estop => {
+                self.robot(RobotCmd::Estop);
+                self.ui.rollout.mode = RunMode::EStopped;
+                self.warn("E-STOP sent");
+                None
+            }
+            Action::ForceSwitch => {
+                self.robot(RobotCmd::ForceSwitch);
+                None
+            }
+            Action::ToggleHold => {
+                let hold = self.ui.rollout.switch == SwitchControl::Auto;
+                self.ui.rollout.switch = if hold {
+                    SwitchControl::Hold
+                } else {
+                    SwitchControl::Auto
+                };
+                self.robot(RobotCmd::Hold(hold));
+                None
+            }
+            Action::SetTau(t) => self.set_tau(t),
+            Action::TauUp => self.set_tau(self.ui.rollout.tau + 0.05),
+            Action::TauDown => self.set_tau(self.ui.rollout.tau - 0.05),
+            Action::SaveEpisode => self.finish_episode(None),
+            Action::SaveEpisodeFailed => self.finish_episode(Some(false)),
+            Action::LoadPolicy(dir) => {
+                self.ui.rollout.policy = PolicyLine::Loading;
+                self.robot(RobotCmd::LoadPolicy(dir.into()));
+                None
+            }
+            other => misrouted(&other),
+        }
+    }
+
+    /// Resets the robot for the accepted plan and starts recording an episode.
+    pub(super) fn begin_episode(&mut self, teleop: bool) -> Option<Action> {
+        let (Some(plan), Some(task)) = (self.accepted.clone(), self.task) else {
+            self.warn("accept a plan first (Plan screen: p, then a)");
+            return None;
+        };
+        let meta = EpisodeMeta {
+            instruction: plan.instruction.clone(),
+            plan: plan.clone(),
+            robot_kind: self.ui.rollout.robot.clone(),
+            scene: task.name().to_owned(),
+            seed: self.seed,
+            policy: None,
+            recorder_version: RECORDER_VERSION.to_owned(),
+            success: None,
+            start_time: crate::time::rfc3339_now(),
+        };
+        let sink = crate::workers::sink::sink_factory(self.settings.data_dir.clone(), teleop);
+        self.recording = Some(Recording {
+            teleop,
+            subgoals: Vec::new(),
+            marks: Vec::new(),
+            plan: plan.clone(),
+        });
+        self.ui.rollout.step = 0;
+        self.ui.rollout.p_history.clear();
+        self.ui.rollout.last_action = None;
+        self.ui.rollout.latency_ms = None;
+        self.ui.rollout.recording = Some("episode (unsaved)".into());
+        self.ui.teleop.recording = teleop;
+        self.ui.teleop.marks.clear();
+        self.ui.teleop.current = 0;
+        self.ui.teleop.step = 0;
+        self.set_active(Some(0));
+        self.robot(RobotCmd::Begin {
+            plan,
+            scene: SceneSpec {
+                task,
+                seed: self.seed,
+            },
+            meta,
+            sink: Some(sink),
+        });
+        None
+    }
+
+    fn steps(&mut self, n: u32, until_done: bool) -> Option<Action> {
+        if self.accepted.is_none() {
+            self.warn("accept a plan first (Plan screen: p, then a)");
+            return None;
+        }
+        let continuous = n > 1 || until_done;
+        if self.running() && continuous {
+            self.info("already running; pause with space");
+            return None;
+        }
+        if matches!(
+            self.ui.rollout.policy,
+            PolicyLine::Missing(_) | PolicyLine::Loading
+        ) {
+            self.warn(
+                "no policy loaded: scripted step (robot holds its pose); use teleop (3) to move it",
+            );
+        }
+        if continuous {
+            self.ui.rollout.mode = RunMode::Running;
+        }
+        self.robot(RobotCmd::Steps {
+            n,
+            drive: StepDrive::PolicyOrHold,
+            until_done,
+            paced: self.settings.paced && n > 1,
+        });
+        None
+    }
+
+    fn set_tau(&mut self, tau: f32) -> Option<Action> {
+        let tau = if tau.is_finite() {
+            tau.clamp(0.0, 1.0)
+        } else {
+            self.ui.rollout.tau
+        };
+        self.ui.rollout.tau = (tau * 100.0).round() / 100.0;
+        self.robot(RobotCmd::Tau(self.ui.rollout.tau));
+        None
+    }
+
+    /// Closes the episode being recorded (`success` None: unjudged).
+    pub(super) fn finish_episode(&mut self, success: Option<bool>) -> Option<Action> {
+        let Some(rec) = self.recording.as_ref() else {
+            self.warn("nothing is being recorded");
+            return None;
+        };
+        let source = if rec.teleop {
+            FrameSource::Teleop
+        } else {
+            FrameSource::Policy
+        };
+        self.robot(RobotCmd::Finish { success, source });
+        None
+    }
+
+    /// Shows one control step the robot worker ran.
+    pub(super) fn on_step(&mut self, r: &crate::report::StepReport) {
+        let ro = &mut self.ui.rollout;
+        ro.step = r.step + 1;
+        if let Some(p) = r.p_t {
+            ro.p_history.push(p);
+            if ro.p_history.len() > P_HISTORY {
+                ro.p_history.drain(..ro.p_history.len() - P_HISTORY);
+            }
+        }
+        ro.last_action = Some(r.action);
+        ro.latency_ms = Some(r.latency_ms);
+        self.ui.teleop.step = r.step + 1;
+        if let Some(rec) = self.recording.as_mut() {
+            rec.subgoals.push(r.subgoal as u32);
+        }
+        if !r.clamped.is_empty() {
+            self.warn(format!("action clamped: {}", r.clamped.join("; ")));
+        }
+        self.set_active(r.next_subgoal);
+    }
+
+    /// Marks subgoal `index` of the accepted plan active (None: all done).
+    pub(super) fn set_active(&mut self, index: Option<usize>) {
+        let texts = self.accepted.as_ref().map(Plan::texts).unwrap_or_default();
+        self.ui.rollout.active = index.and_then(|i| texts.get(i).map(|t| (i, t.clone())));
+        self.ui.plan.active = self.ui.rollout.active.as_ref().map(|(i, _)| *i);
+    }
+}
