@@ -17,11 +17,12 @@ use indicatif::{ProgressBar, ProgressStyle};
 use sadp_annotate::{Provenance, SeedSuccess, TaskSuccess, eval_report, table1};
 use sadp_core::{Action as RobotAction, Observation, SteppedClock, Subgoal, TaskId};
 use sadp_robot::{ApplyReport, Robot, RobotError, RobotStatus, SceneSpec, SuccessJudge};
-use sadp_sim::{SimConfig, SimRobot};
+use sadp_sim::SimRobot;
 use sadp_ursim::RemoteScenePoints;
 
 use crate::config::GlobalArgs;
 use crate::rerun_log::RerunLog;
+use crate::robots::RobotKind;
 use crate::rollout::{Drive, Rollout, Ticker};
 
 /// How the active subgoal advances during evaluation.
@@ -52,8 +53,8 @@ pub(crate) struct EvalArgs {
     #[arg(long, value_enum, default_value_t = SwitchArg::Predicted)]
     pub(crate) switch: SwitchArg,
     /// Robot backend; the simulator judges success [default: the global --robot].
-    #[arg(long)]
-    pub(crate) robot: Option<String>,
+    #[arg(long, value_enum)]
+    pub(crate) robot: Option<RobotKind>,
     /// Step limit per rollout (paper: 150 on the real robot).
     #[arg(long, default_value_t = 150)]
     pub(crate) max_steps: u32,
@@ -83,23 +84,24 @@ fn task_succeeded(judge: &mut dyn Judge) -> Result<bool> {
 }
 
 /// A robot for the rollout loop plus the judge that sees the same scene.
-fn open_judged(kind: &str) -> Result<(Box<dyn Robot>, Box<dyn Judge>)> {
+fn open_judged(kind: RobotKind) -> Result<(Box<dyn Robot>, Box<dyn Judge>)> {
     match kind {
-        "sim" => {
-            let sim = SharedSim(Arc::new(Mutex::new(SimRobot::new(SimConfig::default()))));
+        RobotKind::Sim => {
+            let sim = SharedSim(Arc::new(Mutex::new(crate::robots::sim())));
             Ok((Box::new(sim.clone()), Box::new(sim)))
         }
         // A real arm has no success predicate; `sadp-ursim --scene` judges its embedded world.
-        "ur5e" => {
+        RobotKind::Ur5e => {
             let (cfg, base, _) = crate::wiring::ur5e::from_vars(|k| std::env::var(k).ok())?;
             let control = std::net::SocketAddr::new(cfg.host, base.wrapping_add(6));
-            let robot = crate::wiring::ur5e::connect_from_env().context("--robot ur5e")?;
+            let robot = crate::robots::connect(kind).context("--robot ur5e")?;
             let judge = RemoteScenePoints::new(control, cfg.connect_timeout);
-            Ok((Box::new(robot), Box::new(judge)))
+            Ok((robot, Box::new(judge)))
         }
-        other => bail!(
-            "robot {other:?} has no success predicate: eval runs on the simulator (--robot sim) \
-             or on sadp-ursim --scene (--robot ur5e)"
+        RobotKind::Kinematic => bail!(
+            "robot {:?} has no success predicate: eval runs on the simulator (--robot sim) \
+             or on sadp-ursim --scene (--robot ur5e)",
+            kind.name()
         ),
     }
 }
@@ -159,7 +161,7 @@ impl Judge for SharedSim {
 
 pub(crate) fn run(global: &GlobalArgs, args: EvalArgs) -> Result<()> {
     let policy_dir = args.policy.clone().unwrap_or_else(|| global.policy_dir());
-    let robot_kind = args.robot.clone().unwrap_or_else(|| global.robot.clone());
+    let robot_kind = args.robot.unwrap_or(global.robot);
     if args.episodes == 0 || args.seeds.is_empty() {
         bail!("--episodes and --seeds must not be empty");
     }
@@ -171,7 +173,7 @@ pub(crate) fn run(global: &GlobalArgs, args: EvalArgs) -> Result<()> {
                 .map_err(|e| anyhow::anyhow!("--task {t}: {e}"))
         })
         .collect::<Result<_>>()?;
-    let (robot, mut judge) = open_judged(&robot_kind)?;
+    let (robot, mut judge) = open_judged(robot_kind)?;
     let kind = robot.kind().to_owned();
     let runner = crate::policy_runner::load(&policy_dir, &kind)?;
     let describe = runner.describe();
@@ -265,7 +267,11 @@ pub(crate) fn run(global: &GlobalArgs, args: EvalArgs) -> Result<()> {
         notes: vec![
             format!("switching: {:?}", args.switch).to_lowercase(),
             format!("episodes ended early because the robot refused an action: {refused}"),
-            format!("robot: {robot_kind}, step limit {}", args.max_steps),
+            format!(
+                "robot: {}, step limit {}",
+                robot_kind.name(),
+                args.max_steps
+            ),
         ],
     };
     std::fs::create_dir_all(&args.out)
@@ -277,7 +283,7 @@ pub(crate) fn run(global: &GlobalArgs, args: EvalArgs) -> Result<()> {
     if let Some(json) = &args.json {
         let value = results_json(
             &args,
-            &robot_kind,
+            robot_kind.name(),
             &policy_dir,
             &policy_ref,
             &describe,

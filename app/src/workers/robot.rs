@@ -9,16 +9,10 @@ use std::time::{Duration, Instant};
 use sadp_core::{EpisodeMeta, FrameSource, Plan};
 use sadp_robot::SceneSpec;
 
-use crate::action::{Action, PolicyReport};
-use crate::recorder::EpisodeSink;
+use super::sink::SinkFactory;
+use crate::report::{Event, PolicyReport, Report};
 use crate::rollout::{Drive, Rollout};
 use crate::teleop::twist_action;
-
-/// A worker's message to the app: an action, and whether it ends the command it answers.
-pub(crate) struct Report {
-    pub(crate) action: Action,
-    pub(crate) done: bool,
-}
 
 /// Who drives a run of steps.
 #[derive(Debug, Clone)]
@@ -28,10 +22,6 @@ pub(crate) enum StepDrive {
     /// A teleop twist and gripper command.
     Teleop { twist: [f32; 6], gripper_open: bool },
 }
-
-/// Builds the episode sink for a new recording (in the worker thread).
-pub(crate) type SinkFactory =
-    Box<dyn FnOnce(&EpisodeMeta) -> anyhow::Result<Box<dyn EpisodeSink>> + Send>;
 
 /// What the app asks the robot worker to do.
 pub(crate) enum RobotCmd {
@@ -68,8 +58,8 @@ pub(crate) const DT: f64 = 0.1;
 
 /// Runs the worker until the command channel closes.
 pub(crate) fn run(mut rollout: Rollout, rx: Receiver<RobotCmd>, tx: Sender<Report>) {
-    let send = |action: Action, done: bool| {
-        let _ = tx.send(Report { action, done });
+    let send = |event: Event, done: bool| {
+        let _ = tx.send(Report { event, done });
     };
     let mut deferred: Vec<RobotCmd> = Vec::new();
     loop {
@@ -98,7 +88,7 @@ pub(crate) fn run(mut rollout: Rollout, rx: Receiver<RobotCmd>, tx: Sender<Repor
                     until_done,
                     paced,
                 );
-                send(Action::RunStopped(reason), true);
+                send(Event::RunStopped(reason), true);
             }
             other => handle(&mut rollout, other, &send),
         }
@@ -118,15 +108,15 @@ fn run_steps(
     until_done: bool,
     paced: bool,
 ) -> String {
-    let send = |action: Action, done: bool| {
-        let _ = tx.send(Report { action, done });
+    let send = |event: Event, done: bool| {
+        let _ = tx.send(Report { event, done });
     };
     for i in 0..n {
         // Operator commands between steps: pause / e-stop end the run at once.
         loop {
             match rx.try_recv() {
                 Ok(RobotCmd::Pause) => {
-                    send(Action::Notice("paused".into()), true);
+                    send(Event::Notice("paused".into()), true);
                     return format!("paused after {i} steps");
                 }
                 Ok(RobotCmd::Estop) => {
@@ -172,9 +162,9 @@ fn run_steps(
             },
         };
         match rollout.step(d) {
-            Ok(report) => send(Action::Stepped(Box::new(report)), false),
+            Ok(report) => send(Event::Stepped(Box::new(report)), false),
             Err(e) => {
-                send(Action::WorkerError(format!("{e:#}")), false);
+                send(Event::WorkerError(format!("{e:#}")), false);
                 return format!("stopped by an error after {i} steps");
             }
         }
@@ -191,7 +181,7 @@ fn run_steps(
     format!("ran {n} steps")
 }
 
-fn handle(rollout: &mut Rollout, cmd: RobotCmd, send: &dyn Fn(Action, bool)) {
+fn handle(rollout: &mut Rollout, cmd: RobotCmd, send: &dyn Fn(Event, bool)) {
     match cmd {
         RobotCmd::Begin {
             plan,
@@ -203,19 +193,19 @@ fn handle(rollout: &mut Rollout, cmd: RobotCmd, send: &dyn Fn(Action, bool)) {
             meta.robot_kind = rollout.robot_kind();
             let sink = match sink.map(|f| f(&meta)).transpose() {
                 Ok(s) => s,
-                Err(e) => return send(Action::WorkerError(format!("cannot record: {e:#}")), true),
+                Err(e) => return send(Event::WorkerError(format!("cannot record: {e:#}")), true),
             };
             let recording = sink.is_some();
             match rollout.begin(plan, scene, sink) {
                 Ok(previous) => {
                     if let Some(p) = previous {
                         send(
-                            Action::Notice(format!("closed unsaved episode {}", p.display())),
+                            Event::Notice(format!("closed unsaved episode {}", p.display())),
                             false,
                         );
                     }
                     send(
-                        Action::RobotReady(format!(
+                        Event::RobotReady(format!(
                             "{} reset to {} seed {}{}",
                             rollout.robot_kind(),
                             scene.task,
@@ -225,29 +215,29 @@ fn handle(rollout: &mut Rollout, cmd: RobotCmd, send: &dyn Fn(Action, bool)) {
                         true,
                     );
                 }
-                Err(e) => send(Action::WorkerError(format!("{e:#}")), true),
+                Err(e) => send(Event::WorkerError(format!("{e:#}")), true),
             }
         }
-        RobotCmd::Steps { .. } => send(Action::WorkerError("nested run".into()), true),
-        RobotCmd::Pause => send(Action::Notice("paused".into()), true),
+        RobotCmd::Steps { .. } => send(Event::WorkerError("nested run".into()), true),
+        RobotCmd::Pause => send(Event::Notice("paused".into()), true),
         RobotCmd::Estop => match rollout.estop() {
             Ok(()) => send(
-                Action::Notice("E-STOP: robot stopped; reset (x) to continue".into()),
+                Event::Notice("E-STOP: robot stopped; reset (x) to continue".into()),
                 true,
             ),
-            Err(e) => send(Action::WorkerError(format!("e-stop: {e:#}")), true),
+            Err(e) => send(Event::WorkerError(format!("e-stop: {e:#}")), true),
         },
         RobotCmd::ForceSwitch => {
             rollout.force_switch();
             send(
-                Action::Notice("the next step ends the current subgoal".into()),
+                Event::Notice("the next step ends the current subgoal".into()),
                 true,
             );
         }
         RobotCmd::Hold(h) => {
             rollout.set_hold(h);
             send(
-                Action::Notice(if h {
+                Event::Notice(if h {
                     "holding the subgoal".into()
                 } else {
                     "switcher on auto".into()
@@ -257,25 +247,22 @@ fn handle(rollout: &mut Rollout, cmd: RobotCmd, send: &dyn Fn(Action, bool)) {
         }
         RobotCmd::Tau(t) => {
             let t = rollout.set_tau(t);
-            send(Action::Notice(format!("tau = {t:.2}")), true);
+            send(Event::Notice(format!("tau = {t:.2}")), true);
         }
         RobotCmd::Mark => match rollout.mark_subgoal_end() {
             Ok(frame) => send(
-                Action::Marked(frame, (!rollout.is_done()).then(|| rollout.subgoal())),
+                Event::Marked(frame, (!rollout.is_done()).then(|| rollout.subgoal())),
                 true,
             ),
-            Err(e) => send(Action::WorkerError(format!("{e:#}")), true),
+            Err(e) => send(Event::WorkerError(format!("{e:#}")), true),
         },
         RobotCmd::Finish { success, source } => {
             let frames = rollout.step_count();
             match rollout.finish(success) {
-                Ok(Some(path)) => send(Action::EpisodeClosed(path, frames, source), true),
-                Ok(None) => send(
-                    Action::WorkerError("nothing is being recorded".into()),
-                    true,
-                ),
+                Ok(Some(path)) => send(Event::EpisodeClosed(path, frames, source), true),
+                Ok(None) => send(Event::WorkerError("nothing is being recorded".into()), true),
                 Err(e) => send(
-                    Action::WorkerError(format!("saving the episode failed: {e:#}")),
+                    Event::WorkerError(format!("saving the episode failed: {e:#}")),
                     true,
                 ),
             }
@@ -285,14 +272,14 @@ fn handle(rollout: &mut Rollout, cmd: RobotCmd, send: &dyn Fn(Action, bool)) {
                 Ok(p) => {
                     let line = rollout.set_policy(Some(p)).unwrap_or_default();
                     send(
-                        Action::PolicyStatus(PolicyReport::Loaded(line, rollout.tau())),
+                        Event::PolicyStatus(PolicyReport::Loaded(line, rollout.tau())),
                         true,
                     );
                 }
                 Err(e) => {
                     rollout.set_policy(None);
                     send(
-                        Action::PolicyStatus(PolicyReport::Missing(format!("{e:#}"))),
+                        Event::PolicyStatus(PolicyReport::Missing(format!("{e:#}"))),
                         true,
                     );
                 }

@@ -1,5 +1,6 @@
 //! Gamepad teleop via gilrs: sticks become a TCP twist, buttons become actions. Runs in its own
-//! thread and reports with actions like every worker.
+//! thread and reports like every worker: buttons and sticks as [`Event::Input`] actions, the
+//! device it found as [`Event::DeviceStatus`].
 //!
 //! Mapping: left stick = x / y, right stick vertical = z, right stick horizontal = yaw;
 //! South (A) = gripper toggle, right bumper (RB) = mark subgoal end, North (Y) = finish the
@@ -11,16 +12,13 @@ use std::time::Duration;
 use gilrs::{Axis, Button, EventType, Gilrs};
 
 use crate::action::Action;
-use crate::robot_worker::Report;
+use crate::report::{Event, Report};
 use crate::teleop::{JOG_SPEED, JOG_YAW, stick};
 
-/// Starts the gamepad thread (never blocks); it reports the device it found with an action.
+/// Starts the gamepad thread (never blocks); it reports the device it found.
 pub(crate) fn start(tx: Sender<Report>) {
     let note = |tx: &Sender<Report>, text: String| {
-        let _ = tx.send(Report {
-            action: Action::DeviceStatus(text),
-            done: false,
-        });
+        let _ = tx.send(Report::progress(Event::DeviceStatus(text)));
     };
     let thread_tx = tx.clone();
     // gilrs is created on its own thread (it need not be Send).
@@ -83,12 +81,7 @@ fn poll(mut gilrs: Gilrs, tx: Sender<Report>) {
                 _ => None,
             };
             if let Some(a) = action
-                && tx
-                    .send(Report {
-                        action: a,
-                        done: false,
-                    })
-                    .is_err()
+                && tx.send(Report::progress(Event::Input(a))).is_err()
             {
                 return;
             }
@@ -102,13 +95,7 @@ fn poll(mut gilrs: Gilrs, tx: Sender<Report>) {
                 0.0,
                 -stick(axes[3], JOG_YAW),
             );
-            if tx
-                .send(Report {
-                    action: a,
-                    done: false,
-                })
-                .is_err()
-            {
+            if tx.send(Report::progress(Event::Input(a))).is_err() {
                 return;
             }
         }

@@ -1,4 +1,4 @@
-//! Tests of `update` without workers: the channels exist, nobody answers, so these check what
+//! Tests of `update` and `on_event` without workers: the channels exist, nobody answers, so these check what
 //! update does to the state and which commands it sends.
 
 use std::sync::Arc;
@@ -9,9 +9,10 @@ use sadp_panes::status::Level;
 
 use crate::action::Action;
 use crate::keymap::Keymap;
+use crate::report::{Event, PolicyReport, Report};
 use crate::state::{AppState, Settings, Workers};
 
-fn app() -> (AppState, mpsc::Receiver<crate::robot_worker::RobotCmd>) {
+fn app() -> (AppState, mpsc::Receiver<crate::workers::robot::RobotCmd>) {
     let (robot, robot_rx) = mpsc::channel();
     let (io, io_rx) = mpsc::channel();
     std::mem::forget(io_rx);
@@ -42,6 +43,11 @@ fn run(app: &mut AppState, a: Action) {
     }
 }
 
+/// A worker event on the way (not ending a command, so `pending` is left alone).
+fn event(app: &mut AppState, e: Event) {
+    app.report(Report::progress(e)).unwrap();
+}
+
 fn planned(app: &mut AppState) {
     let plan = sadp_planner::plan_for_task(
         sadp_core::TaskId::PutRubbishInBin,
@@ -50,7 +56,7 @@ fn planned(app: &mut AppState) {
     .unwrap();
     run(app, Action::SetTask("put the rubbish in the bin".into()));
     app.task = Some(sadp_core::TaskId::PutRubbishInBin);
-    run(app, Action::PlanReady(Ok(plan)));
+    event(app, Event::PlanReady(Ok(plan)));
 }
 
 #[test]
@@ -109,12 +115,12 @@ fn accept_starts_an_episode_and_steps_go_to_the_robot_worker() {
     assert!(app.ui.plan.accepted);
     assert!(matches!(
         rx.try_recv(),
-        Ok(crate::robot_worker::RobotCmd::Begin { .. })
+        Ok(crate::workers::robot::RobotCmd::Begin { .. })
     ));
     run(&mut app, Action::Step(3));
     assert!(matches!(
         rx.try_recv(),
-        Ok(crate::robot_worker::RobotCmd::Steps { n: 3, .. })
+        Ok(crate::workers::robot::RobotCmd::Steps { n: 3, .. })
     ));
     // The UI answers at once while the worker is busy: a second run is refused, not queued.
     run(&mut app, Action::Run);
@@ -122,7 +128,7 @@ fn accept_starts_an_episode_and_steps_go_to_the_robot_worker() {
     run(&mut app, Action::Estop);
     assert!(matches!(
         rx.try_recv(),
-        Ok(crate::robot_worker::RobotCmd::Estop)
+        Ok(crate::workers::robot::RobotCmd::Estop)
     ));
     assert_eq!(app.ui.rollout.mode, sadp_panes::rollout::RunMode::EStopped);
 }
@@ -130,17 +136,17 @@ fn accept_starts_an_episode_and_steps_go_to_the_robot_worker() {
 #[test]
 fn worker_errors_show_and_the_app_keeps_running() {
     let (mut app, _rx) = app();
-    run(
+    event(
         &mut app,
-        Action::WorkerError("robot sim: connection lost".into()),
+        Event::WorkerError("robot sim: connection lost".into()),
     );
     let (level, text) = app.ui.status.message.clone().unwrap();
     assert_eq!(level, Level::Error);
     assert!(text.contains("connection lost"));
     assert!(!app.quit);
-    run(
+    event(
         &mut app,
-        Action::PlanReady(Err("LLM endpoint unreachable".into())),
+        Event::PlanReady(Err("LLM endpoint unreachable".into())),
     );
     assert!(
         app.ui
@@ -151,11 +157,9 @@ fn worker_errors_show_and_the_app_keeps_running() {
             .1
             .contains("LLM endpoint unreachable")
     );
-    run(
+    event(
         &mut app,
-        Action::PolicyStatus(crate::action::PolicyReport::Missing(
-            "bundle refused: dims".into(),
-        )),
+        Event::PolicyStatus(PolicyReport::Missing("bundle refused: dims".into())),
     );
     assert!(matches!(
         app.ui.rollout.policy,
@@ -171,7 +175,7 @@ fn the_help_line_follows_the_screen() {
         "{}",
         app.ui.status.help
     );
-    run(&mut app, Action::Screen(crate::action::ScreenName::Rollout));
+    run(&mut app, Action::Screen(Screen::Rollout));
     assert!(
         app.ui.status.help.contains("s step_once"),
         "{}",
