@@ -284,9 +284,14 @@ def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--verbose", action="store_true", help="print each crate's module graph size")
     args = ap.parse_args()
-    meta = json.loads(subprocess.run(
+    out = subprocess.run(
         ["cargo", "metadata", "--no-deps", "--format-version", "1", "--offline"],
-        cwd=ROOT, check=True, capture_output=True, text=True).stdout)
+        cwd=ROOT, capture_output=True, text=True)
+    if out.returncode != 0:
+        first = next((l for l in out.stderr.splitlines() if l.strip()), "no output")
+        print(f"cargo metadata failed: {first}")
+        return 1
+    meta = json.loads(out.stdout)
     problems = crate_rules(meta) + app_sizes() + module_cycles(meta, args.verbose)
     for p in problems:
         print(p)
