@@ -4,6 +4,7 @@
 use anyhow::Context;
 
 use sadp_core::{Action as RobotAction, Observation};
+use sadp_perception::PerceptionHandle;
 use sadp_robot::{ApplyReport, Robot, RobotError, RobotStatus, SceneSpec};
 
 /// A robot backend (`--robot`).
@@ -34,30 +35,50 @@ pub(crate) fn sim() -> sadp_sim::SimRobot {
     sadp_sim::SimRobot::new(sadp_sim::SimConfig::default())
 }
 
+/// An opened backend: the robot, and the perception pipeline its target points come from when a
+/// camera gives them (the TUI lists clusters, takes picks and logs the operator view through it).
+pub(crate) struct Backend {
+    pub(crate) robot: Box<dyn Robot>,
+    pub(crate) perception: Option<PerceptionHandle>,
+}
+
 /// Opens the robot backend `kind`.
-pub(crate) fn connect(kind: RobotKind) -> anyhow::Result<Box<dyn Robot>> {
+pub(crate) fn connect(kind: RobotKind) -> anyhow::Result<Backend> {
+    let plain = |robot: Box<dyn Robot>| Backend {
+        robot,
+        perception: None,
+    };
     Ok(match kind {
-        RobotKind::Sim => Box::new(sim()),
-        RobotKind::Kinematic => Box::new(crate::kinematic_robot::KinematicRobot::new()),
+        RobotKind::Sim => plain(Box::new(sim())),
+        RobotKind::Kinematic => plain(Box::new(crate::kinematic_robot::KinematicRobot::new())),
         // SADP_UR_HOST, SADP_UR_PORT_BASE, SADP_UR_POINTS, SADP_UR_LATE_MS (see
-        // docs/OPERATOR.md); a real arm
-        // or `sadp-ursim`.
-        RobotKind::Ur5e => Box::new(crate::wiring::ur5e::connect_from_env().context("UR5e")?),
+        // docs/OPERATOR.md); a real arm or `sadp-ursim`.
+        RobotKind::Ur5e => {
+            let (robot, perception) = crate::wiring::ur5e::connect_from_env().context("UR5e")?;
+            Backend {
+                robot: Box::new(robot),
+                perception,
+            }
+        }
     })
 }
 
-/// The robot for `kind`, or a stand-in that refuses every command with the reason the backend
-/// could not be opened (the app keeps running and shows it).
-pub(crate) fn open(kind: RobotKind) -> (Box<dyn Robot>, Option<String>) {
+/// The backend for `kind`, or a stand-in robot that refuses every command with the reason the
+/// backend could not be opened (the app keeps running and shows it).
+pub(crate) fn open(kind: RobotKind) -> (Backend, Option<String>) {
     match connect(kind) {
-        Ok(r) => (r, None),
+        Ok(b) => (b, None),
         Err(e) => {
             let why = format!("{e:#}");
+            let robot = Box::new(Unavailable {
+                kind: kind.name().to_owned(),
+                why: why.clone(),
+            });
             (
-                Box::new(Unavailable {
-                    kind: kind.name().to_owned(),
-                    why: why.clone(),
-                }),
+                Backend {
+                    robot,
+                    perception: None,
+                },
                 Some(why),
             )
         }

@@ -30,6 +30,7 @@ use anyhow::{Context, Result, bail};
 use sadp_core::{
     Action as RobotAction, Clock, Frame, FrameSource, Observation, Plan, Pose, SteppedClock,
 };
+use sadp_perception::PerceptionHandle;
 use sadp_policy::{SubgoalSwitcher, SwitchEvent, SwitchMode};
 use sadp_robot::{Robot, SceneSpec};
 
@@ -84,6 +85,8 @@ pub(crate) struct Rollout {
     policy: Option<PolicyRunner>,
     ticker: Ticker,
     rerun: RerunLog,
+    /// The camera pipeline the robot's target points come from, if any (logged to Rerun).
+    perception: Option<PerceptionHandle>,
     history: VecDeque<Observation>,
     plan: Option<Plan>,
     switcher: SubgoalSwitcher,
@@ -101,6 +104,7 @@ impl Rollout {
             policy: None,
             ticker,
             rerun,
+            perception: None,
             history: VecDeque::with_capacity(N_OBS),
             plan: None,
             switcher: SubgoalSwitcher::new(0, SwitchMode::Predicted { tau: DEFAULT_TAU }),
@@ -109,6 +113,12 @@ impl Rollout {
             recorder: None,
             tcp: None,
         }
+    }
+
+    /// Logs the operator view of `perception` (camera image, clusters, picks) with each step.
+    pub(crate) fn with_perception(mut self, perception: Option<PerceptionHandle>) -> Self {
+        self.perception = perception;
+        self
     }
 
     /// Installs (or removes) the policy used by [`Drive::Policy`]; its tau becomes the
@@ -223,7 +233,7 @@ impl Rollout {
         let report = self.robot.apply(&action).context("applying the action")?;
         let t = current.t;
         self.rerun.log_observation(step, &current)?;
-        if let Some(view) = crate::wiring::perception::active_handle().and_then(|h| h.view()) {
+        if let Some(view) = self.perception.as_ref().and_then(PerceptionHandle::view) {
             self.rerun.log_perception(step, t, &view)?;
         }
         self.rerun.log_scores(step, t, p_t, self.tau)?;

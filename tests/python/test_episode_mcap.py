@@ -7,13 +7,13 @@ writes `<file>.expected.json` computed from the source values."""
 
 import hashlib
 import json
-import os
 import struct
 import subprocess
 from pathlib import Path
 
 import pytest
 from mcap.reader import make_reader
+from workspace_build import artifact
 from mcap_protobuf.decoder import DecoderFactory
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -31,7 +31,7 @@ SCHEMAS = {
 def episode(tmp_path_factory):
     path = tmp_path_factory.mktemp("episode") / "fixture.mcap"
     subprocess.run(
-        ["cargo", "run", "-q", "-p", "sadp-sessions", "--example", "episode_fixture", "--", str(path)],
+        [str(artifact("examples/episode_fixture")), str(path)],
         cwd=ROOT,
         check=True,
         timeout=1800,

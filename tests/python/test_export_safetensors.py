@@ -14,6 +14,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 from safetensors.numpy import load_file
+from workspace_build import artifact
 
 ROOT = Path(__file__).resolve().parents[2]
 
@@ -22,7 +23,7 @@ ROOT = Path(__file__).resolve().parents[2]
 def export(tmp_path_factory):
     root = tmp_path_factory.mktemp("export")
     subprocess.run(
-        ["cargo", "run", "-q", "-p", "sadp-sessions", "--example", "export_fixture", "--", str(root)],
+        [str(artifact("examples/export_fixture")), str(root)],
         cwd=ROOT,
         check=True,
         timeout=1800,

@@ -2,7 +2,7 @@
 `mcap-protobuf-support` alone, and their label revisions in the store reproduce the 1…10 pattern
 with one 0 per subgoal, matching the recorded active-subgoal index of every frame.
 
-The test builds and runs the real binary (`cargo run -p sadp-tui -- generate`) into a temporary
+The test builds and runs the real binary (`sadp-tui generate`, built by `workspace_build`) into a temporary
 store."""
 
 import json
@@ -12,6 +12,7 @@ from pathlib import Path
 
 import pytest
 from mcap.reader import make_reader
+from workspace_build import artifact
 from mcap_protobuf.decoder import DecoderFactory
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -23,7 +24,7 @@ def store(tmp_path_factory):
     data = tmp_path_factory.mktemp("generated")
     for task in TASKS:
         out = subprocess.run(
-            ["cargo", "run", "-q", "-p", "sadp-tui", "--", "--store", str(data),
+            [str(artifact("sadp-tui")), "--store", str(data),
              "generate", "--task", task, "--episodes", "3", "--seed", "100", "--quiet"],
             cwd=ROOT, check=True, timeout=3600, capture_output=True, text=True,
         )

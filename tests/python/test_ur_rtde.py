@@ -8,13 +8,13 @@ port base 29999 of 127.0.0.1; when those ports are taken the test is skipped wit
 
 import math
 import os
-import shutil
 import socket
 import subprocess
 import time
 from pathlib import Path
 
 import pytest
+from workspace_build import artifact
 
 rtde_control = pytest.importorskip("rtde_control")
 rtde_receive = pytest.importorskip("rtde_receive")
@@ -37,18 +37,7 @@ def emulator_binary():
     override = os.environ.get("SADP_URSIM")
     if override:
         return Path(override)
-    exe = ROOT / "target" / "debug" / "sadp-ursim"
-    cargo = shutil.which("cargo")
-    if cargo is not None:
-        subprocess.run(
-            [cargo, "build", "-q", "-p", "sadp-robot", "--bin", "sadp-ursim"],
-            cwd=ROOT,
-            check=True,
-            timeout=1800,
-        )
-    if not exe.exists():
-        pytest.skip(f"{exe} not built and cargo not found")
-    return exe
+    return artifact("sadp-ursim")
 
 
 @pytest.fixture(scope="module")

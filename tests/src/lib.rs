@@ -1,5 +1,5 @@
 //! End-to-end tests live in `tests/tests/*.rs`; this library holds their shared helpers: the
-//! `sadp-tui` binary (built once per test run) and running headless scripts in a fresh data folder.
+//! `sadp-tui` and `sadp-ursim` binaries (built once per test run) and running headless scripts in a fresh data folder.
 
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
@@ -13,26 +13,44 @@ pub fn workspace_root() -> PathBuf {
         .unwrap_or_else(|| PathBuf::from(".."))
 }
 
-/// The `sadp-tui` binary, built with `cargo build -p sadp-tui` the first time it is asked for.
-pub fn sadp_tui() -> PathBuf {
-    static BIN: OnceLock<PathBuf> = OnceLock::new();
-    BIN.get_or_init(|| {
+/// The command that builds every binary, test and example of the workspace. It selects what
+/// `cargo test --workspace` selects, so cargo resolves the same features and reuses that build's
+/// artifacts; a narrower `cargo build -p sadp-tui` resolves other features and compiles much of
+/// the dependency tree a second time (minutes on a 2-core CI machine). The Python tests build
+/// with the same command (`tests/python/conftest.py`).
+pub const BUILD_ALL: [&str; 5] = ["build", "--workspace", "--bins", "--tests", "--examples"];
+
+/// A binary of the workspace (`sadp-tui`, `sadp-ursim`), built with [`BUILD_ALL`] the first time
+/// one is asked for in this process.
+pub fn workspace_bin(name: &str) -> PathBuf {
+    static BUILT: OnceLock<PathBuf> = OnceLock::new();
+    let target = BUILT.get_or_init(|| {
         let root = workspace_root();
         let cargo = std::env::var("CARGO").unwrap_or_else(|_| "cargo".into());
         let status = Command::new(cargo)
-            .args(["build", "-p", "sadp-tui", "--bin", "sadp-tui"])
+            .args(BUILD_ALL)
             .current_dir(&root)
             .status();
         assert!(
             status.is_ok_and(|s| s.success()),
-            "cargo build -p sadp-tui failed"
+            "cargo {} failed",
+            BUILD_ALL.join(" ")
         );
-        let target = std::env::var_os("CARGO_TARGET_DIR")
+        std::env::var_os("CARGO_TARGET_DIR")
             .map(PathBuf::from)
-            .unwrap_or_else(|| root.join("target"));
-        target.join("debug").join("sadp-tui")
-    })
-    .clone()
+            .unwrap_or_else(|| root.join("target"))
+    });
+    target.join("debug").join(name)
+}
+
+/// The `sadp-tui` binary (see [`workspace_bin`]).
+pub fn sadp_tui() -> PathBuf {
+    workspace_bin("sadp-tui")
+}
+
+/// The `sadp-ursim` binary (see [`workspace_bin`]).
+pub fn sadp_ursim() -> PathBuf {
+    workspace_bin("sadp-ursim")
 }
 
 /// A fresh data folder and a place for scripts and snapshots.

@@ -8,10 +8,9 @@ use std::io::{BufRead, BufReader};
 use std::net::TcpListener;
 use std::path::{Path, PathBuf};
 use std::process::{Child, ChildStderr, Command, Output, Stdio};
-use std::sync::OnceLock;
 
 use sadp_core::FrameSource;
-use sadp_e2e::{Workspace, assert_ok, sadp_tui, workspace_root};
+use sadp_e2e::{Workspace, assert_ok, sadp_tui, sadp_ursim, workspace_root};
 use sadp_sessions::{EpisodeReader, StepRecord, Store};
 
 /// Rollout (scripted hold steps, no policy bundle), then a teleop demonstration that moves the
@@ -42,28 +41,6 @@ impl Drop for Killed {
         let _ = self.0.kill();
         let _ = self.0.wait();
     }
-}
-
-/// The `sadp-ursim` binary, built once per test run.
-fn sadp_ursim() -> PathBuf {
-    static BIN: OnceLock<PathBuf> = OnceLock::new();
-    BIN.get_or_init(|| {
-        let root = workspace_root();
-        let cargo = std::env::var("CARGO").unwrap_or_else(|_| "cargo".into());
-        let status = Command::new(cargo)
-            .args(["build", "-p", "sadp-ursim", "--bin", "sadp-ursim"])
-            .current_dir(&root)
-            .status();
-        assert!(
-            status.is_ok_and(|s| s.success()),
-            "cargo build -p sadp-ursim --bin sadp-ursim failed"
-        );
-        let target = std::env::var_os("CARGO_TARGET_DIR")
-            .map(PathBuf::from)
-            .unwrap_or_else(|| root.join("target"));
-        target.join("debug").join("sadp-ursim")
-    })
-    .clone()
 }
 
 /// A running `sadp-ursim --scene put_rubbish_in_bin --seed 0 --powered` and its port base.

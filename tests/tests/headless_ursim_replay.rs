@@ -9,10 +9,10 @@ use std::io::{BufRead, BufReader};
 use std::net::TcpListener;
 use std::path::PathBuf;
 use std::process::{Child, Command, Stdio};
-use std::sync::{Arc, OnceLock};
+use std::sync::Arc;
 
 use sadp_core::{SystemClock, TaskId};
-use sadp_e2e::{Workspace, assert_ok, sadp_tui, workspace_root};
+use sadp_e2e::{Workspace, assert_ok, sadp_tui, sadp_ursim, workspace_root};
 use sadp_perception::{
     CameraPose, CameraTargetPoints, PerceptionConfig, Playback, ReplayCamera, read_sequence,
     record_sequence, segment_frame,
@@ -28,27 +28,6 @@ impl Drop for Killed {
         let _ = self.0.kill();
         let _ = self.0.wait();
     }
-}
-
-fn sadp_ursim() -> PathBuf {
-    static BIN: OnceLock<PathBuf> = OnceLock::new();
-    BIN.get_or_init(|| {
-        let root = workspace_root();
-        let cargo = std::env::var("CARGO").unwrap_or_else(|_| "cargo".into());
-        let status = Command::new(cargo)
-            .args(["build", "-p", "sadp-ursim", "--bin", "sadp-ursim"])
-            .current_dir(&root)
-            .status();
-        assert!(
-            status.is_ok_and(|s| s.success()),
-            "building sadp-ursim failed"
-        );
-        let target = std::env::var_os("CARGO_TARGET_DIR")
-            .map(PathBuf::from)
-            .unwrap_or_else(|| root.join("target"));
-        target.join("debug").join("sadp-ursim")
-    })
-    .clone()
 }
 
 /// `sadp-ursim --scene put_rubbish_in_bin --seed 0 --powered` on a free port base.

@@ -2,26 +2,26 @@
 sessions example that builds a store with queued, relabelled episodes and exports it)."""
 
 import json
-import shutil
 import subprocess
+import sys
 from pathlib import Path
 
 import pytest
+
+ROOT = Path(__file__).resolve().parents[2]
+sys.path.insert(0, str(ROOT / "tests" / "python"))
+
+from workspace_build import artifact  # noqa: E402, I001
 
 from sadp_train.dataset import TrainingSet
 from sadp_train.fit import TrainConfig, fit
 from sadp_train.model import ModelConfig
 
-ROOT = Path(__file__).resolve().parents[2]
-
 
 @pytest.fixture(scope="module")
 def real_export(tmp_path_factory):
-    if shutil.which("cargo") is None:
-        pytest.skip("cargo is not installed: the Rust exporter cannot be run")
     root = tmp_path_factory.mktemp("real-export")
-    subprocess.run(["cargo", "run", "-q", "-p", "sadp-sessions", "--example", "export_fixture", "--", str(root)],
-                   cwd=ROOT, check=True, timeout=1800)
+    subprocess.run([str(artifact("examples/export_fixture")), str(root)], cwd=ROOT, check=True, timeout=1800)
     return root / "export"
 
 

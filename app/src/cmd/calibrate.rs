@@ -138,7 +138,8 @@ pub(crate) fn run(global: &GlobalArgs, args: CalibrateArgs) -> Result<()> {
         "realsense" => (open_realsense()?, None),
         other => bail!("unknown --camera {other:?} (expected auto, sim or realsense)"),
     };
-    let (mut robot, unavailable) = crate::robots::open(global.robot);
+    let (backend, unavailable) = crate::robots::open(global.robot);
+    let mut robot = backend.robot;
     if let Some(why) = unavailable {
         bail!("calibration needs a robot: {why}");
     }

@@ -94,7 +94,7 @@ fn open_judged(kind: RobotKind) -> Result<(Box<dyn Robot>, Box<dyn Judge>)> {
         RobotKind::Ur5e => {
             let (cfg, base, _) = crate::wiring::ur5e::from_vars(|k| std::env::var(k).ok())?;
             let control = std::net::SocketAddr::new(cfg.host, base.wrapping_add(6));
-            let robot = crate::robots::connect(kind).context("--robot ur5e")?;
+            let robot = crate::robots::connect(kind).context("--robot ur5e")?.robot;
             let judge = RemoteScenePoints::new(control, cfg.connect_timeout);
             Ok((robot, Box::new(judge)))
         }

@@ -10,7 +10,6 @@ use anyhow::{Context, bail};
 use indicatif::{ProgressBar, ProgressStyle};
 use sadp_core::{EpisodeMeta, Frame, FrameSource, Plan, RECORDER_VERSION, TaskId};
 use sadp_executor::{Demonstration, ExecutorConfig, execute};
-use sadp_sim::SimRobot;
 use sadp_robot::{Robot, SceneSpec};
 use sadp_sessions::{EpisodeWriter, EventLevel, StepRecord, Store};
 use sadp_sim::SimRobot;

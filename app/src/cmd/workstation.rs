@@ -89,8 +89,8 @@ fn build(global: &GlobalArgs, headless: bool) -> Result<Built> {
         Ok(r) => (r, None),
         Err(e) => (RerunLog::off(), Some(format!("Rerun off: {e:#}"))),
     };
-    let (robot, robot_note) = crate::robots::open(global.robot);
-    let rollout = Rollout::new(robot, ticker, rerun);
+    let (backend, robot_note) = crate::robots::open(global.robot);
+    let rollout = Rollout::new(backend.robot, ticker, rerun).with_perception(backend.perception);
     let (robot_tx, robot_rx) = mpsc::channel();
     let tx = report_tx.clone();
     let robot_thread = std::thread::Builder::new()

@@ -7,23 +7,14 @@
 //! and `SADP_SEGMENTER_URL=http://…` lets a segmentation service pick the others (default off).
 
 use std::path::Path;
-use std::sync::{Arc, Mutex};
+use std::sync::Arc;
 
 use sadp_core::{Clock, SystemClock};
-
 use sadp_perception::{
     CameraExtrinsic, CameraPose, CameraTargetPoints, HttpSegmenter, PerceptionConfig,
-    PerceptionError, PerceptionHandle, Playback, RealSenseCamera, RealSenseConfig, ReplayCamera,
+    PerceptionError, Playback, RealSenseCamera, RealSenseConfig, ReplayCamera,
 };
 use sadp_robot::camera::Camera;
-
-static ACTIVE: Mutex<Option<PerceptionHandle>> = Mutex::new(None);
-
-/// The handle of the camera source [`source_from_env`] made last in this process (the TUI lists
-/// clusters, takes the operator's pick and logs the operator view through it).
-pub(crate) fn active_handle() -> Option<PerceptionHandle> {
-    ACTIVE.lock().unwrap_or_else(|e| e.into_inner()).clone()
-}
 
 fn bad(var: &str, value: &str, why: impl std::fmt::Display) -> PerceptionError {
     PerceptionError::NoCamera(format!("{var}={value:?}: {why}"))
@@ -112,7 +103,6 @@ pub(crate) fn source_from_env(
             handle.pick(object, index)?;
         }
     }
-    *ACTIVE.lock().unwrap_or_else(|e| e.into_inner()) = Some(handle);
     Ok(source)
 }
 
@@ -148,7 +138,7 @@ mod tests {
             }
         };
         let mut source = source_from_env(&spec, vars("rubbish=0, bin=1")).unwrap();
-        let handle = active_handle().unwrap();
+        let handle = source.handle();
         assert_eq!(handle.picked(), ["bin", "rubbish"]);
         let names = ["rubbish".to_string(), "bin".to_string()];
         let pts = source.target_points(&names).unwrap();

@@ -4,6 +4,7 @@
 use std::net::SocketAddr;
 use std::time::Duration;
 
+use sadp_perception::PerceptionHandle;
 use sadp_ur5e::{Ur5eConfig, Ur5ePorts, Ur5eRobot};
 use sadp_ursim::RemoteScenePoints;
 
@@ -70,9 +71,9 @@ pub(crate) fn from_vars(
     Ok((cfg, base, points))
 }
 
-/// Connects as `--robot ur5e` does, configured by the environment (see
-/// [`from_vars`]).
-pub(crate) fn connect_from_env() -> anyhow::Result<Ur5eRobot> {
+/// Connects as `--robot ur5e` does, configured by the environment (see [`from_vars`]); with a
+/// camera, also returns the handle of its perception pipeline.
+pub(crate) fn connect_from_env() -> anyhow::Result<(Ur5eRobot, Option<PerceptionHandle>)> {
     let (cfg, base, points) = from_vars(|k| std::env::var(k).ok())?;
     let control = SocketAddr::new(cfg.host, base.saturating_add(6));
     let timeout = cfg.connect_timeout;
@@ -85,11 +86,15 @@ pub(crate) fn connect_from_env() -> anyhow::Result<Ur5eRobot> {
     };
     let robot = Ur5eRobot::connect(cfg)?;
     Ok(match (points, camera) {
-        (_, Some(c)) => robot.with_target_points(Box::new(c)),
-        (PointsFrom::Ursim, None) => {
-            robot.with_target_points(Box::new(RemoteScenePoints::new(control, timeout)))
+        (_, Some(c)) => {
+            let handle = c.handle();
+            (robot.with_target_points(Box::new(c)), Some(handle))
         }
-        (_, None) => robot,
+        (PointsFrom::Ursim, None) => (
+            robot.with_target_points(Box::new(RemoteScenePoints::new(control, timeout))),
+            None,
+        ),
+        (_, None) => (robot, None),
     })
 }
 

@@ -7,10 +7,10 @@
 mod ur5e_common;
 
 use sadp_core::{Action, Pose, TaskId};
+use sadp_robot::kinematics::HOME_Q;
 use sadp_robot::{Robot, SceneSpec};
 use sadp_sim::{SimConfig, SimRobot};
 use sadp_ur5e::{Ur5eConfig, Ur5eRobot};
-use sadp_robot::kinematics::HOME_Q;
 use sadp_ursim::{RobotScene, UrSim, UrSimConfig};
 use ur5e_common::{config, dist, sim};
 

@@ -92,5 +92,9 @@ fn streaming_inputs_and_outputs_never_freezes_the_emulator() {
         c.join().unwrap();
     }
     assert!(answers.load(Ordering::SeqCst) > 100);
-    assert!(sent.load(Ordering::SeqCst) > 1_000, "{}", sent.load(Ordering::SeqCst));
+    assert!(
+        sent.load(Ordering::SeqCst) > 1_000,
+        "{}",
+        sent.load(Ordering::SeqCst)
+    );
 }
