@@ -1,7 +1,8 @@
 """The workspace's Rust binaries and examples for the Python tests, built once per test session
-with the command the Rust end-to-end tests use (`BUILD_ALL` in tests/src/lib.rs): it selects what
-`cargo test --workspace` selects, so cargo resolves the same features and reuses that build's
-artifacts instead of compiling the dependency tree again (`cargo run -p X` would)."""
+with the command the Rust end-to-end tests use (`BUILD_ALL` in tests/src/lib.rs): the Rust test
+command itself without running the tests, so cargo resolves the same features and finds that
+build's artifacts fresh, instead of compiling the dependency tree again (`cargo run -p X` would).
+It builds the binaries (for their crates' integration tests) and the examples."""
 
 import os
 import shutil
@@ -11,7 +12,7 @@ from pathlib import Path
 import pytest
 
 ROOT = Path(__file__).resolve().parents[2]
-BUILD_ALL = ["build", "-q", "--workspace", "--bins", "--tests", "--examples"]
+BUILD_ALL = ["test", "-q", "--workspace", "--no-run"]
 _built = False
 
 

@@ -13,12 +13,13 @@ pub fn workspace_root() -> PathBuf {
         .unwrap_or_else(|| PathBuf::from(".."))
 }
 
-/// The command that builds every binary, test and example of the workspace. It selects what
-/// `cargo test --workspace` selects, so cargo resolves the same features and reuses that build's
-/// artifacts; a narrower `cargo build -p sadp-tui` resolves other features and compiles much of
-/// the dependency tree a second time (minutes on a 2-core CI machine). The Python tests build
-/// with the same command (`tests/python/conftest.py`).
-pub const BUILD_ALL: [&str; 5] = ["build", "--workspace", "--bins", "--tests", "--examples"];
+/// The command that builds every binary, test and example of the workspace: the same selection
+/// as the test command itself (`cargo test --workspace`), so cargo resolves the same features and
+/// finds everything fresh (`sadp-tui` and `sadp-ursim` are built for their crates' integration
+/// tests). A narrower `cargo build -p sadp-tui` resolves other features and compiles much of the
+/// dependency tree a second time (15 minutes on a 2-core CI machine). The Python tests build with
+/// the same command (`tests/python/workspace_build.py`).
+pub const BUILD_ALL: [&str; 3] = ["test", "--workspace", "--no-run"];
 
 /// A binary of the workspace (`sadp-tui`, `sadp-ursim`), built with [`BUILD_ALL`] the first time
 /// one is asked for in this process.

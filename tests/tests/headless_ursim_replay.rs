@@ -7,7 +7,7 @@
 use std::collections::HashSet;
 use std::io::{BufRead, BufReader};
 use std::net::TcpListener;
-use std::path::PathBuf;
+
 use std::process::{Child, Command, Stdio};
 use std::sync::Arc;
 
