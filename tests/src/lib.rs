@@ -28,10 +28,27 @@ pub fn workspace_bin(name: &str) -> PathBuf {
     let target = BUILT.get_or_init(|| {
         let root = workspace_root();
         let cargo = std::env::var("CARGO").unwrap_or_else(|_| "cargo".into());
-        let status = Command::new(cargo)
-            .args(BUILD_ALL)
-            .current_dir(&root)
-            .status();
+        let mut build = Command::new(cargo);
+        build.args(BUILD_ALL).current_dir(&root);
+        // `cargo test` runs this process with the package's variables (CARGO_MANIFEST_DIR,
+        // CARGO_PKG_NAME, …). Build scripts that watch them (ring's: `rerun-if-env-changed`)
+        // would see them changed from the outer build and rerun, and everything above them
+        // would be rebuilt, back and forth between the two builds.
+        for (key, _) in std::env::vars_os() {
+            let key = key.to_string_lossy();
+            if key == "OUT_DIR"
+                || key.starts_with("CARGO_PKG_")
+                || key.starts_with("CARGO_BIN_")
+                || key.starts_with("CARGO_MANIFEST_")
+                || matches!(
+                    &*key,
+                    "CARGO_CRATE_NAME" | "CARGO_PRIMARY_PACKAGE" | "CARGO_TARGET_TMPDIR"
+                )
+            {
+                build.env_remove(&*key);
+            }
+        }
+        let status = build.status();
         assert!(
             status.is_ok_and(|s| s.success()),
             "cargo {} failed",
