@@ -11,8 +11,11 @@ use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 use std::time::{Duration, Instant};
 
-use sadp_ur5e::RtdeClient;
+use std::io::{Read, Write};
+use std::net::{SocketAddr, TcpStream};
+
 use sadp_ur5e::fields::Value;
+use sadp_ur5e::protocol::{Direction, Packet, pack};
 use ur5e_common::sim;
 
 /// How long the clients stream, and the longest the poller may go without an answer.
@@ -30,30 +33,7 @@ fn streaming_inputs_and_outputs_never_freezes_the_emulator() {
     let clients: Vec<_> = (0..4)
         .map(|k| {
             let (stop, sent) = (stop.clone(), sent.clone());
-            std::thread::spawn(move || {
-                let mut c = RtdeClient::connect(addr, Duration::from_secs(2)).unwrap();
-                c.set_read_timeout(Duration::from_secs(2)).unwrap();
-                c.negotiate_protocol_version().unwrap();
-                c.setup_outputs(&["timestamp", "actual_q"], 500.0).unwrap();
-                let field = format!("input_double_register_{}", 24 + k);
-                let inputs = c.setup_inputs(&[field.as_str()]).unwrap();
-                c.start().unwrap();
-                let mut x = 0.0;
-                while !stop.load(Ordering::SeqCst) {
-                    // Several input packages per output package keep the reader thread busy
-                    // while the streamer runs.
-                    for _ in 0..4 {
-                        x += 1.0;
-                        if c.send_inputs(&inputs, &[Value::Double(x)]).is_err() {
-                            return;
-                        }
-                        sent.fetch_add(1, Ordering::SeqCst);
-                    }
-                    if c.receive().is_err() {
-                        return;
-                    }
-                }
-            })
+            std::thread::spawn(move || stream_inputs(addr, 24 + k, &stop, &sent))
         })
         .collect();
 
@@ -97,4 +77,61 @@ fn streaming_inputs_and_outputs_never_freezes_the_emulator() {
         "{}",
         sent.load(Ordering::SeqCst)
     );
+}
+
+/// One request, one reply (set-up before streaming).
+fn request(s: &mut TcpStream, p: &Packet) -> Packet {
+    s.write_all(&p.encode().unwrap()).unwrap();
+    let mut buf = Vec::new();
+    let mut chunk = [0u8; 4096];
+    loop {
+        if let Some((reply, _, _)) = Packet::parse(Direction::FromController, &buf).unwrap() {
+            return reply;
+        }
+        let n = s.read(&mut chunk).unwrap();
+        assert!(n > 0, "the emulator closed the connection during set-up");
+        buf.extend_from_slice(&chunk[..n]);
+    }
+}
+
+/// A client that streams input packages as fast as the socket takes them, unsynchronised with
+/// the 500 Hz outputs it receives (drained on a second thread), so that the emulator's reader
+/// thread handles inputs while its streamer sends outputs.
+fn stream_inputs(addr: SocketAddr, register: u32, stop: &AtomicBool, sent: &AtomicU64) {
+    let mut s = TcpStream::connect(addr).unwrap();
+    s.set_read_timeout(Some(Duration::from_secs(2))).unwrap();
+    request(&mut s, &Packet::RequestProtocolVersion(2));
+    let names = vec!["timestamp".to_owned(), "actual_q".to_owned()];
+    request(
+        &mut s,
+        &Packet::SetupOutputs {
+            frequency: 500.0,
+            names,
+        },
+    );
+    let names = vec![format!("input_double_register_{register}")];
+    let Packet::SetupReply { recipe_id, .. } = request(&mut s, &Packet::SetupInputs { names })
+    else {
+        panic!("no reply to the input set-up");
+    };
+    assert_eq!(request(&mut s, &Packet::Start), Packet::Accepted(true));
+    let mut drain = s.try_clone().unwrap();
+    let drainer = std::thread::spawn(move || {
+        let mut chunk = [0u8; 65536];
+        while matches!(drain.read(&mut chunk), Ok(n) if n > 0) {}
+    });
+    let mut x = 0.0;
+    while !stop.load(Ordering::SeqCst) {
+        x += 1.0;
+        let p = Packet::Data {
+            recipe_id,
+            payload: pack(&[Value::Double(x)]),
+        };
+        if s.write_all(&p.encode().unwrap()).is_err() {
+            break;
+        }
+        sent.fetch_add(1, Ordering::SeqCst);
+    }
+    let _ = s.shutdown(std::net::Shutdown::Both);
+    let _ = drainer.join();
 }
