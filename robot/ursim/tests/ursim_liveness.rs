@@ -1,6 +1,6 @@
-//! The emulator keeps answering while RTDE clients stream inputs as the servo program does and
-//! outputs stream back at 500 Hz: a poller reads its state all along, and a stall of a second is
-//! a failure. Regression test for a lock-order inversion (a connection's recipe lock, then the
+//! The emulator keeps answering while RTDE clients flood it with input packages, unsynchronised
+//! with the 500 Hz outputs streamed back to them: a poller reads its state all along, and a stall
+//! of a second is a failure. Regression test for a lock-order inversion (a connection's recipe lock, then the
 //! controller lock, in the reader thread; the other order in the streamer) that froze every
 //! thread of `sadp-ursim` under the TUI.
 #![allow(clippy::unwrap_used, clippy::expect_used)] // test helpers panic on failure
