@@ -66,12 +66,8 @@ impl Key {
 
     /// The key of a terminal event (shift is part of the character).
     pub(crate) fn from_event(ev: &KeyEvent) -> Self {
-        let code = match ev.code {
-            KeyCode::Char(c) => KeyCode::Char(c),
-            other => other,
-        };
         Self {
-            code,
+            code: ev.code,
             ctrl: ev.modifiers.contains(KeyModifiers::CONTROL),
             alt: ev.modifiers.contains(KeyModifiers::ALT),
         }

@@ -125,8 +125,8 @@ impl Robot for KinematicRobot {
         let target = Transform::from_pose(&action.tcp);
         match self.kin.inverse_nearest(&target, &self.q) {
             Ok(q) => {
-                for i in 0..6 {
-                    self.qd[i] = (q[i] - self.q[i]) / DT;
+                for ((qd, new), old) in self.qd.iter_mut().zip(&q).zip(&self.q) {
+                    *qd = (new - old) / DT;
                 }
                 self.q = q;
             }

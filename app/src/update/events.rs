@@ -103,7 +103,7 @@ impl AppState {
             }
             Event::JobProgress(label, ratio) => {
                 self.ui.queue.job =
-                    (ratio < 1.0).then(|| sadp_panes::queue::Progress { label, ratio });
+                    (ratio < 1.0).then_some(sadp_panes::queue::Progress { label, ratio });
             }
             Event::LabelsSaved(rev) => {
                 if let Some((_, editor)) = self.editor.as_mut() {

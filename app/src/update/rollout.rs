@@ -102,7 +102,7 @@ impl AppState {
                 task,
                 seed: self.seed,
             },
-            meta,
+            meta: Box::new(meta),
             sink: Some(sink),
         });
         None

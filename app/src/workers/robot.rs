@@ -29,7 +29,8 @@ pub(crate) enum RobotCmd {
     Begin {
         plan: Plan,
         scene: SceneSpec,
-        meta: EpisodeMeta,
+        /// Boxed: the episode's metadata is most of the command's size.
+        meta: Box<EpisodeMeta>,
         sink: Option<SinkFactory>,
     },
     /// Runs up to `n` steps; `until_done` stops after the last subgoal; `paced` keeps real time.
