@@ -12,6 +12,7 @@ mod geometry;
 mod labels;
 mod observation;
 mod plan;
+pub mod rotation;
 mod sampling;
 mod task;
 mod text;

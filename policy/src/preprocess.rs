@@ -34,8 +34,12 @@ pub(crate) fn history_slot(history: &[Observation], n_obs: usize, i: usize) -> &
 }
 
 /// Writes the proprio vector (DESIGN §4.1 order) into `out` (20 values) without allocating.
+/// The TCP quaternion is put in the tool-down hemisphere first (what the trainer saw), whatever
+/// sign the robot reported.
 pub(crate) fn write_proprio(p: &Proprio, out: &mut [f32]) {
-    let tcp = p.tcp.to_array();
+    let mut tcp = p.tcp.to_array();
+    let q = sadp_core::rotation::canonical_quaternion([tcp[3], tcp[4], tcp[5], tcp[6]]);
+    tcp[3..].copy_from_slice(&q);
     let values = p
         .joint_positions
         .iter()

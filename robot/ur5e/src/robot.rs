@@ -166,7 +166,9 @@ fn pose_to_wire(p: &Pose) -> [f64; 6] {
 fn wire_to_pose(p: &[f64; 6]) -> Pose {
     Pose {
         position: [p[0], p[1], p[2]],
-        orientation: axis_angle_to_quaternion([p[3], p[4], p[5]]),
+        orientation: sadp_core::rotation::canonical_quaternion(axis_angle_to_quaternion([
+            p[3], p[4], p[5],
+        ])),
     }
 }
 

@@ -2,6 +2,10 @@
 //! wire format needs (axis-angle rotation vectors ⇄ quaternions).
 
 use sadp_core::Pose;
+use sadp_core::rotation::canonical_quaternion;
+pub use sadp_core::rotation::{
+    axis_angle_to_quaternion, matrix_to_quaternion, quaternion_to_axis_angle, quaternion_to_matrix,
+};
 
 /// A rigid transform: `p' = rotation * p + translation`. Row-major rotation matrix.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -43,11 +47,13 @@ impl Transform {
         Self::from_position_quaternion(pose.position, pose.orientation)
     }
 
-    /// To a [`Pose`]; the quaternion has `w >= 0`.
+    /// To a [`Pose`]; the quaternion is in the tool-down hemisphere
+    /// ([`sadp_core::rotation::canonical_quaternion`]), so a pose that moves continuously gives a
+    /// quaternion that moves continuously.
     pub fn to_pose(&self) -> Pose {
         Pose {
             position: self.translation,
-            orientation: matrix_to_quaternion(&self.rotation),
+            orientation: canonical_quaternion(matrix_to_quaternion(&self.rotation)),
         }
     }
 
@@ -116,103 +122,6 @@ impl Transform {
             self.rotation[2][i],
         ]
     }
-}
-
-/// Rotation matrix of a quaternion `[x, y, z, w]` (normalised first; a zero quaternion gives the
-/// identity).
-pub fn quaternion_to_matrix(q: [f64; 4]) -> [[f64; 3]; 3] {
-    let n = (q[0] * q[0] + q[1] * q[1] + q[2] * q[2] + q[3] * q[3]).sqrt();
-    if !n.is_finite() || n <= 1e-12 {
-        return Transform::IDENTITY.rotation;
-    }
-    let [x, y, z, w] = q.map(|v| v / n);
-    [
-        [
-            1.0 - 2.0 * (y * y + z * z),
-            2.0 * (x * y - z * w),
-            2.0 * (x * z + y * w),
-        ],
-        [
-            2.0 * (x * y + z * w),
-            1.0 - 2.0 * (x * x + z * z),
-            2.0 * (y * z - x * w),
-        ],
-        [
-            2.0 * (x * z - y * w),
-            2.0 * (y * z + x * w),
-            1.0 - 2.0 * (x * x + y * y),
-        ],
-    ]
-}
-
-/// Unit quaternion `[x, y, z, w]` (with `w >= 0`) of a rotation matrix (Shepperd's method).
-pub fn matrix_to_quaternion(m: &[[f64; 3]; 3]) -> [f64; 4] {
-    let tr = m[0][0] + m[1][1] + m[2][2];
-    let q = if tr > 0.0 {
-        let s = (tr + 1.0).sqrt() * 2.0;
-        [
-            (m[2][1] - m[1][2]) / s,
-            (m[0][2] - m[2][0]) / s,
-            (m[1][0] - m[0][1]) / s,
-            0.25 * s,
-        ]
-    } else if m[0][0] > m[1][1] && m[0][0] > m[2][2] {
-        let s = (1.0 + m[0][0] - m[1][1] - m[2][2]).max(0.0).sqrt() * 2.0;
-        [
-            0.25 * s,
-            (m[0][1] + m[1][0]) / s,
-            (m[0][2] + m[2][0]) / s,
-            (m[2][1] - m[1][2]) / s,
-        ]
-    } else if m[1][1] > m[2][2] {
-        let s = (1.0 + m[1][1] - m[0][0] - m[2][2]).max(0.0).sqrt() * 2.0;
-        [
-            (m[0][1] + m[1][0]) / s,
-            0.25 * s,
-            (m[1][2] + m[2][1]) / s,
-            (m[0][2] - m[2][0]) / s,
-        ]
-    } else {
-        let s = (1.0 + m[2][2] - m[0][0] - m[1][1]).max(0.0).sqrt() * 2.0;
-        [
-            (m[0][2] + m[2][0]) / s,
-            (m[1][2] + m[2][1]) / s,
-            0.25 * s,
-            (m[1][0] - m[0][1]) / s,
-        ]
-    };
-    let n = (q[0] * q[0] + q[1] * q[1] + q[2] * q[2] + q[3] * q[3]).sqrt();
-    if !n.is_finite() || n <= 1e-12 {
-        return [0.0, 0.0, 0.0, 1.0];
-    }
-    let sign = if q[3] < 0.0 { -1.0 } else { 1.0 };
-    q.map(|v| sign * v / n)
-}
-
-/// Quaternion `[x, y, z, w]` of a UR rotation vector (axis × angle in radians).
-pub fn axis_angle_to_quaternion(rv: [f64; 3]) -> [f64; 4] {
-    let angle = (rv[0] * rv[0] + rv[1] * rv[1] + rv[2] * rv[2]).sqrt();
-    if !angle.is_finite() || angle < 1e-12 {
-        return [0.0, 0.0, 0.0, 1.0];
-    }
-    let s = (angle / 2.0).sin() / angle;
-    [rv[0] * s, rv[1] * s, rv[2] * s, (angle / 2.0).cos()]
-}
-
-/// UR rotation vector (axis × angle, angle in `[0, π]`) of a quaternion `[x, y, z, w]`.
-pub fn quaternion_to_axis_angle(q: [f64; 4]) -> [f64; 3] {
-    let n = (q[0] * q[0] + q[1] * q[1] + q[2] * q[2] + q[3] * q[3]).sqrt();
-    if !n.is_finite() || n <= 1e-12 {
-        return [0.0; 3];
-    }
-    let sign = if q[3] < 0.0 { -1.0 } else { 1.0 };
-    let [x, y, z, w] = q.map(|v| sign * v / n);
-    let s = (x * x + y * y + z * z).sqrt();
-    if s < 1e-15 {
-        return [0.0; 3];
-    }
-    let angle = 2.0 * s.atan2(w);
-    [x / s * angle, y / s * angle, z / s * angle]
 }
 
 #[cfg(test)]
