@@ -1,6 +1,17 @@
 //! The scripted executor (the paper's heuristic motion planner): runs a plan's primitives in
 //! order, one control step at a time, and ends each subgoal segment on the step after which its
 //! motion is done and the simulator judges the subgoal complete.
+//!
+//! Two data rules make the demonstrations learnable (docs/FORMATS.md, "Demonstration rules"):
+//! - a settle step that changes nothing — the same command as the last recorded frame and an
+//!   observation equal to it — is applied to the scene but not recorded, so a segment ends on the
+//!   last frame that still differs from the one before it; the continuation label 0 on that frame
+//!   is then observable (a run of n identical frames labelled 1…1 0 is not: the best a model can
+//!   do there is (n−1)/n);
+//! - TCP quaternions stay in one hemisphere (`sadp_core::rotation::canonical_quaternion`).
+//!
+//! [`Demonstration::check`] verifies both; [`execute`] refuses (fails) a demonstration that breaks
+//! them, so `generate` never keeps one.
 
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
@@ -17,6 +28,9 @@ const REACHED: f64 = 0.004;
 const SETTLE: u32 = 2;
 /// Steps the last subgoal waits, once complete, for the task predicate.
 const SETTLE_STEPS: u32 = 15;
+/// Two frames whose every proprio value (rad, rad/s, m, opening) and target point (m) differ by
+/// less than this, under the same command, are the same frame.
+pub(crate) const SAME_FRAME: f64 = 1e-5;
 
 /// Executor settings.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -129,11 +143,17 @@ pub fn execute(
             let tcp = Pose::new(position, DOWN).map_err(|e| e.to_string())?;
             let action = Action::new(tcp, gripper).map_err(|e| e.to_string())?;
             scene.apply(&action)?;
-            steps.push(DemoStep {
-                observation: obs,
-                action,
-                subgoal_index: index as u32,
-            });
+            // The first step of a segment is always recorded (the segment is never empty).
+            let first_of_segment = steps
+                .last()
+                .is_none_or(|s: &DemoStep| s.subgoal_index != index as u32);
+            if first_of_segment || !steps.last().is_some_and(|s| same_frame(s, &obs, &action)) {
+                steps.push(DemoStep {
+                    observation: obs,
+                    action,
+                    subgoal_index: index as u32,
+                });
+            }
             used += 1;
             obs = scene.observe()?;
             // Complete once the motion is done and the simulator judges the subgoal complete
@@ -154,13 +174,104 @@ pub fn execute(
         }
     }
     let success = succeeded(scene)?;
-    Ok(Demonstration {
+    let mut demo = Demonstration {
         steps,
         segment_ends,
         success,
         failure: (!success)
             .then(|| "every subgoal completed but the task predicate is false".into()),
-    })
+    };
+    if demo.success
+        && let Err(broken) = demo.check()
+    {
+        demo.success = false;
+        demo.failure = Some(format!("breaks the demonstration rules: {broken}"));
+    }
+    Ok(demo)
+}
+
+/// Whether `obs` under `action` repeats the recorded frame `last` (nothing observable changed).
+fn same_frame(last: &DemoStep, obs: &Observation, action: &Action) -> bool {
+    if last.action != *action || last.observation.target_points.len() != obs.target_points.len() {
+        return false;
+    }
+    let (a, b) = (&last.observation.proprio, &obs.proprio);
+    let close = |x: f64, y: f64| (x - y).abs() < SAME_FRAME;
+    let pa = a.tcp.to_array();
+    let pb = b.tcp.to_array();
+    a.joint_positions
+        .iter()
+        .zip(&b.joint_positions)
+        .all(|(x, y)| close(*x, *y))
+        && a.joint_velocities
+            .iter()
+            .zip(&b.joint_velocities)
+            .all(|(x, y)| close(*x, *y))
+        && pa.iter().zip(&pb).all(|(x, y)| close(*x, *y))
+        && close(a.gripper, b.gripper)
+        && last
+            .observation
+            .target_points
+            .iter()
+            .zip(&obs.target_points)
+            .all(|(p, q)| {
+                p.iter()
+                    .zip(q)
+                    .all(|(x, y)| close(f64::from(*x), f64::from(*y)))
+            })
+}
+
+fn quaternion_dot(a: [f64; 4], b: [f64; 4]) -> f64 {
+    a.iter().zip(&b).map(|(x, y)| x * y).sum()
+}
+
+impl Demonstration {
+    /// Checks the demonstration rules: no two consecutive frames of a segment are the same frame,
+    /// every segment ends on a frame that differs from the one before it, and no TCP quaternion
+    /// (observed or commanded) changes hemisphere between consecutive frames. The error names
+    /// the first frame that breaks a rule.
+    pub fn check(&self) -> Result<(), String> {
+        for (k, pair) in self.steps.windows(2).enumerate() {
+            let (prev, next) = (&pair[0], &pair[1]);
+            let frame = k + 1;
+            if prev.subgoal_index == next.subgoal_index
+                && same_frame(prev, &next.observation, &next.action)
+            {
+                return Err(format!(
+                    "frame {frame} repeats frame {k} (same command, nothing observable changed)"
+                ));
+            }
+            let observed = quaternion_dot(
+                prev.observation.proprio.tcp.orientation,
+                next.observation.proprio.tcp.orientation,
+            );
+            let commanded =
+                quaternion_dot(prev.action.tcp.orientation, next.action.tcp.orientation);
+            if observed < 0.0 || commanded < 0.0 {
+                let which = if observed < 0.0 {
+                    "observed"
+                } else {
+                    "commanded"
+                };
+                return Err(format!(
+                    "frame {frame}: the {which} TCP quaternion changes sign (dot {:.3} with frame {k})",
+                    observed.min(commanded)
+                ));
+            }
+        }
+        let mut first = 0usize;
+        for &end in &self.segment_ends {
+            let end = end as usize;
+            if end >= self.steps.len() || end < first {
+                return Err(format!(
+                    "segment end {end} is outside frames {first}..{}",
+                    self.steps.len()
+                ));
+            }
+            first = end + 1;
+        }
+        Ok(())
+    }
 }
 
 /// Progress along a subgoal's waypoints.
@@ -217,4 +328,67 @@ fn succeeded(scene: &mut dyn DemoScene) -> Result<bool, String> {
         .task_success()
         .map_err(|e| e.to_string())?
         .unwrap_or(false))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use sadp_core::Proprio;
+
+    fn step(x: f64, q: [f64; 4], subgoal: u32) -> DemoStep {
+        let tcp = Pose::new([x, 0.0, 0.3], q).unwrap();
+        DemoStep {
+            observation: Observation {
+                t: 0.0,
+                proprio: Proprio {
+                    joint_positions: [0.0; 6],
+                    joint_velocities: [0.0; 6],
+                    tcp,
+                    gripper: 1.0,
+                },
+                target_points: vec![[0.5, 0.0, 0.0]],
+                rgb: None,
+                depth: None,
+            },
+            action: Action::new(tcp, 1.0).unwrap(),
+            subgoal_index: subgoal,
+        }
+    }
+
+    fn demo(steps: Vec<DemoStep>) -> Demonstration {
+        let n = steps.len() as u32;
+        Demonstration {
+            steps,
+            segment_ends: vec![n - 1],
+            success: true,
+            failure: None,
+        }
+    }
+
+    #[test]
+    fn check_refuses_a_repeated_frame_and_a_quaternion_flip() {
+        let ok = demo(vec![step(0.40, DOWN, 0), step(0.42, DOWN, 0)]);
+        assert_eq!(ok.check(), Ok(()));
+        let repeated = demo(vec![
+            step(0.40, DOWN, 0),
+            step(0.42, DOWN, 0),
+            step(0.42, DOWN, 0),
+        ]);
+        let err = repeated.check().unwrap_err();
+        assert!(err.contains("frame 2 repeats frame 1"), "{err}");
+        // The same rotation with the other sign (what a w >= 0 rule did at w ≈ 0).
+        let flipped = demo(vec![
+            step(0.40, DOWN, 0),
+            step(0.42, [-1.0, 0.0, 0.0, 1e-9], 0),
+        ]);
+        let err = flipped.check().unwrap_err();
+        assert!(
+            err.contains("frame 1") && err.contains("changes sign"),
+            "{err}"
+        );
+        // The same frame across a segment boundary is fine (the subgoal input differs).
+        let mut across = demo(vec![step(0.40, DOWN, 0), step(0.40, DOWN, 1)]);
+        across.segment_ends = vec![0, 1];
+        assert_eq!(across.check(), Ok(()));
+    }
 }

@@ -35,6 +35,13 @@ fn run(task: TaskId, seed: u64) -> (bool, Option<String>) {
             assert_eq!(step.subgoal_index, seg, "step {i}");
         }
         assert!(sim.task_success());
+        demo.check().unwrap();
+        // Every TCP quaternion is in the tool-down hemisphere (qx > 0 near tool-down).
+        for (i, step) in demo.steps.iter().enumerate() {
+            let q = step.observation.proprio.tcp.orientation;
+            assert!(q[0] > 0.0, "step {i}: observed quaternion {q:?}");
+            assert!(step.action.tcp.orientation[0] > 0.0, "step {i}");
+        }
     }
     (demo.success, demo.failure)
 }
