@@ -59,6 +59,19 @@ def _parser() -> argparse.ArgumentParser:
     fit.add_argument("--checkpoint-every", type=int, default=None, help="steps between checkpoints")
     fit.add_argument("--max-steps", type=int, default=None, help="stop after this many steps (testing)")
     fit.add_argument("--tiny", action="store_true", help="a tiny network (tests, smoke runs)")
+    fit.add_argument("--actions", choices=("relative", "absolute"), default=None,
+                     help="what the network predicts: chained increments from the observed TCP (relative, 7 dims; default) "
+                     "or absolute poses (8 dims)")
+    fit.add_argument("--noise-draws", type=int, default=None, metavar="K",
+                     help="independent (timestep, noise) draws per encoded observation for the denoiser loss (default: see README)")
+    fit.add_argument("--points", type=int, default=None, metavar="N",
+                     help="use the first N stored points per frame (FPS prefix; the bundle's n_points; default: see README)")
+    fit.add_argument("--holdout", type=int, default=None, metavar="K",
+                     help="episodes held out of training for the open-loop gate (default max(1, 10%% of the episodes); 0: none)")
+    fit.add_argument("--val", type=Path, default=None, metavar="DATASET", help="a second training set the gate also evaluates")
+    fit.add_argument("--tau", type=float, default=None, help="the gate's continuation threshold (0.2)")
+    fit.add_argument("--init", type=Path, default=None, metavar="PATH",
+                     help="warm start from a checkpoint.pt or a bundle folder (weights.safetensors); fresh optimiser and schedule")
     fit.add_argument("--no-export", action="store_true", help="skip writing the bundle at the end")
     fit.add_argument(
         "--progress",

@@ -1,5 +1,10 @@
-"""Write a policy bundle (DESIGN.md §4.6): encoder.onnx, denoiser.onnx, policy.json and the
-parity fixtures (parity.safetensors + parity.json) the Rust runtime reproduces.
+"""Write a policy bundle (DESIGN.md §4.6): encoder.onnx, denoiser.onnx, policy.json, the
+parity fixtures (parity.safetensors + parity.json) the Rust runtime reproduces, and the EMA
+weights in float16 (weights.safetensors, for `sadp-train fit --init BUNDLE`).
+
+Format 2 (policy.json `format_version` 2) adds the `action_space` block (actions.py): what the
+network's chunk means (relative increments or absolute poses) and the step limits the runtime
+clamps row 0 to; the fixtures add `composed`, the absolute poses after composition and clamp.
 
 Graphs take NORMALISED inputs (points xyz and proprio min–max scaled to [-1, 1]); the denoiser
 works in normalised action space; text embeddings enter raw. Every graph is run in onnxruntime and
@@ -22,12 +27,14 @@ import torch
 from torch import nn
 
 from sadp_train import __version__
+from sadp_train.actions import TCP, action_names, compose
 from sadp_train.errors import ExportError
 from sadp_train.model import ModelConfig, SADPPolicy, n_parameters
 from sadp_train.normalizer import MinMax
 from sadp_train.scheduler import DDIM
 
-FORMAT_VERSION = 1
+FORMAT_VERSION = 2
+WEIGHTS = "weights.safetensors"
 TAU = 0.2
 OPSET = 17
 # Tolerances the Rust runtime must meet on the fixtures (un-normalised action units: metres,
@@ -35,7 +42,21 @@ OPSET = 17
 PARITY_TOLERANCE = {"action": {"atol": 2e-4, "rtol": 1e-4}, "continuation": {"atol": 1e-5}, "cond": {"atol": 1e-4}}
 GRAPH_ATOL = 1e-4
 PROPRIO_NAMES = [f"joint_pos_{i}" for i in range(6)] + [f"joint_vel_{i}" for i in range(6)] + ["tcp_x", "tcp_y", "tcp_z", "tcp_qx", "tcp_qy", "tcp_qz", "tcp_qw", "gripper"]
-ACTION_NAMES = ["x", "y", "z", "qx", "qy", "qz", "qw", "gripper"]
+ACTION_NAMES = action_names("absolute")
+
+
+def save_weights(policy: nn.Module, path: Path) -> int:
+    """The weights as float16 safetensors (a tensor beyond float16's range stays float32); bytes."""
+    from safetensors.torch import save_file
+
+    out = {}
+    for k, v in policy.state_dict().items():
+        v = v.detach().cpu().contiguous()
+        if v.is_floating_point():
+            v = v.to(torch.float16) if float(v.abs().max()) < 6.0e4 else v.float()
+        out[k] = v.contiguous()
+    save_file(out, str(path), metadata={"format": "sadp-weights", "dtype": "float16"})
+    return path.stat().st_size
 
 
 class EncoderGraph(nn.Module):
@@ -205,6 +226,8 @@ def write_bundle(policy: SADPPolicy, data, out: Path, provenance: dict, seed: in
             "action_normalised": act_n.astype(np.float32),
             "cond": cond_ref.astype(np.float32),
         }
+        space = data.action_space
+        fixtures["composed"] = compose(action_ref.astype(np.float64), raw["proprio"][:, -1, TCP].astype(np.float64), space).astype(np.float32)
         if cont_ref is not None:
             fixtures["continuation"] = cont_ref.astype(np.float32)
         save_file({k: np.ascontiguousarray(v) for k, v in fixtures.items()}, str(tmp / "parity.safetensors"))
@@ -213,6 +236,7 @@ def write_bundle(policy: SADPPolicy, data, out: Path, provenance: dict, seed: in
             "format_version": FORMAT_VERSION,
             "cases": int(len(rows)),
             "dataset_rows": rows.tolist(),
+            "source_rows": [int(data.raw["source_row"][r]) for r in rows],
             "tensors": {k: {"shape": list(v.shape), "dtype": str(v.dtype)} for k, v in fixtures.items()},
             "inputs_raw": True,
             "encoder_inputs": enc_in,
@@ -220,7 +244,8 @@ def write_bundle(policy: SADPPolicy, data, out: Path, provenance: dict, seed: in
             "onnxruntime_python_max_abs_diff": {**worst, "action": diff_action,
                                                 "continuation_step": float(np.abs(cont_o - cont_ref).max()) if cont_ref is not None else None},
             "procedure": "normalise points/proprio with policy.json normaliser; encoder.onnx -> cond, continuation; "
-                         "x = noise; for t in scheduler.timesteps: x = ddim_step(denoiser(x, t, cond), t, x); action = unnormalise(x)",
+                         "x = noise; for t in scheduler.timesteps: x = ddim_step(denoiser(x, t, cond), t, x); action = unnormalise(x); "
+                         "composed = compose(action, observed TCP = proprio[:, -1, 12:19], policy.json action_space) (row-0 clamp, chained)",
         }
         (tmp / "parity.json").write_text(json.dumps(parity, indent=1))
         policy_json = {
@@ -232,7 +257,8 @@ def write_bundle(policy: SADPPolicy, data, out: Path, provenance: dict, seed: in
             "dims": {"points": cfg.n_points, "point_dim": 3, "proprio": cfg.proprio_dim, "action": cfg.action_dim, "text": cfg.text_dim,
                      "cond": cfg.cond_dim, "max_subgoals": cfg.max_subgoals},
             "proprio_names": PROPRIO_NAMES if cfg.proprio_dim == len(PROPRIO_NAMES) else None,
-            "action_names": ACTION_NAMES if cfg.action_dim == len(ACTION_NAMES) else None,
+            "action_names": space["names"] if cfg.action_dim == len(space["names"]) else None,
+            "action_space": space,
             "graphs": {"encoder": {"file": "encoder.onnx", "inputs": enc_in, "outputs": enc_out},
                        "denoiser": {"file": "denoiser.onnx", "inputs": ["sample", "timestep", "cond"], "outputs": ["eps"]},
                        "inputs_normalised": True, "opset": OPSET},
@@ -245,7 +271,11 @@ def write_bundle(policy: SADPPolicy, data, out: Path, provenance: dict, seed: in
             "provenance": {**provenance, "git_revision": git_revision(), "sadp_train_version": __version__,
                            "created": _dt.datetime.now(_dt.timezone.utc).isoformat(timespec="seconds")},
             "parity": {"fixtures": "parity.safetensors", "spec": "parity.json"},
+            "weights": {"file": WEIGHTS, "dtype": "float16", "of": "EMA"},
         }
+        weight_bytes = save_weights(policy, tmp / WEIGHTS)
+        policy_json["network"]["bytes"] = {"encoder.onnx": (tmp / "encoder.onnx").stat().st_size,
+                                           "denoiser.onnx": (tmp / "denoiser.onnx").stat().st_size, WEIGHTS: weight_bytes}
         (tmp / "policy.json").write_text(json.dumps(policy_json, indent=1))
         if out.exists():
             shutil.rmtree(out)
@@ -258,19 +288,21 @@ def write_bundle(policy: SADPPolicy, data, out: Path, provenance: dict, seed: in
 
 def export_from_checkpoint(checkpoint: Path, out: Path) -> Path:
     """`sadp-train export CKPT --out DIR`: the bundle from a checkpoint's EMA weights."""
-    from sadp_train.dataset import TrainingSet
+    from sadp_train.fit import data_from_state
 
+    if not Path(checkpoint).is_file():
+        raise ExportError(f"{checkpoint}: checkpoint not found")
     state = torch.load(checkpoint, map_location="cpu", weights_only=False)
     cfg = ModelConfig(**state["model_cfg"])
     policy = SADPPolicy(cfg)
     policy.load_state_dict(state["ema"]["model"])
-    data = TrainingSet(Path(state["dataset"]))
-    if data.manifest_sha256 != state["manifest_sha256"]:
-        raise ExportError(f"{state['dataset']}/manifest.json changed since training (hash differs)")
+    data = data_from_state(state, checkpoint)
     tc = state["train_cfg"]
     prov = {"dataset": state["dataset"], "dataset_manifest_sha256": state["manifest_sha256"], "epochs": tc["epochs"], "steps": state["step"],
             "seed": tc["seed"], "batch_size": tc["batch_size"], "lr": tc["lr"], "lambda_max": tc["lambda_max"], "bf16": tc["bf16"],
-            "world_size": state.get("world_size", 1)}
+            "world_size": state.get("world_size", 1), "actions": tc.get("actions"), "noise_draws": tc.get("noise_draws"),
+            "points": cfg.n_points, "init": tc.get("init"), "data_report": data.data_report,
+            "gate": state["gates"][-1] if state.get("gates") else None}
     if "head_stage" in state:
         prov["head_stage"] = state["head_stage"]
     return write_bundle(policy, data, out, prov, seed=tc["seed"])

@@ -30,9 +30,10 @@ def head_features(policy: SADPPolicy, data: TrainingSet, chunk: int = 512, progr
     from tqdm import tqdm
 
     feats, labels = [], []
-    n = len(data)
+    train = torch.from_numpy(data.train_rows)  # the held-out episodes stay out of this stage too
+    n = len(train)
     for start in tqdm(range(0, n, chunk), desc="head features", unit="chunk", disable=not progress):
-        rows = torch.arange(start, min(n, start + chunk))
+        rows = train[start : min(n, start + chunk)]
         batch = data.batch(rows)
         _, head_in = policy.encoder.features(batch["points"], batch["proprio"], batch["task_emb"], subgoal_arg(policy.cfg, batch))
         feats.append(head_in)
@@ -54,9 +55,9 @@ def fit_head(checkpoint: Path, out: Path, epochs: int = 300, lr: float = 1e-2, t
         raise SadpTrainError(f"{checkpoint}: variant {cfg.variant} has no continuation head")
     if epochs < 1:
         raise SadpTrainError(f"--epochs must be at least 1 (got {epochs})")
-    data = TrainingSet(Path(state["dataset"]))
-    if data.manifest_sha256 != state["manifest_sha256"]:
-        raise SadpTrainError(f"{state['dataset']}/manifest.json changed since training (hash differs)")
+    from sadp_train.fit import data_from_state
+
+    data = data_from_state(state, checkpoint)
     policy = SADPPolicy(cfg)
     policy.load_state_dict(state["ema"]["model"])
     policy.eval()

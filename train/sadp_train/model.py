@@ -170,8 +170,13 @@ class SADPPolicy(nn.Module):
             cfg.action_dim, cfg.cond_dim, cfg.down_dims, cfg.step_embed_dim, cfg.kernel, cfg.groups
         )
 
-    def forward(self, batch: dict, noisy: torch.Tensor, timestep: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor | None]:
+    def forward(self, batch: dict, noisy: torch.Tensor, timestep: torch.Tensor, draws: int = 1) -> tuple[torch.Tensor, torch.Tensor | None]:
+        """eps for `noisy` [B*draws,H,A] (draw k of observation i at row i*draws + k), head logit [B].
+
+        Each observation is encoded once; its condition is repeated for its `draws` noise samples."""
         cond, logit = self.encoder(batch["points"], batch["proprio"], batch["task_emb"], subgoal_arg(self.cfg, batch))
+        if draws > 1:
+            cond = cond.repeat_interleave(draws, dim=0)
         return self.denoiser(noisy, timestep, cond), logit
 
 
