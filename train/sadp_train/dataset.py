@@ -111,7 +111,7 @@ def migrate(t: dict, manifest: dict) -> tuple[dict, dict]:
     """
     proprio = t["proprio"].astype(np.float64)
     action = t["action"].astype(np.float64)
-    pq, aq = proprio[:, PROPRIO_QUAT], action[:, ACTION_QUAT]
+    pq, aq = proprio[:, PROPRIO_QUAT].copy(), action[:, ACTION_QUAT].copy()
     cpq, caq = canonical_quaternion(pq), canonical_quaternion(aq)
     changed = int((np.sign(cpq) != np.sign(pq)).any(axis=1).sum() + (np.sign(caq) != np.sign(aq)).any(axis=1).sum())
     proprio[:, PROPRIO_QUAT], action[:, ACTION_QUAT] = cpq, caq

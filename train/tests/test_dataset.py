@@ -24,20 +24,56 @@ def test_windows_and_edge_padding(small_set):
     assert d.act_rows[last - 1].tolist() == [last - 1, last, last, last]
     assert d.act_rows[last].tolist() == [last] * 4
     b = d.batch(torch.tensor([first, last]))
-    assert b["points"].shape == (2, 2, 64, 3) and b["proprio"].shape == (2, 2, 20) and b["action"].shape == (2, 4, 8)
+    assert b["points"].shape == (2, 2, 64, 3) and b["proprio"].shape == (2, 2, 20) and b["action"].shape == (2, 4, 7)
+    assert TrainingSet(small_set, actions="absolute").batch(torch.tensor([first]))["action"].shape == (1, 4, 8)
     assert b["task_emb"].shape == (2, 384) and b["subgoal_emb"].shape == (2, 384)
     np.testing.assert_array_equal(b["task_emb"][0].numpy(), d.raw["text_emb"][d.raw["task_id"][first]])
 
 
 def test_normalisers_map_to_unit_range(small_set):
-    d = TrainingSet(small_set)
-    for t in (d.points, d.proprio, d.action):
-        assert t.min() >= -1 - 1e-5 and t.max() <= 1 + 1e-5
-    # Constant dimensions (the quaternion here) stay finite and map to 0.
-    assert torch.isfinite(d.action).all()
-    np.testing.assert_allclose(d.action[:, 3].numpy(), 0.0, atol=1e-6)
-    a = d.normaliser["action"]
-    np.testing.assert_allclose(a.unnormalise(d.action.numpy()), d.raw["action"], atol=1e-5)
+    for kind in ("relative", "absolute"):
+        d = TrainingSet(small_set, actions=kind)
+        for t in (d.points, d.proprio, d.action):
+            assert t.min() >= -1 - 1e-5 and t.max() <= 1 + 1e-5
+        assert torch.isfinite(d.action).all()
+        a = d.normaliser["action"]
+        np.testing.assert_allclose(a.unnormalise(d.action.numpy()), d.chunks_raw, atol=1e-5)
+    # Constant action dimensions (the quaternion, the relative rotation here) are widened to
+    # centre +/- 5e-5 only: the normalised value is 0, and a unit of sampling noise is 5e-5.
+    lo, hi = a.min, a.max
+    np.testing.assert_allclose(hi[3:7] - lo[3:7], 1e-4, rtol=1e-3)
+    np.testing.assert_allclose(d.action[..., 3].numpy(), 0.0, atol=1e-3)
+    # Inputs keep the +/-1 widening (the proprio quaternion is constant too).
+    p = d.normaliser["proprio"]
+    np.testing.assert_allclose(p.max[15:19] - p.min[15:19], 2.0, rtol=1e-6)
+
+
+def test_flat_dimension_rule():
+    from sadp_train.normalizer import ACTION_FLAT_HALF_WIDTH, MinMax
+
+    x = np.array([[0.5, 0.0, 1.0], [0.5, 2.0, 1.00005]], dtype=np.float32)
+    inp, act = MinMax.fit(x), MinMax.fit(x, ACTION_FLAT_HALF_WIDTH)
+    np.testing.assert_allclose(inp.min, [-0.5, 0.0, 0.000025], atol=1e-6)
+    np.testing.assert_allclose(act.min, [0.5 - 5e-5, 0.0, 1.000025 - 5e-5], atol=1e-7)
+    np.testing.assert_allclose(act.max, [0.5 + 5e-5, 2.0, 1.000025 + 5e-5], atol=1e-7)
+    # A sampled value at the edge of the unit range is 5e-5 from the constant, not 1.
+    assert abs(float(act.unnormalise(np.array([1.0, 0.0, 0.0]))[0]) - 0.5) <= 5.1e-5
+
+
+def test_points_prefix_and_holdout(small_set):
+    d = TrainingSet(small_set, points=16, holdout=None)
+    assert d.dims["points"] == 16 and d.data_report["points"] == {"stored": 64, "used": 16}
+    np.testing.assert_array_equal(d.raw["points"][0], TrainingSet(small_set).raw["points"][0][:16])
+    # 12 episodes: 10 % -> 1 held out, the same one every time, excluded from the training rows.
+    assert len(d.holdout) == 1 and d.holdout == TrainingSet(small_set, holdout=None).holdout
+    assert set(d.raw["episode"][d.val_rows]) == set(d.holdout)
+    assert not set(d.raw["episode"][d.train_rows]) & set(d.holdout)
+    assert len(d.train_rows) + len(d.val_rows) == len(d)
+    assert len(TrainingSet(small_set, holdout=3).holdout) == 3
+    with pytest.raises(DatasetError, match="--points 65"):
+        TrainingSet(small_set, points=65)
+    with pytest.raises(DatasetError, match="--holdout 12"):
+        TrainingSet(small_set, holdout=12)
 
 
 def _rewrite(src, dst, edit_tensors=None, edit_manifest=None):
