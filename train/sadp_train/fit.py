@@ -189,8 +189,7 @@ def load_init_weights(path: Path) -> tuple[dict, dict]:
 
         weights = {k: v.float() for k, v in load_file(str(wpath)).items()}
         net = dict(json.loads(pj.read_text()).get("network") or {})
-        net.pop("parameters", None)
-        return weights, net
+        return weights, {k: v for k, v in net.items() if k in ModelConfig.__dataclass_fields__}
     if not path.is_file():
         raise SadpTrainError(f"--init {path}: not found (a checkpoint.pt or a bundle folder)")
     state = torch.load(path, map_location="cpu", weights_only=False)
@@ -278,8 +277,7 @@ def fit(
     if cfg.init and state is None:
         init_weights, init_net = load_init_weights(Path(cfg.init))
         # The warm start's widths win (its weights must fit); the data decides the dimensions.
-        keep = {k: v for k, v in init_net.items() if k in ModelConfig.__dataclass_fields__}
-        base = ModelConfig(**{**base.to_dict(), **keep})
+        base = ModelConfig(**{**base.to_dict(), **init_net})
     model_cfg = ModelConfig(**{**base.to_dict(), "variant": cfg.variant, "proprio_dim": dims["proprio"], "action_dim": dims["action"], "text_dim": dims["text"], "n_points": dims["points"]})
     if model_cfg.subgoal_input == "index" and dims["max_subgoal_pos"] >= model_cfg.max_subgoals:
         raise DatasetError(f"subgoal_pos reaches {dims['max_subgoal_pos']}, the sg_index variant supports < {model_cfg.max_subgoals}")

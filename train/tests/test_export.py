@@ -9,6 +9,7 @@ import pytest
 import torch
 from safetensors.numpy import load_file
 
+from sadp_train.actions import compose
 from sadp_train.dataset import TrainingSet
 from sadp_train.export import write_bundle
 from sadp_train.model import VARIANTS, ModelConfig, SADPPolicy
@@ -47,26 +48,42 @@ def runtime_step(bundle, fx, case):
 
 @pytest.fixture(scope="module")
 def data512(set512):
-    return TrainingSet(set512)
+    return TrainingSet(set512, actions="absolute")
 
 
-@pytest.mark.parametrize("variant", VARIANTS)
-def test_bundle_parity(variant, data512, tmp_path):
+@pytest.fixture(scope="module")
+def data512_rel(set512):
+    return TrainingSet(set512, actions="relative")
+
+
+CASES = [(v, "relative") for v in VARIANTS] + [("sadp", "absolute"), ("sg_index", "absolute")]
+
+
+@pytest.mark.parametrize("variant,actions", CASES)
+def test_bundle_parity(variant, actions, data512, data512_rel, tmp_path):
+    data = data512 if actions == "absolute" else data512_rel
     torch.manual_seed(3)
-    policy = SADPPolicy(ModelConfig.tiny(variant=variant, n_points=512))
-    bundle = write_bundle(policy, data512, tmp_path / "bundle", {"epochs": 0, "seed": 0, "dataset_manifest_sha256": data512.manifest_sha256})
+    policy = SADPPolicy(ModelConfig.tiny(variant=variant, n_points=512, action_dim=data.dims["action"]))
+    bundle = write_bundle(policy, data, tmp_path / "bundle", {"epochs": 0, "seed": 0, "dataset_manifest_sha256": data.manifest_sha256})
     names = sorted(p.name for p in bundle.iterdir())
-    assert names == ["denoiser.onnx", "encoder.onnx", "parity.json", "parity.safetensors", "policy.json"]
+    assert names == ["denoiser.onnx", "encoder.onnx", "parity.json", "parity.safetensors", "policy.json", "weights.safetensors"]
     pj = json.loads((bundle / "policy.json").read_text())
-    assert pj["variant"] == variant and pj["tau"] == 0.2
+    assert pj["format_version"] == 2 and pj["variant"] == variant and pj["tau"] == 0.2
+    space = pj["action_space"]
+    assert space["kind"] == actions and pj["action_names"] == space["names"] and space["step_limit_factor"] == 1.5
+    assert space["names"] == (["dx", "dy", "dz", "rx", "ry", "rz", "gripper"] if actions == "relative" else ["x", "y", "z", "qx", "qy", "qz", "qw", "gripper"])
+    assert (space.get("rotation"), space.get("reference")) == (("rotvec_base", "chained") if actions == "relative" else (None, None))
+    assert space["max_step_m"] == pytest.approx(data.max_step_m) and space["max_step_m"] > 0
     assert pj["horizons"] == {"n_obs": 2, "horizon": 4, "n_act": 1}
-    assert pj["dims"]["proprio"] == 20 and pj["dims"]["action"] == 8 and pj["dims"]["text"] == 384
+    a_dim = 7 if actions == "relative" else 8
+    assert pj["dims"]["proprio"] == 20 and pj["dims"]["action"] == a_dim and pj["dims"]["text"] == 384
     assert pj["scheduler"]["timesteps"] == list(range(90, -1, -10))
     assert pj["text_encoder"] == {"id": "synthetic-random", "dim": 384}
     assert pj["provenance"]["dataset_manifest_sha256"] == data512.manifest_sha256 and pj["provenance"]["git_revision"]
     fx = load_file(str(bundle / "parity.safetensors"))
     spec = json.loads((bundle / "parity.json").read_text())
-    assert fx["points"].shape == (spec["cases"], 2, 512, 3) and fx["noise"].shape == (spec["cases"], 4, 8)
+    assert fx["points"].shape == (spec["cases"], 2, 512, 3) and fx["noise"].shape == (spec["cases"], 4, a_dim)
+    assert fx["composed"].shape == (spec["cases"], 4, 8) and "composed" in spec["tensors"]
     assert ("continuation" in fx) == pj["has_continuation_head"]
     tol = spec["tolerance"]
     for case in range(spec["cases"]):
@@ -76,12 +93,20 @@ def test_bundle_parity(variant, data512, tmp_path):
         if cont is not None:
             assert abs(float(cont[0]) - float(fx["continuation"][case])) <= tol["continuation"]["atol"]
             assert 0.0 < float(cont[0]) < 1.0
+        # composed: the runtime's composition + clamp of this chunk from the observed TCP.
+        np.testing.assert_allclose(compose(action[0], fx["proprio"][case, -1, 12:19], space), fx["composed"][case], atol=1e-5)
     # The references are not trivial: cases differ from each other.
     assert np.abs(fx["action"][0] - fx["action"][-1]).max() > 1e-4
+    # The composed first step never exceeds the clamp.
+    step = np.linalg.norm(fx["composed"][:, 0, :3] - fx["proprio"][:, -1, 12:15], axis=1)
+    assert (step <= 1.5 * space["max_step_m"] + 1e-6).all()
+    q = fx["composed"][..., 3:7]
+    np.testing.assert_allclose(np.linalg.norm(q, axis=-1), 1.0, atol=1e-6)
+    assert (q[..., 0] >= 0).all()
 
 
 def test_graph_inputs_are_static_except_batch(data512, tmp_path):
-    policy = SADPPolicy(ModelConfig.tiny(n_points=512))
+    policy = SADPPolicy(ModelConfig.tiny(n_points=512, action_dim=8))
     bundle = write_bundle(policy, data512, tmp_path / "b", {})
     enc = ort.InferenceSession(str(bundle / "encoder.onnx"), providers=["CPUExecutionProvider"])
     shapes = {i.name: i.shape for i in enc.get_inputs()}
