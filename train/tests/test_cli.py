@@ -14,7 +14,8 @@ def test_help_lists_the_subcommands():
     for sub in ("export-text-encoder", "fit", "export"):
         assert sub in p.stdout
     fit = _run("fit", "--help")
-    for opt in ("--variant", "--epochs", "--seed", "--resume", "--lambda-max", "--down-dims", "--bf16", "--out"):
+    for opt in ("--variant", "--epochs", "--seed", "--resume", "--lambda-max", "--down-dims", "--bf16", "--out",
+                "--actions", "--noise-draws", "--points", "--holdout", "--val", "--tau", "--init"):
         assert opt in fit.stdout
 
 

@@ -14,6 +14,7 @@ sys.path.insert(0, str(ROOT / "tests" / "python"))
 from workspace_build import artifact  # noqa: E402, I001
 
 from sadp_train.dataset import TrainingSet
+from sadp_train.errors import DatasetError
 from sadp_train.fit import TrainConfig, fit
 from sadp_train.model import ModelConfig
 
@@ -25,13 +26,37 @@ def real_export(tmp_path_factory):
     return root / "export"
 
 
+def _with_smooth_quaternions(src, dst):
+    """The fixture's proprio and actions are random numbers, quaternions included (consecutive
+    frames more than 180 degrees apart); give them a constant tool-down orientation, as every
+    generated demonstration has, keeping everything else the exporter wrote."""
+    import shutil
+
+    import numpy as np
+    from safetensors.numpy import load_file, save_file
+
+    shutil.copytree(src, dst)
+    t = load_file(str(dst / "dataset.safetensors"))
+    t["proprio"][:, 15:19] = [1.0, 0.0, 0.0, 0.0]
+    t["action"][:, 3:7] = [1.0, 0.0, 0.0, 0.0]
+    save_file(t, str(dst / "dataset.safetensors"), metadata={"format": "sadp-training-set"})
+    return dst
+
+
+def test_refuses_the_random_quaternions_in_one_line(real_export):
+    with pytest.raises(DatasetError, match=r"\.mcap: the (proprio TCP|action) quaternion changes sign between frames \d+ and \d+"):
+        TrainingSet(real_export)
+
+
 def test_reads_and_trains_on_the_rust_export(real_export, tmp_path):
-    data = TrainingSet(real_export)
-    manifest = json.loads((real_export / "manifest.json").read_text())
-    assert len(data) == manifest["n_frames"] and len(data.episodes) == len(manifest["episodes"])
+    fixed = _with_smooth_quaternions(real_export, tmp_path / "export")
+    data = TrainingSet(fixed)
+    manifest = json.loads((fixed / "manifest.json").read_text())
+    assert data.data_report["frames_in"] == manifest["n_frames"] and len(data.episodes) == len(manifest["episodes"])
+    assert len(data) == manifest["n_frames"] - data.data_report["frames_dropped"]
     assert data.text_encoder.dim == manifest["text_encoder"]["dim"]
-    assert data.dims["points"] == 512 and data.dims["proprio"] == 20 and data.dims["action"] == 8
-    res = fit(real_export, tmp_path / "run", TrainConfig(epochs=1, batch_size=32, lr=1e-3), ModelConfig.tiny(),
+    assert data.dims["points"] == 512 and data.dims["proprio"] == 20 and data.dims["action"] == 7
+    res = fit(fixed, tmp_path / "run", TrainConfig(epochs=1, batch_size=32, lr=1e-3), ModelConfig.tiny(),
               progress="none", threads=1)
     pj = json.loads((res.bundle / "policy.json").read_text())
     assert pj["text_encoder"]["id"] == manifest["text_encoder"]["id"]
