@@ -204,7 +204,7 @@ class TrainingSet:
 
     actions: "relative" (7-dim chained increments) or "absolute" (8-dim poses) — actions.py.
     points: use the first N stored points of each frame (the stored clouds are FPS from index 0,
-    so the prefix is FPS-N); None keeps all.
+    so the prefix is FPS-N); None keeps all (at most `points_cap` when that is given).
     holdout: episodes kept out of training for the open-loop gate (None: `default_holdout`).
     fit_from: another TrainingSet whose normalisers and action-space limits this one uses (a
     validation set); then no episode is held out.
@@ -217,6 +217,7 @@ class TrainingSet:
         horizon: int = 4,
         actions: str = "relative",
         points: int | None = None,
+        points_cap: int | None = None,
         holdout: int | None = 0,
         fit_from: "TrainingSet | None" = None,
     ) -> None:
@@ -250,6 +251,8 @@ class TrainingSet:
             )
         t, self.data_report = migrate(t, self.manifest)
         stored = t["points"].shape[1]
+        if points is None and points_cap is not None and stored > points_cap:
+            points = points_cap
         if points is not None:
             if not 1 <= points <= stored:
                 raise DatasetError(f"--points {points}: the training set stores {stored} points per frame (use 1..{stored})")

@@ -36,6 +36,10 @@ from sadp_train.model import ModelConfig, SADPPolicy, n_parameters
 from sadp_train.scheduler import DDIM
 
 DEFAULT_EPOCHS = 100
+# The per-task recipe for 2 CPU cores (docs/PERFORMANCE.md, "Trainer throughput"): each encoded
+# observation gets NOISE_DRAWS denoiser samples, from the first DEFAULT_POINTS stored points.
+DEFAULT_NOISE_DRAWS = 8
+DEFAULT_POINTS = 128
 CHECKPOINT = "checkpoint.pt"
 
 
@@ -46,8 +50,8 @@ class TrainConfig:
     variant: str = "sadp"
     epochs: int = DEFAULT_EPOCHS
     seed: int = 0
-    batch_size: int = 128  # global: split over the DDP processes
-    lr: float = 1e-4
+    batch_size: int = 64  # global (observations): split over the DDP processes
+    lr: float = 1e-3
     betas: tuple[float, float] = (0.95, 0.999)
     weight_decay: float = 1e-6
     warmup_steps: int = 500  # capped at 5 % of the run for short runs
@@ -58,8 +62,8 @@ class TrainConfig:
     focal_beta: float = 0.25
     focal_gamma: float = 2.0
     actions: str = "relative"  # relative | absolute (actions.py)
-    noise_draws: int = 1  # (timestep, noise) draws per encoded observation
-    points: int | None = None  # first N stored points per frame (None: all)
+    noise_draws: int = DEFAULT_NOISE_DRAWS  # (timestep, noise) draws per encoded observation
+    points: int | None = None  # first N stored points per frame (None: min(DEFAULT_POINTS, stored))
     holdout: int | None = None  # held-out episodes for the gate (None: max(1, 10 %))
     tau: float = DEFAULT_TAU  # the gate's continuation threshold
     init: str | None = None  # warm start: a checkpoint.pt or a bundle folder
@@ -269,7 +273,7 @@ def fit(
         cfg = TrainConfig(**{**asdict(saved), "epochs": cfg.epochs, "max_steps": cfg.max_steps, "checkpoint_every": cfg.checkpoint_every})
         model_cfg = ModelConfig(**state["model_cfg"])
 
-    data = TrainingSet(dataset, actions=cfg.actions, points=cfg.points, holdout=cfg.holdout)
+    data = TrainingSet(dataset, actions=cfg.actions, points=cfg.points, points_cap=DEFAULT_POINTS, holdout=cfg.holdout)
     val = TrainingSet(Path(cfg.val), actions=cfg.actions, points=data.dims["points"], fit_from=data) if cfg.val else None
     dims = data.dims
     init_weights = None
@@ -328,7 +332,7 @@ def fit(
         if gates and gates[-1]["step"] == step:
             return gates[-1]
         t0 = time.perf_counter()
-        row = {"step": step, "epoch": step / steps_per_epoch, **gate.evaluate(ema.model, data.normaliser), "seconds": 0.0}
+        row = {"step": step, "epoch": step / steps_per_epoch, "train_seconds": train_seconds[0], **gate.evaluate(ema.model, data.normaliser)}
         row["seconds"] = time.perf_counter() - t0
         gates.append(row)
         prog.event(event="gate", **row)
@@ -355,6 +359,8 @@ def fit(
     autocast_dev = "cuda" if dev.type == "cuda" else "cpu"
     g = torch.Generator()
     t_last = time.perf_counter()
+    # Wall time spent in optimiser steps by this run and the runs it resumed (gate rows carry it).
+    train_seconds = [float(history[-1].get("train_seconds", 0.0)) if history else 0.0]
     while step < stop_at:
         epoch = step // steps_per_epoch
         sampler.set_epoch(epoch)
@@ -391,6 +397,8 @@ def fit(
             row = {"step": step, "epoch": epoch, "lr": lr, "lambda": lam, "loss_action": float(logged[0]), "loss_cont": float(logged[1]),
                    "loss_total": float(logged[0] + lam * logged[1]), "samples_per_s": n * world / dt,
                    "denoiser_samples_per_s": n * k_draws * world / dt}
+            train_seconds[0] += dt
+            row["train_seconds"] = train_seconds[0]
             history.append(row)
             prog.step(row)
             if not math.isfinite(row["loss_total"]):

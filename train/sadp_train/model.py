@@ -43,8 +43,11 @@ class ModelConfig:
     point_out: int = 64
     state_out: int = 64
     text_out: int = 128
-    down_dims: tuple[int, ...] = (64, 128, 256)
-    step_embed_dim: int = 128
+    # The per-task default (docs/PERFORMANCE.md): two levels for H = 4 (4 -> 2), 0.90 M parameters,
+    # 3.6 MB of ONNX; the multi-task bundle of format 1 used (64, 128, 256) with a 128-d step
+    # embedding (6.45 M parameters, 26 MB).
+    down_dims: tuple[int, ...] = (32, 64)
+    step_embed_dim: int = 64
     kernel: int = 5
     groups: int = 8
 
