@@ -43,8 +43,11 @@ class ModelConfig:
     point_out: int = 64
     state_out: int = 64
     text_out: int = 128
-    down_dims: tuple[int, ...] = (64, 128, 256)
-    step_embed_dim: int = 128
+    # The per-task default (docs/PERFORMANCE.md): two levels for H = 4 (4 -> 2), 0.90 M parameters,
+    # 3.6 MB of ONNX; the multi-task bundle of format 1 used (64, 128, 256) with a 128-d step
+    # embedding (6.45 M parameters, 26 MB).
+    down_dims: tuple[int, ...] = (32, 64)
+    step_embed_dim: int = 64
     kernel: int = 5
     groups: int = 8
 
@@ -170,8 +173,13 @@ class SADPPolicy(nn.Module):
             cfg.action_dim, cfg.cond_dim, cfg.down_dims, cfg.step_embed_dim, cfg.kernel, cfg.groups
         )
 
-    def forward(self, batch: dict, noisy: torch.Tensor, timestep: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor | None]:
+    def forward(self, batch: dict, noisy: torch.Tensor, timestep: torch.Tensor, draws: int = 1) -> tuple[torch.Tensor, torch.Tensor | None]:
+        """eps for `noisy` [B*draws,H,A] (draw k of observation i at row i*draws + k), head logit [B].
+
+        Each observation is encoded once; its condition is repeated for its `draws` noise samples."""
         cond, logit = self.encoder(batch["points"], batch["proprio"], batch["task_emb"], subgoal_arg(self.cfg, batch))
+        if draws > 1:
+            cond = cond.repeat_interleave(draws, dim=0)
         return self.denoiser(noisy, timestep, cond), logit
 
 
