@@ -142,6 +142,10 @@ def migrate(t: dict, manifest: dict) -> tuple[dict, dict]:
             (np.abs(np.diff(p, axis=0)) <= IDENTICAL_ATOL).all(axis=1)
             & (np.abs(np.diff(a, axis=0)) <= IDENTICAL_ATOL).all(axis=1)
             & (np.abs(np.diff(pts, axis=0)) <= IDENTICAL_POINTS_ATOL).reshape(len(rows) - 1, -1).all(axis=1)
+            # Never across a subgoal boundary: the first frame of the next segment repeats the
+            # boundary frame's observation, but its subgoal input differs and it teaches p_t to
+            # return to 1 right after a switch.
+            & (np.diff(t["subgoal_pos"][rows]) == 0)
         )
         cont = t["continuation"][rows]
         start = np.concatenate([[True], ~same])  # frame k starts a run
@@ -180,7 +184,7 @@ def migrate(t: dict, manifest: dict) -> tuple[dict, dict]:
         "quaternion_flips_removed": int(flips_fixed),
         "identical_atol": IDENTICAL_ATOL,
         "identical_points_atol_m": IDENTICAL_POINTS_ATOL,
-        "rule": "runs of identical consecutive frames collapse to their first frame (label 0 if any frame of the run had 0); "
+        "rule": "runs of identical consecutive frames within a segment collapse to their first frame (label 0 if any frame of the run had 0); "
                 "quaternions in the tool-down hemisphere (qx > 0)",
     }
     return out, report

@@ -46,11 +46,13 @@ def test_collapse_keeps_the_first_frame_of_a_run_with_the_runs_zero():
     t["subgoal_id"][6:] = 2
     t["subgoal_pos"][6:] = 1
     out, rep = migrate(t, MANIFEST)
-    assert out["source_frame"].tolist() == [0, 1, 2, 7, 8, 9]
-    assert out["frame"].tolist() == [0, 1, 2, 3, 4, 5]  # renumbered
-    assert out["continuation"].tolist() == [1, 1, 0, 1, 1, 0]  # the kept frame carries the run's 0
-    assert out["subgoal_id"].tolist() == [1, 1, 1, 2, 2, 2]  # the kept frame is A's last frame
-    assert rep["frames_in"] == 10 and rep["frames"] == 6 and rep["frames_dropped"] == 4
+    # The run collapses within A (2..5); frame 6 repeats the observation but starts B, so it is
+    # kept: it is the frame that teaches p_t to return to 1 right after a switch.
+    assert out["source_frame"].tolist() == [0, 1, 2, 6, 7, 8, 9]
+    assert out["frame"].tolist() == [0, 1, 2, 3, 4, 5, 6]  # renumbered
+    assert out["continuation"].tolist() == [1, 1, 0, 1, 1, 1, 0]  # the kept frame carries the run's 0
+    assert out["subgoal_id"].tolist() == [1, 1, 1, 2, 2, 2, 2]  # the kept frame is A's last frame
+    assert rep["frames_in"] == 10 and rep["frames"] == 7 and rep["frames_dropped"] == 3
     assert rep["identical_runs"] == 1 and rep["boundaries_in_identical_runs"] == 1 and rep["segments_lost"] == 0
     # A run that holds a whole segment (two 0s) keeps one boundary and reports the lost segment.
     t2 = _hold(_episode(8, [1, 0, 1, 0, 1, 1, 1, 0]), [2, 3])
@@ -96,8 +98,9 @@ def test_training_set_applies_the_migration_and_reports_it(small_set, tmp_path):
             t[name][k] = t[name][zero - 1]
     save_file(t, str(dst / "dataset.safetensors"))
     d = TrainingSet(dst)
-    assert d.data_report["frames_dropped"] == 2 and d.data_report["boundaries_in_identical_runs"] == 1
-    assert len(d) == len(t["episode"]) - 2
+    # The boundary collapses into its predecessor; the next segment's first frame is kept.
+    assert d.data_report["frames_dropped"] == 1 and d.data_report["boundaries_in_identical_runs"] == 1
+    assert len(d) == len(t["episode"]) - 1
     assert d.raw["continuation"][zero - 1] == 0  # the run's first frame now ends the segment
     m = json.loads((dst / "manifest.json").read_text())
     assert m["episodes"][0]["file"] in json.dumps(d.data_report) or d.data_report["holdout_episodes"] == []
