@@ -4,11 +4,14 @@
 //!   [`sadp_core::TextEncoder`] with an embedding cache.
 //! - [`OnnxPolicy`]: a policy bundle (`policy.json`, `encoder.onnx`, `denoiser.onnx`) validated
 //!   against the robot and the text encoder; [`Policy::step`] runs FPS → normalise → encoder →
-//!   10 DDIM steps → un-normalise.
+//!   10 DDIM steps → un-normalise → [`compose_chunk`] (absolute or relative rows → absolute
+//!   actions, the commanded step clamped to the bundle's [`ActionSpace`] limits).
 //! - [`SubgoalSwitcher`]: predicted (p_t < tau), oracle and operator switching, with events.
 //! - [`Ddim`], [`MinMax`], [`GaussianNoise`]: the pieces, public for tests and tools.
 
+mod action_space;
 mod bundle;
+mod compose;
 mod ddim;
 mod error;
 mod manifest;
@@ -22,7 +25,9 @@ mod switcher;
 mod text_encoder;
 mod variant;
 
+pub use action_space::{ActionKind, ActionSpace, RELATIVE_ACTION_DIM};
 pub use bundle::bundle_hash;
+pub use compose::{FirstStep, compose_chunk};
 pub use ddim::{Ddim, DdimConfig, alphas_cumprod, squaredcos_cap_v2_betas};
 pub use error::PolicyError;
 pub use manifest::{EncoderSpec, Manifest, RobotSpec};

@@ -8,7 +8,7 @@ use serde_json::Value;
 
 use crate::ddim::DdimConfig;
 use crate::normaliser::MinMax;
-use crate::{PolicyError, Variant};
+use crate::{ActionKind, ActionSpace, PolicyError, Variant};
 
 /// What the robot needs from a bundle: its kind and vector sizes.
 #[derive(Debug, Clone, PartialEq, Eq)]
@@ -61,7 +61,10 @@ pub struct Manifest {
     pub horizon: usize,
     pub n_points: usize,
     pub proprio_dim: usize,
+    /// Values per row of the network's chunk (`dims.action`): 8 absolute, 7 relative.
     pub action_dim: usize,
+    /// What the network predicts and the step limit (format_version 1: absolute, defaults).
+    pub action_space: ActionSpace,
     pub max_subgoals: usize,
     pub text_encoder: EncoderSpec,
     pub points: MinMax,
@@ -121,6 +124,27 @@ impl Doc<'_> {
         }
     }
 
+    /// A finite number at least `min` (`min_exclusive`: greater than `min`).
+    fn number(
+        &self,
+        field: &str,
+        default: Option<f64>,
+        min: f64,
+        min_exclusive: bool,
+    ) -> Result<f64, PolicyError> {
+        let Some(v) = self.find(&[field]) else {
+            return default.ok_or_else(|| self.err(field, "missing"));
+        };
+        let bound = if min_exclusive {
+            "greater than"
+        } else {
+            "at least"
+        };
+        v.as_f64()
+            .filter(|x| x.is_finite() && (*x > min || (!min_exclusive && *x == min)))
+            .ok_or_else(|| self.err(field, format!("expected a number {bound} {min}, got {v}")))
+    }
+
     fn bool<P: AsRef<str>>(
         &self,
         field: &str,
@@ -172,10 +196,10 @@ impl Manifest {
             .map_err(|e| PolicyError::field(file, "(json)", e.to_string()))?;
         let d = Doc { file, root };
         let format_version = d.usize("format_version", &["format_version", "format"], None)? as u64;
-        if format_version != 1 {
+        if !(1..=2).contains(&format_version) {
             return Err(d.err(
                 "format_version",
-                format!("{format_version} is not supported (expected 1)"),
+                format!("{format_version} is not supported (expected 1 or 2)"),
             ));
         }
         let variant_s = d
@@ -261,6 +285,22 @@ impl Manifest {
                 format!("normalisation.{q}"),
             ]
         };
+        let action_space = action_space(&d, format_version)?;
+        if action_dim != action_space.dim() {
+            return Err(d.err(
+                "dims.action",
+                format!(
+                    "expected {} for {} actions{}, found {action_dim}",
+                    action_space.dim(),
+                    action_space.kind.name(),
+                    if format_version == 1 {
+                        " (format_version 1)"
+                    } else {
+                        ""
+                    },
+                ),
+            ));
+        }
         let points = d.minmax("normaliser.points", &norm("points"), 3)?;
         let proprio = d.minmax("normaliser.proprio", &norm("proprio"), proprio_dim)?;
         let action = d.minmax("normaliser.action", &norm("action"), action_dim)?;
@@ -357,6 +397,7 @@ impl Manifest {
             n_points,
             proprio_dim,
             action_dim,
+            action_space,
             max_subgoals,
             text_encoder: EncoderSpec {
                 id: te_id,
@@ -396,12 +437,15 @@ impl Manifest {
                 ),
             ));
         }
-        if self.action_dim != robot.action_dim {
+        // Both kinds compose to the robot's absolute 8-value action.
+        if robot.action_dim != sadp_core::ACTION_DIM {
             return Err(err(
                 "dims.action",
                 format!(
-                    "bundle has {}, robot {} has {}",
-                    self.action_dim, robot.kind, robot.action_dim
+                    "bundle composes {}-value actions, robot {} has {}",
+                    sadp_core::ACTION_DIM,
+                    robot.kind,
+                    robot.action_dim
                 ),
             ));
         }
@@ -439,7 +483,237 @@ impl Manifest {
     }
 }
 
+/// The `action_space` block (format_version 2); format_version 1 bundles predict absolute poses
+/// and get the documented default maxima.
+fn action_space(d: &Doc<'_>, format_version: u64) -> Result<ActionSpace, PolicyError> {
+    let block = d.find(&["action_space"]);
+    if format_version == 1 {
+        return match block {
+            Some(_) => Err(d.err(
+                "action_space",
+                "format_version 1 bundles have none (set format_version 2)",
+            )),
+            None => Ok(ActionSpace::v1_default()),
+        };
+    }
+    match block {
+        Some(v) if v.is_object() => {}
+        Some(v) => return Err(d.err("action_space", format!("expected an object, got {v}"))),
+        None => {
+            return Err(d.err(
+                "action_space",
+                "missing (format_version 2 declares what the network predicts)",
+            ));
+        }
+    }
+    let kind_s = d
+        .string("action_space.kind", &["action_space.kind"])?
+        .ok_or_else(|| d.err("action_space.kind", "missing"))?;
+    let kind = match kind_s.as_str() {
+        "absolute" => ActionKind::Absolute,
+        "relative" => {
+            let rotation = d
+                .string("action_space.rotation", &["action_space.rotation"])?
+                .ok_or_else(|| d.err("action_space.rotation", "missing (\"rotvec_base\")"))?;
+            if rotation != "rotvec_base" {
+                return Err(d.err(
+                    "action_space.rotation",
+                    format!("{rotation:?} is not supported (expected \"rotvec_base\")"),
+                ));
+            }
+            let reference = d
+                .string("action_space.reference", &["action_space.reference"])?
+                .ok_or_else(|| d.err("action_space.reference", "missing (\"chained\")"))?;
+            let chained = match reference.as_str() {
+                "chained" => true,
+                "observed" => false,
+                other => {
+                    return Err(d.err(
+                        "action_space.reference",
+                        format!("{other:?} is not one of \"chained\", \"observed\""),
+                    ));
+                }
+            };
+            ActionKind::Relative { chained }
+        }
+        other => {
+            return Err(d.err(
+                "action_space.kind",
+                format!("{other:?} is not one of \"absolute\", \"relative\""),
+            ));
+        }
+    };
+    if let Some(names) = d.find(&["action_space.names"]) {
+        let want = kind.names();
+        let ok = names.as_array().is_some_and(|a| {
+            a.len() == want.len() && a.iter().zip(want).all(|(n, w)| n.as_str() == Some(*w))
+        });
+        if !ok {
+            return Err(d.err(
+                "action_space.names",
+                format!(
+                    "{names} do not fit {} actions (expected {want:?})",
+                    kind.name()
+                ),
+            ));
+        }
+    }
+    Ok(ActionSpace::new(
+        kind,
+        d.number("action_space.max_step_m", None, 0.0, true)?,
+        d.number("action_space.max_rotation_rad", None, 0.0, false)?,
+        d.number(
+            "action_space.step_limit_factor",
+            Some(ActionSpace::DEFAULT_STEP_LIMIT_FACTOR),
+            0.0,
+            true,
+        )?,
+    ))
+}
+
 /// The simulator emulates the UR5e's state layout, so a bundle of either kind runs on both.
 fn is_ur_family(kind: &str) -> bool {
     matches!(kind, "sim" | "ur5e")
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use serde_json::json;
+
+    /// A minimal valid `policy.json` of `format_version` with `action_dim` values per row.
+    fn doc(format_version: u64, action_dim: usize) -> Value {
+        json!({
+            "format_version": format_version,
+            "variant": "sadp",
+            "dims": {"proprio": 20, "action": action_dim},
+            "horizons": {"horizon": 4},
+            "text_encoder": {"id": "x", "dim": 8},
+            "normaliser": {
+                "points": {"min": vec![-1.0; 3], "max": vec![1.0; 3]},
+                "proprio": {"min": vec![-1.0; 20], "max": vec![1.0; 20]},
+                "action": {"min": vec![-1.0; action_dim], "max": vec![1.0; action_dim]},
+            },
+        })
+    }
+
+    fn relative_block() -> Value {
+        json!({
+            "kind": "relative",
+            "names": ["dx", "dy", "dz", "rx", "ry", "rz", "gripper"],
+            "rotation": "rotvec_base",
+            "reference": "chained",
+            "max_step_m": 0.0241,
+            "max_rotation_rad": 0.0012,
+            "step_limit_factor": 1.5,
+        })
+    }
+
+    fn parse(v: &Value) -> Result<Manifest, String> {
+        Manifest::parse(&v.to_string(), Path::new("b/policy.json")).map_err(|e| e.to_string())
+    }
+
+    #[test]
+    fn version_1_is_absolute_with_the_documented_defaults() {
+        let m = parse(&doc(1, 8)).unwrap();
+        assert_eq!(m.action_space, ActionSpace::v1_default());
+        assert_eq!(m.action_space.kind, ActionKind::Absolute);
+        assert!((m.action_space.step_limit_m() - 0.036).abs() < 1e-12);
+        assert!((m.action_space.rotation_limit_rad() - 0.075).abs() < 1e-12);
+        let mut v = doc(1, 8);
+        v["action_space"] = relative_block();
+        let err = parse(&v).unwrap_err();
+        assert!(
+            err.contains("`action_space`") && err.contains("format_version 2"),
+            "{err}"
+        );
+    }
+
+    #[test]
+    fn version_2_reads_the_action_space() {
+        let mut v = doc(2, 7);
+        v["action_space"] = relative_block();
+        let m = parse(&v).unwrap();
+        assert_eq!(
+            m.action_space,
+            ActionSpace::new(ActionKind::Relative { chained: true }, 0.0241, 0.0012, 1.5)
+        );
+        v["action_space"]["reference"] = "observed".into();
+        v["action_space"]
+            .as_object_mut()
+            .unwrap()
+            .remove("step_limit_factor");
+        let m = parse(&v).unwrap();
+        assert_eq!(m.action_space.kind, ActionKind::Relative { chained: false });
+        assert_eq!(m.action_space.step_limit_factor, 1.5, "default factor");
+        let mut v = doc(2, 8);
+        v["action_space"] = json!({
+            "kind": "absolute",
+            "names": ["x", "y", "z", "qx", "qy", "qz", "qw", "gripper"],
+            "max_step_m": 0.02, "max_rotation_rad": 0.0, "step_limit_factor": 2.0,
+        });
+        let m = parse(&v).unwrap();
+        assert_eq!(
+            m.action_space,
+            ActionSpace::new(ActionKind::Absolute, 0.02, 0.0, 2.0)
+        );
+    }
+
+    #[test]
+    fn a_wrong_action_dimension_names_the_field_expected_and_found() {
+        let mut v = doc(2, 8);
+        v["action_space"] = relative_block();
+        let err = parse(&v).unwrap_err();
+        assert_eq!(
+            err,
+            "b/policy.json: field `dims.action`: expected 7 for relative actions, found 8"
+        );
+        let err = parse(&doc(1, 7)).unwrap_err();
+        assert_eq!(
+            err,
+            "b/policy.json: field `dims.action`: expected 8 for absolute actions (format_version 1), found 7"
+        );
+    }
+
+    #[test]
+    fn bad_action_space_fields_are_named() {
+        let cases: [(&str, Value, &str); 9] = [
+            ("kind", json!("delta"), "action_space.kind"),
+            ("rotation", json!("quat"), "action_space.rotation"),
+            ("reference", json!("first"), "action_space.reference"),
+            ("names", json!(["x"]), "action_space.names"),
+            ("max_step_m", json!(0.0), "action_space.max_step_m"),
+            ("max_step_m", json!("far"), "action_space.max_step_m"),
+            (
+                "max_rotation_rad",
+                json!(-0.1),
+                "action_space.max_rotation_rad",
+            ),
+            (
+                "step_limit_factor",
+                json!(0),
+                "action_space.step_limit_factor",
+            ),
+            (
+                "max_rotation_rad",
+                Value::Null,
+                "action_space.max_rotation_rad",
+            ),
+        ];
+        for (key, value, field) in cases {
+            let mut v = doc(2, 7);
+            v["action_space"] = relative_block();
+            v["action_space"][key] = value;
+            let err = parse(&v).unwrap_err();
+            assert!(err.contains(&format!("`{field}`")), "{key}: {err}");
+            assert!(!err.contains('\n'));
+        }
+        let err = parse(&doc(2, 7)).unwrap_err();
+        assert!(err.contains("`action_space`: missing"), "{err}");
+        let err = parse(&doc(3, 8)).unwrap_err();
+        assert!(
+            err.contains("`format_version`") && err.contains("expected 1 or 2"),
+            "{err}"
+        );
+    }
 }

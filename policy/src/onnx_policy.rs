@@ -1,6 +1,7 @@
 //! `OnnxPolicy`: a policy bundle on ONNX Runtime. One step: history → FPS + normalise →
 //! `encoder.onnx` (cond, p_t) → DDIM over `denoiser.onnx` from seeded noise → un-normalised
-//! action chunk. Buffers are allocated at load and reused.
+//! action chunk → composed with the observed TCP into absolute actions. Buffers are allocated at
+//! load and reused.
 
 use std::collections::HashMap;
 use std::path::{Path, PathBuf};
@@ -9,14 +10,16 @@ use std::time::Instant;
 
 use ort::session::Session;
 use ort::value::TensorRef;
-use sadp_core::{Action, Observation, TextEncoder};
+use sadp_core::{Observation, TextEncoder};
 
 use crate::bundle::load_bundle;
 use crate::error::one_line;
 use crate::policy::{Policy, PolicyInfo, PolicyOutput, StepTimings};
 use crate::preprocess::Preprocessor;
 use crate::runtime::SessionOptions;
-use crate::{Ddim, EncoderSpec, GaussianNoise, Manifest, PolicyError, RobotSpec, SubgoalInput};
+use crate::{
+    Ddim, EncoderSpec, GaussianNoise, Manifest, PolicyError, RobotSpec, SubgoalInput, compose_chunk,
+};
 
 /// How a bundle is loaded.
 #[derive(Debug, Clone, Default)]
@@ -150,6 +153,7 @@ impl OnnxPolicy {
             n_points: m.n_points,
             proprio_dim: m.proprio_dim,
             action_dim: m.action_dim,
+            action_space: m.action_space,
             text_encoder: m.text_encoder.clone(),
             bundle_id,
             bundle_hash: b.hash,
@@ -417,17 +421,16 @@ impl Policy for OnnxPolicy {
         out.chunk.clear();
         out.chunk.extend_from_slice(&self.sample);
         self.manifest.action.denormalise(&mut out.chunk);
-        out.actions.clear();
-        let a = self.manifest.action_dim;
-        for row in out.chunk.chunks_exact(a) {
-            let mut v = [0f64; sadp_core::ACTION_DIM];
-            for (d, s) in v.iter_mut().zip(row) {
-                *d = f64::from(*s);
-            }
-            v[sadp_core::ACTION_DIM - 1] = v[sadp_core::ACTION_DIM - 1].clamp(0.0, 1.0);
-            let action = Action::from_slice(&v).map_err(|e| PolicyError::Output(e.to_string()))?;
-            out.actions.push(action);
-        }
+        let observed = history
+            .last()
+            .map(|o| o.proprio.tcp)
+            .ok_or_else(|| PolicyError::Input("the observation history is empty".into()))?;
+        out.first_step = compose_chunk(
+            &self.manifest.action_space,
+            &out.chunk,
+            &observed,
+            &mut out.actions,
+        )?;
         out.p_t = p_t;
         out.timings = StepTimings {
             fps: t1 - t0,

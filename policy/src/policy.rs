@@ -5,7 +5,7 @@ use std::time::Duration;
 
 use sadp_core::{Action, Observation, PolicyRef};
 
-use crate::{EncoderSpec, PolicyError, Variant};
+use crate::{ActionSpace, EncoderSpec, FirstStep, PolicyError, Variant};
 
 /// Where a step's time went (wall clock, this thread).
 #[derive(Debug, Clone, Copy, Default, PartialEq)]
@@ -27,11 +27,15 @@ pub struct StepTimings {
 #[derive(Debug, Clone, Default, PartialEq)]
 #[non_exhaustive]
 pub struct PolicyOutput {
-    /// The action chunk (H actions, the first is executed); quaternions normalised, gripper
-    /// clamped to [0, 1].
+    /// The action chunk composed to absolute TCP targets (H actions, the first is executed;
+    /// [`crate::compose_chunk`]): the commanded step clamped, quaternions normalised in the
+    /// tool-down hemisphere, gripper clamped to [0, 1].
     pub actions: Vec<Action>,
-    /// The same chunk as the network gave it (un-normalised, H × A values, row-major).
+    /// The chunk as the network gave it (un-normalised, H × A values, row-major; relative rows
+    /// for a relative bundle).
     pub chunk: Vec<f32>,
+    /// The commanded step (row 0 against the observed TCP) before and after the clamp.
+    pub first_step: FirstStep,
     /// The continuation score p_t (None for variants without a head).
     pub p_t: Option<f32>,
     pub timings: StepTimings,
@@ -48,7 +52,10 @@ pub struct PolicyInfo {
     pub horizon: usize,
     pub n_points: usize,
     pub proprio_dim: usize,
+    /// Values per row of the network's chunk (8 absolute, 7 relative).
     pub action_dim: usize,
+    /// What the network predicts and the commanded step's limit.
+    pub action_space: ActionSpace,
     pub text_encoder: EncoderSpec,
     /// Bundle id: `policy.json` `id`, or the folder name.
     pub bundle_id: String,
