@@ -6,6 +6,7 @@ parity.safetensors, parity.json) moved to OUT. No model file is committed: tests
 build what they need.
 
     .venv/bin/python policy/scripts/make_bundle.py --out DIR [--variant sadp] [--tiny] [--steps 2]
+        [--actions relative|absolute]
 """
 
 from __future__ import annotations
@@ -28,6 +29,8 @@ def main() -> int:
     p.add_argument("--tiny", action="store_true", help="the trainer's tiny network (tests)")
     p.add_argument("--steps", type=int, default=2, help="training steps (weights barely matter here)")
     p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--actions", choices=("relative", "absolute"), default=None,
+                   help="what the network predicts (sadp-train fit --actions; default: the trainer's)")
     p.add_argument("--checkpoint", type=Path, default=None, help="also keep the checkpoint (EMA weights) here")
     args = p.parse_args()
 
@@ -41,6 +44,8 @@ def main() -> int:
                 "--batch-size", "8", "--seed", str(args.seed), "--progress", "none", "--threads", "1", "--device", "cpu", "--no-export"]
         if args.tiny:
             argv.append("--tiny")
+        if args.actions is not None:
+            argv += ["--actions", args.actions]
         rc = train_main(argv)
         if rc != 0:
             return rc

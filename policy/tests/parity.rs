@@ -1,7 +1,9 @@
 //! Parity with the trainer: bundles built by `sadp-train` (synthetic set, a few fit steps,
 //! `sadp-train export`) carry PyTorch reference outputs in `parity.safetensors`; the Rust runtime
 //! reproduces the action chunk (‖Δ‖/‖ref‖ ≤ 1e-4, same noise) and p_t (|Δ| ≤ 1e-5), for every
-//! variant.
+//! variant; when the fixtures carry `composed` (format_version 2), the Rust composition
+//! (`compose_chunk`, row-0 clamp) of the reference chunk and the observed TCP reproduces the
+//! trainer's absolute poses (|Δ| ≤ 1e-5), for relative and absolute bundles.
 
 #![allow(clippy::unwrap_used)] // test code: a failed unwrap is a failed test
 
@@ -9,8 +11,15 @@ mod common;
 
 use std::path::Path;
 
-use sadp_policy::{LoadOptions, OnnxPolicy, RawInputs, RobotSpec};
+use sadp_core::Pose;
+use sadp_policy::{
+    ActionKind, ActionSpace, LoadOptions, OnnxPolicy, RawInputs, RobotSpec, compose_chunk,
+};
 use safetensors::SafeTensors;
+use safetensors::tensor::{Dtype, TensorView};
+
+/// Largest |Δ| allowed between the trainer's `composed` poses and the Rust composition.
+const COMPOSED_ATOL: f64 = 1e-5;
 
 fn tensor_f32(st: &SafeTensors<'_>, name: &str) -> (Vec<usize>, Vec<f32>) {
     let t = st.tensor(name).unwrap_or_else(|e| panic!("{name}: {e}"));
@@ -30,6 +39,54 @@ fn tensor_i64(st: &SafeTensors<'_>, name: &str) -> Vec<i64> {
         .chunks_exact(8)
         .map(|b| i64::from_le_bytes(b.try_into().unwrap()))
         .collect()
+}
+
+/// The observed TCP of each case: proprio [cases, n_obs, P], newest row, cols 12..19.
+fn observed_tcp(proprio: &[f32], cases: usize, k: usize) -> Pose {
+    let row = proprio.len() / cases;
+    let newest = &proprio[(k + 1) * row - sadp_core::PROPRIO_DIM..(k + 1) * row];
+    let v = |i: usize| f64::from(newest[i]);
+    Pose::new([v(12), v(13), v(14)], [v(15), v(16), v(17), v(18)]).unwrap()
+}
+
+/// Composes every case's reference chunk (`action`) with its observed TCP and compares with
+/// `composed` [cases, H, 8]; returns the largest |Δ|.
+fn check_composed(space: &ActionSpace, st: &SafeTensors<'_>, cases: usize, what: &str) -> f64 {
+    let (_, action) = tensor_f32(st, "action");
+    let (_, proprio) = tensor_f32(st, "proprio");
+    let (cshape, composed) = tensor_f32(st, "composed");
+    assert_eq!(cshape.len(), 3, "{what}: composed is [cases, H, 8]");
+    assert_eq!(
+        (cshape[0], cshape[2]),
+        (cases, sadp_core::ACTION_DIM),
+        "{what}"
+    );
+    let (h, per_case) = (cshape[1], action.len() / cases);
+    assert_eq!(
+        per_case,
+        h * space.dim(),
+        "{what}: action rows of {}",
+        space.dim()
+    );
+    let mut out = Vec::new();
+    let mut worst = 0f64;
+    for k in 0..cases {
+        let chunk = &action[k * per_case..(k + 1) * per_case];
+        compose_chunk(space, chunk, &observed_tcp(&proprio, cases, k), &mut out).unwrap();
+        assert_eq!(out.len(), h);
+        for (j, a) in out.iter().enumerate() {
+            let want = &composed[(k * h + j) * 8..(k * h + j + 1) * 8];
+            for (i, (got, w)) in a.to_array().iter().zip(want).enumerate() {
+                let d = (got - f64::from(*w)).abs();
+                worst = worst.max(d);
+                assert!(
+                    d <= COMPOSED_ATOL,
+                    "{what} case {k} row {j} value {i}: {got} vs {w}"
+                );
+            }
+        }
+    }
+    worst
 }
 
 fn check_bundle(dir: &Path, variant: &str) {
@@ -119,6 +176,19 @@ fn check_bundle(dir: &Path, variant: &str) {
             .any(|(a, b)| (a - b).abs() > 1e-4)
     );
     eprintln!("{variant}: {cases} cases, worst ‖Δ‖/‖ref‖ = {worst_rel:e}");
+    let m = policy.manifest();
+    let lists_composed = spec["tensors"].get("composed").is_some();
+    assert!(
+        lists_composed || m.format_version == 1,
+        "{variant}: format_version 2 fixtures carry `composed`"
+    );
+    if lists_composed {
+        let worst = check_composed(&m.action_space, &st, cases, variant);
+        eprintln!(
+            "{variant} ({}): composed worst |Δ| = {worst:e}",
+            m.action_space.kind.name()
+        );
+    }
 }
 
 #[test]
@@ -135,4 +205,84 @@ fn reproduces_trainer_fixtures_for_every_variant() {
         common::make_bundle(&dir, variant, true);
         check_bundle(&dir, variant);
     }
+    // The trainer's default is relative actions; absolute ones too, for the composition.
+    let dir = tmp.path().join("absolute");
+    common::make_bundle_with(&dir, "sadp", true, Some("absolute"));
+    check_bundle(&dir, "sadp");
+}
+
+fn f32_bytes(v: &[f64]) -> Vec<u8> {
+    v.iter().flat_map(|&x| (x as f32).to_le_bytes()).collect()
+}
+
+/// Hand-computed fixtures in the trainer's layout (2 cases, H = 2, n_obs = 2), read through the
+/// same path as a bundle's: a clamped translation chained to a rotation about z, and a pure
+/// rotation about z from a tilted observed pose.
+#[test]
+fn composition_reproduces_hand_made_fixtures() {
+    let space = ActionSpace::new(ActionKind::Relative { chained: true }, 0.02, 0.04, 1.5);
+    let (h, sin, cos) = (0.5f64.sqrt(), f64::sin, f64::cos);
+    // Case 0: tool down at (0.4, 0.1, 0.3); row 0 asks 0.05 m in x (clamped to 0.03), row 1
+    // 0.01 m in y and 0.02 rad about z. Case 1: tool down turned 90° about z
+    // ([h, h, 0, 0]); row 0 turns 0.04 rad about z (< 0.06), row 1 moves 0.005 m in z.
+    let action = [
+        [0.05, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0],
+        [0.0, 0.01, 0.0, 0.0, 0.0, 0.02, 0.4],
+        [0.0, 0.0, 0.0, 0.0, 0.0, 0.04, 0.0],
+        [0.0, 0.0, 0.005, 0.0, 0.0, 0.0, 1.2],
+    ]
+    .concat();
+    let mut proprio = vec![0.0; 2 * 2 * 20];
+    for (k, tcp) in [
+        [0.4, 0.1, 0.3, 1.0, 0.0, 0.0, 0.0],
+        [0.5, -0.1, 0.2, h, h, 0.0, 0.0],
+    ]
+    .iter()
+    .enumerate()
+    {
+        // Only the newest observation (row 1 of each case) is the reference.
+        proprio[k * 40 + 20 + 12..k * 40 + 20 + 19].copy_from_slice(tcp);
+        proprio[k * 40 + 12..k * 40 + 19].copy_from_slice(&[9.0, 9.0, 9.0, 0.0, 0.0, 0.0, 1.0]);
+    }
+    // Exp(θ ẑ) · q = [cos(θ/2) qx − sin(θ/2) qy, sin(θ/2) qx + cos(θ/2) qy, 0, 0] for q = [qx, qy, 0, 0].
+    let turn = |q: [f64; 2], t: f64| {
+        [
+            cos(t / 2.0) * q[0] - sin(t / 2.0) * q[1],
+            sin(t / 2.0) * q[0] + cos(t / 2.0) * q[1],
+        ]
+    };
+    let c1 = turn([h, h], 0.04);
+    let composed = [
+        [0.43, 0.1, 0.3, 1.0, 0.0, 0.0, 0.0, 1.0],
+        [0.43, 0.11, 0.3, cos(0.01), sin(0.01), 0.0, 0.0, 0.4],
+        [0.5, -0.1, 0.2, c1[0], c1[1], 0.0, 0.0, 0.0],
+        [0.5, -0.1, 0.205, c1[0], c1[1], 0.0, 0.0, 1.0],
+    ]
+    .concat();
+    let (a, p, c) = (
+        f32_bytes(&action),
+        f32_bytes(&proprio),
+        f32_bytes(&composed),
+    );
+    let bytes = safetensors::serialize(
+        [
+            (
+                "action",
+                TensorView::new(Dtype::F32, vec![2, 2, 7], &a).unwrap(),
+            ),
+            (
+                "proprio",
+                TensorView::new(Dtype::F32, vec![2, 2, 20], &p).unwrap(),
+            ),
+            (
+                "composed",
+                TensorView::new(Dtype::F32, vec![2, 2, 8], &c).unwrap(),
+            ),
+        ],
+        None,
+    )
+    .unwrap();
+    let st = SafeTensors::deserialize(&bytes).unwrap();
+    let worst = check_composed(&space, &st, 2, "hand-made");
+    assert!(worst <= 1e-6, "{worst:e}");
 }

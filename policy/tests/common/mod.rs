@@ -55,6 +55,11 @@ pub fn run_python(args: &[&str]) -> String {
 
 /// Builds a bundle with the trainer's pipeline (`policy/scripts/make_bundle.py`) into `out`.
 pub fn make_bundle(out: &Path, variant: &str, tiny: bool) {
+    make_bundle_with(out, variant, tiny, None);
+}
+
+/// [`make_bundle`] with `sadp-train fit --actions KIND` (`None`: the trainer's default).
+pub fn make_bundle_with(out: &Path, variant: &str, tiny: bool, actions: Option<&str>) {
     let out_s = out.to_string_lossy().into_owned();
     let mut args = vec![
         "policy/scripts/make_bundle.py",
@@ -65,6 +70,9 @@ pub fn make_bundle(out: &Path, variant: &str, tiny: bool) {
     ];
     if tiny {
         args.push("--tiny");
+    }
+    if let Some(kind) = actions {
+        args.extend(["--actions", kind]);
     }
     run_python(&args);
     assert!(
