@@ -1,6 +1,6 @@
 //! A wrong bundle is refused with one clear line naming what is wrong (issue 5 acceptance):
-//! missing file, action dim 7 for an 8-d robot, text dim mismatch, corrupted ONNX; and a missing
-//! ONNX Runtime library.
+//! missing file, an action dimension that does not fit the bundle's action kind, text dim
+//! mismatch, corrupted ONNX; and a missing ONNX Runtime library.
 
 #![allow(clippy::unwrap_used)] // test code: a failed unwrap is a failed test
 
@@ -41,8 +41,9 @@ fn good_bundle_loads_with_info_and_hash() {
     assert_eq!(info.variant.name(), "sadp");
     assert_eq!(
         (info.n_obs, info.horizon, info.proprio_dim, info.action_dim),
-        (2, 4, 20, 8)
+        (2, 4, 20, info.action_space.kind.dim())
     );
+    assert!(info.action_space.step_limit_m() > 0.0);
     assert_eq!(info.tau, 0.2);
     assert_eq!(info.bundle_hash.len(), 64);
     assert_eq!(info.policy_ref().hash, info.bundle_hash);
@@ -64,18 +65,27 @@ fn missing_files_are_named() {
 }
 
 #[test]
-fn action_dim_7_for_an_8_d_robot_is_refused() {
+fn an_action_dim_that_does_not_fit_the_kind_is_refused() {
     let tmp = tempfile::tempdir().unwrap();
     common::copy_bundle(common::tiny_bundle(), tmp.path());
+    let mut want = (0, 0);
     edit_json(tmp.path(), |v| {
-        v["dims"]["action"] = 7.into();
+        let dim = v["dims"]["action"].as_u64().unwrap();
+        // 7 for an absolute (8) bundle, 8 for a relative (7) one.
+        let wrong = 15 - dim;
+        want = (dim, wrong);
+        v["dims"]["action"] = wrong.into();
         for k in ["min", "max"] {
-            v["normaliser"]["action"][k].as_array_mut().unwrap().pop();
+            let a = v["normaliser"]["action"][k].as_array_mut().unwrap();
+            a.resize(wrong as usize, 0.0.into());
         }
     });
     let err = one_line_error(tmp.path(), None);
     assert!(
-        err.contains("dims.action") && err.contains('7') && err.contains('8'),
+        err.contains("policy.json")
+            && err.contains("`dims.action`")
+            && err.contains(&format!("expected {}", want.0))
+            && err.contains(&format!("found {}", want.1)),
         "{err}"
     );
 }

@@ -73,9 +73,22 @@ fn step_is_seeded_finite_and_cached() {
         .step(&history, "put the block on the plate", "grasp the block", 1)
         .unwrap();
     assert_eq!(a.actions.len(), 4);
-    assert_eq!(a.chunk.len(), 32);
+    assert_eq!(a.chunk.len(), 4 * p.info().action_dim);
     assert!(a.chunk.iter().all(|v| v.is_finite()));
     assert!(a.actions.iter().all(|x| (0.0..=1.0).contains(&x.gripper)));
+    // The commanded step (row 0 against the newest observation's TCP) is within the limit.
+    let space = p.info().action_space;
+    let tcp = history[1].proprio.tcp;
+    let step = (0..3)
+        .map(|i| (a.actions[0].tcp.position[i] - tcp.position[i]).powi(2))
+        .sum::<f64>()
+        .sqrt();
+    assert!(step <= space.step_limit_m() * (1.0 + 1e-9), "{step} m");
+    assert!(
+        (a.first_step.commanded_m - step).abs() < 1e-9,
+        "{:?}",
+        a.first_step
+    );
     let p_t = a.p_t.unwrap();
     assert!(p_t > 0.0 && p_t < 1.0, "{p_t}");
     assert!(a.timings.total >= a.timings.denoise);
