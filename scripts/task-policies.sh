@@ -9,7 +9,7 @@
 # Usage: scripts/task-policies.sh [--data-only] [TASK ...]      (default: all nine tasks)
 #   SADP_TASK_WORK      work folder   [${XDG_DATA_HOME:-~/.local/share}/sadp/task-policies]
 #   SADP_TASK_EPISODES  demonstrations per task [40]
-#   SADP_TASK_MINUTES   training budget per task in minutes [45]
+#   SADP_TASK_EPOCHS    training epochs per task [60]
 #   SADP_TASK_FIT_ARGS  extra arguments for `sadp-train fit`
 set -euo pipefail
 cd "$(dirname "$0")/.."
@@ -20,7 +20,7 @@ TASKS=("$@")
   close_drawer put_item_in_drawer sponge_in_plate toy_in_box_close toy_in_drawer_close)
 WORK=${SADP_TASK_WORK:-${XDG_DATA_HOME:-$HOME/.local/share}/sadp/task-policies}
 EPISODES=${SADP_TASK_EPISODES:-40}
-MINUTES=${SADP_TASK_MINUTES:-45}
+EPOCHS=${SADP_TASK_EPOCHS:-60}
 BIN=${SADP_TUI:-target/release/sadp-tui}
 [ -x "$BIN" ] || cargo build --release -p sadp-tui
 mkdir -p "$WORK"
@@ -37,7 +37,7 @@ for task in "${TASKS[@]}"; do
   [ -f "$dir/run/checkpoint.pt" ] && resume=(--resume)
   # shellcheck disable=SC2086
   .venv/bin/sadp-train fit "$dir/dataset" --out "$dir/run" --variant sadp --seed 0 \
-    --minutes "$MINUTES" --progress log "${resume[@]}" ${SADP_TASK_FIT_ARGS:-}
+    --epochs "$EPOCHS" --progress log "${resume[@]}" ${SADP_TASK_FIT_ARGS:-}
   rm -rf "policies/$task" && mkdir -p policies
   cp -r "$dir/run/bundle" "policies/$task"
   cp "$dir/run/loss_curves.png" "$dir/run/gate.json" "policies/$task/" 2>/dev/null || true

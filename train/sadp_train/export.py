@@ -167,6 +167,18 @@ def _parity_rows(data, n: int = 4) -> np.ndarray:
     return np.asarray(rows, dtype=np.int64)
 
 
+def bundle_tau(gate: dict | None) -> tuple[float, str]:
+    """The switching threshold the bundle ships with, and why: the tau that maximises the switch
+    F1 on the held-out demonstrations of the final gate (never the evaluation scenes), else the
+    paper's 0.2. The focal-loss head is not calibrated: on the CPU recipe p_t sits near 0.5 at
+    boundaries and above it elsewhere, so a fixed 0.2 would never switch."""
+    if gate and gate.get("boundaries", 0) > 0 and gate.get("best_f1_switch", 0.0) > 0.0 and gate.get("best_tau") is not None:
+        tau = round(float(gate["best_tau"]), 3)
+        return tau, (f"{tau}: best switch F1 ({gate['best_f1_switch']:.2f}) on {gate.get('frames', '?')} frames of held-out "
+                     f"demonstrations at the final gate; at the paper's {TAU} the F1 there was {gate.get('f1_switch', 0.0):.2f}")
+    return TAU, f"{TAU}: the paper's value (no held-out gate with boundaries)"
+
+
 def write_bundle(policy: SADPPolicy, data, out: Path, provenance: dict, seed: int = 0) -> Path:
     """Export, verify and write the bundle for `policy` (use the EMA weights) trained on `data`."""
     from safetensors.numpy import save_file
@@ -174,6 +186,7 @@ def write_bundle(policy: SADPPolicy, data, out: Path, provenance: dict, seed: in
     policy = policy.cpu().eval()
     cfg = policy.cfg
     norm = data.normaliser
+    tau, tau_choice = bundle_tau(provenance.get("gate"))
     ddim = DDIM()
     rows = _parity_rows(data)
     raw = data.raw_batch(rows)
@@ -265,10 +278,10 @@ def write_bundle(policy: SADPPolicy, data, out: Path, provenance: dict, seed: in
             "normaliser": {"kind": "minmax", "range": [-1.0, 1.0], "formula": "x_n = 2 (x - min) / (max - min) - 1",
                            "points": norm["points"].to_json(), "proprio": norm["proprio"].to_json(), "action": norm["action"].to_json()},
             "scheduler": ddim.to_json(),
-            "tau": TAU,
+            "tau": tau,
             "text_encoder": {"id": data.text_encoder.id, "dim": data.text_encoder.dim},
             "network": {**cfg.to_dict(), "parameters": n_parameters(policy)},
-            "provenance": {**provenance, "git_revision": git_revision(), "sadp_train_version": __version__,
+            "provenance": {**provenance, "tau_choice": tau_choice, "git_revision": git_revision(), "sadp_train_version": __version__,
                            "created": _dt.datetime.now(_dt.timezone.utc).isoformat(timespec="seconds")},
             "parity": {"fixtures": "parity.safetensors", "spec": "parity.json"},
             "weights": {"file": WEIGHTS, "dtype": "float16", "of": "EMA"},

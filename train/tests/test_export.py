@@ -114,3 +114,12 @@ def test_graph_inputs_are_static_except_batch(data512, tmp_path):
     den = ort.InferenceSession(str(bundle / "denoiser.onnx"), providers=["CPUExecutionProvider"])
     types = {i.name: i.type for i in den.get_inputs()}
     assert types == {"sample": "tensor(float)", "timestep": "tensor(int64)", "cond": "tensor(float)"}
+
+
+def test_bundle_tau_is_the_held_out_best_tau_else_the_papers():
+    from sadp_train.export import bundle_tau
+
+    tau, why = bundle_tau({"boundaries": 12, "best_f1_switch": 1.0, "best_tau": 0.4804, "f1_switch": 0.0, "frames": 159})
+    assert tau == 0.48 and "held-out" in why and "159" in why
+    assert bundle_tau({"boundaries": 0, "best_f1_switch": 0.0, "best_tau": 0.5})[0] == 0.2
+    assert bundle_tau(None)[0] == 0.2
