@@ -80,7 +80,8 @@ def gate_metrics(first: np.ndarray, demo: np.ndarray, p: np.ndarray | None, labe
         bt, bs = best_tau(p, label)
         row.update({"best_tau": bt, "best_f1_switch": bs["f1_switch"], "best_bacc": bs["bacc"]})
         row["boundaries"] = int((np.asarray(label) == 0).sum())
-    return row
+    # JSON has no NaN (no boundary or no continue frame among the held-out frames): null.
+    return {k: (None if isinstance(v, float) and not np.isfinite(v) else v) for k, v in row.items()}
 
 
 class Gate:
@@ -134,9 +135,14 @@ class Gate:
 
 def format_row(row: dict) -> str:
     """One line for the log / tqdm progress."""
-    s = (f"first action {row['pos_err_mm_median']:.1f} mm median, {row['pos_err_mm_p90']:.1f} mm p90, "
-         f"{100 * row['over_30mm']:.0f}% > 30 mm, gripper {100 * row['gripper_agreement']:.0f}%")
+
+    def f(key: str, fmt: str = ".2f", scale: float = 1.0) -> str:
+        v = row.get(key)
+        return "n/a" if v is None else format(v * scale, fmt)
+
+    s = (f"first action {f('pos_err_mm_median', '.1f')} mm median, {f('pos_err_mm_p90', '.1f')} mm p90, "
+         f"{f('over_30mm', '.0f', 100)}% > 30 mm, gripper {f('gripper_agreement', '.0f', 100)}%")
     if "f1_switch" in row:
-        s += (f"; continuation @tau {row['tau']:.2f}: BAcc {row['bacc']:.2f} F1 {row['f1_switch']:.2f} "
-              f"(best tau {row['best_tau']:.2f}: F1 {row['best_f1_switch']:.2f})")
+        s += (f"; continuation @tau {f('tau')}: BAcc {f('bacc')} F1 {f('f1_switch')} "
+              f"(best tau {f('best_tau')}: F1 {f('best_f1_switch')})")
     return s

@@ -32,9 +32,16 @@ def test_gate_numbers_by_hand():
     assert row["best_f1_switch"] == pytest.approx(s["f1_switch"])
 
 
-def test_no_switch_predicted_is_f1_zero():
+def test_no_switch_predicted_is_f1_zero_and_missing_classes_are_null():
     s = continuation_scores(np.full(4, 0.9), np.array([0, 1, 1, 1]), 0.2)
     assert s["f1_switch"] == 0.0 and s["bacc"] == pytest.approx(0.5)
+    demo = np.tile([0, 0, 0, 0, 0, 0, 1.0, 1.0], (3, 1))
+    row = gate_metrics(demo, demo, np.full(3, 0.9), np.ones(3), 0.2)  # no boundary held out
+    assert row["recall_switch"] is None and row["pos_err_mm_median"] == 0.0
+    json.dumps(row, allow_nan=False)
+    from sadp_train.gate import format_row
+
+    assert "F1 0.00" in format_row(row)
 
 
 def test_gate_runs_in_a_short_fit(small_set, tmp_path):
