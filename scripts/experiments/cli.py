@@ -24,10 +24,14 @@ def parser(prog: str | None = None) -> argparse.ArgumentParser:
                                 "--seeds 0 --episodes 20 --budget 3")
     p.add_argument("--config", type=Path,
                    help="TOML file overriding the protocol defaults (see DEFAULTS in scripts/experiments/plan.py)")
-    p.add_argument("--work", default=str(ROOT / "target/experiments"), help="work folder (results/, runs/, data/, logs/)")
+    p.add_argument("--work", default=str(ROOT / "target/experiments"),
+                   help="work folder (runs/, data/, logs/, raw/, reports/; results/ of older runs is still read)")
+    p.add_argument("--results", default=str(ROOT / "docs/results"),
+                   help="folder of the units' result files (committed: the experiments resume from them elsewhere)")
     p.add_argument("--only", type=csv, help="rows / parts to run, comma separated (their models and data come along)")
     p.add_argument("--seeds", type=lambda s: [int(x) for x in csv(s)], help="training seeds in scope, e.g. 0")
-    p.add_argument("--tasks", type=csv, help="evaluation tasks in scope (default: the config's tasks)")
+    p.add_argument("--tasks", type=csv, help="tasks in scope (default: the config's tasks); per_task: also the models "
+                   "trained and their metrics")
     p.add_argument("--episodes", type=int, help="episodes per evaluation run (protocol parameter; default 20)")
     p.add_argument("--budget", type=float, help="hours; stop (resumably) once spent")
     p.add_argument("--bin", default=str(ROOT / "target/release/sadp-tui"), help="the sadp-tui binary")
@@ -55,11 +59,15 @@ def main(argv: list[str] | None = None, prog: str | None = None) -> int:
     scope = select(units, args.only, args.seeds, args.tasks)
     rc = 0
     if args.dry_run:
-        print(f"sadp-train fit arguments of every trained model: {shlex.join(runner.fit_args())}")
+        print(f"protocol {cfg['protocol']}; sadp-train fit arguments of every trained model: "
+              f"{shlex.join(runner.fit_args()) or '(none: the trainer defaults)'}")
         for u in scope:
-            e = runner.existing_for(u.params["variant"], u.seed) if (
+            e = runner.existing_for(u.params["variant"], u.seed, u.params.get("task")) if (
                 u.kind == "train" and u.params.get("lambda_max") is None) else None
-            note = f" [existing bundle {e['bundle']}, not retrained]" if e else ""
+            note = ""
+            if e:
+                there = (ROOT / e["bundle"] / "policy.json").is_file()
+                note = f" [existing bundle {e['bundle']}, not retrained" + ("" if there else "; not there yet: ship it") + "]"
             print(f"{'done' if runner.done(u.id) else 'todo'}  {u.id}  — {u.describe()}{note}")
         return 0
     if not args.render_only:

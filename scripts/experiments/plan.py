@@ -12,42 +12,69 @@ PAPER_TASKS = ["put_rubbish_in_bin", "slide_block_to_target", "meat_off_grill", 
                "put_item_in_drawer"]
 ALL_TASKS = PAPER_TASKS + ["sponge_in_plate", "toy_in_box_close", "toy_in_drawer_close"]
 
+# sadp-train fit arguments of the multi-task protocol (those of scripts/default-policy.sh).
+MULTI_TASK_FIT_ARGS = ["--epochs", "40", "--down-dims", "32", "64", "128", "--lr", "3e-4", "--bf16",
+                       "--checkpoint-every", "100"]
+# Demonstrations per training set when the runner generates one: per task as scripts/task-policies.sh
+# (SADP_TASK_EPISODES) makes the shipped policies/<task> bundles; per scene as the shipped default.
+TRAIN_DEMOS = {"per_task": 40, "multi_task": 30}
+PROTOCOLS = ("per_task", "multi_task")
+
 DEFAULTS: dict = {
-    # Tasks evaluated (success, continuation metrics): the paper's six simulated tasks.
+    # "per_task" (the paper's §IV-A: each task trained on its own): one model per (variant, seed,
+    # task), trained on demonstrations of that task only and evaluated on that task; "multi_task":
+    # one model per (variant, seed) on the train_tasks set, evaluated on every task.
+    "protocol": "per_task",
+    # Tasks evaluated (success, continuation metrics): the paper's six simulated tasks. Per task,
+    # also the tasks trained.
     "tasks": PAPER_TASKS,
-    # Tasks of the training set when the runner generates it (the shipped policy's nine scenes).
+    # multi_task: tasks of the training set when the runner generates it (the shipped policy's nine scenes).
     "train_tasks": ALL_TASKS,
     # Training seeds. The model of training seed s is evaluated with `sadp-tui eval --seeds
     # s + eval_seed_offset` (episode e runs scene seed that·100000 + e, disjoint from the
-    # demonstrations' generator seeds 0…29 and 1000…1029), or with every one of eval_seeds.
+    # demonstrations' generator seeds 0…train_demos-1 and heldout_seed…), or with every one of eval_seeds.
     "seeds": [0, 1, 2],
     "eval_seeds": [],
     "eval_seed_offset": 1,
     "episodes": 20,
     "max_steps": 150,
     "tau": 0.2,
-    "train_demos": 30,
+    # Demonstrations per task (per_task) or per train task (multi_task) when the runner generates a
+    # training set; unset: TRAIN_DEMOS of the protocol (40 per task, 30 per scene).
+    "train_demos": None,
     "train_seed": 0,
     "heldout_demos": 30,
     "heldout_seed": 1000,
-    # An existing export to train on (the shipped policy's); when it is missing the runner
+    # multi_task: an existing export to train on (the shipped policy's); when it is missing the runner
     # generates train_demos per train task, accepts, queues and exports them under WORK.
     "dataset": "target/default-policy/dataset",
-    # sadp-train fit arguments shared by every variant (those of scripts/default-policy.sh) ...
-    "fit_args": ["--epochs", "40", "--down-dims", "32", "64", "128", "--lr", "3e-4", "--bf16",
-                 "--checkpoint-every", "100"],
-    # ... unless match_existing and an [[existing]] sadp bundle is there: then every model is
-    # trained like it (its epochs, steps, lr, batch size, bf16 and U-Net widths, read from its
-    # policy.json), so the variants differ only in the variant.
+    # per_task: a folder of existing per-task exports, <task_datasets_dir>/<task>/dataset (as
+    # scripts/task-policies.sh leaves them), used as they are; a task without one there (or "") has
+    # its set generated under WORK like the multi-task set.
+    "task_datasets_dir": "",
+    # sadp-train fit arguments shared by every variant. Unset: per_task passes none (the trainer's own
+    # defaults: `sadp-train fit --help`, train/README.md), multi_task MULTI_TASK_FIT_ARGS ...
+    "fit_args": None,
+    # ... and per_task adds `--epochs N` when set (unset: the trainer's default epochs).
+    "epochs": None,
+    # multi_task only: when an [[existing]] multi-task sadp bundle is there, every model is trained
+    # like it (its epochs, steps, lr, batch size, bf16 and U-Net widths, read from its policy.json), so
+    # the variants differ only in the variant.
     "match_existing": True,
     "lambda_values": [0.05, 0.1, 0.2, 0.5, 1.0],
     "lambda_default": 0.1,
     "lambda_task": "meat_off_grill",
-    # "main": the multi-task set (lambda_default reuses the sadp model); "task": a set of
-    # train_demos demonstrations of lambda_task only (cheaper: about a ninth of the steps).
+    # multi_task only — "main": the multi-task set (lambda_default reuses the sadp model); "task": a set
+    # of train_demos demonstrations of lambda_task only. per_task: always lambda_task's own set, and
+    # lambda_default is lambda_task's sadp model.
     "lambda_dataset": "task",
+    # Models trained already that stand for a (variant, seed) without retraining: an entry with `task`
+    # is a per-task bundle (per_task protocol), one without a multi-task bundle (multi_task protocol).
+    # `run` says where it was trained; `wall_s` may give its training wall time.
     "existing": [
         {"variant": "sadp", "seed": 0, "bundle": "policies/default", "run": "target/dp2/run"},
+        *({"variant": "sadp", "seed": 0, "task": t, "bundle": f"policies/{t}", "run": "scripts/task-policies.sh"}
+          for t in ALL_TASKS),
     ],
 }
 
@@ -82,12 +109,27 @@ def load_config(path: Path | None) -> dict:
         if unknown:
             raise SystemExit(f"experiments: {path}: unknown keys {unknown} (known: {sorted(DEFAULTS)})")
         cfg.update(user)
+    if cfg["protocol"] not in PROTOCOLS:
+        raise SystemExit(f"experiments: protocol must be one of {', '.join(PROTOCOLS)}, not {cfg['protocol']!r}")
     for t in cfg["tasks"] + cfg["train_tasks"] + [cfg["lambda_task"]]:
         if t not in TASK_HEAD:
             raise SystemExit(f"experiments: unknown task {t!r} (known: {', '.join(TASK_HEAD)})")
     if cfg["lambda_dataset"] not in ("main", "task"):
         raise SystemExit(f"experiments: lambda_dataset must be 'main' or 'task', not {cfg['lambda_dataset']!r}")
+    if cfg["train_demos"] is None:
+        cfg["train_demos"] = TRAIN_DEMOS[cfg["protocol"]]
+    if cfg["fit_args"] is None:
+        cfg["fit_args"] = list(MULTI_TASK_FIT_ARGS) if cfg["protocol"] == "multi_task" else []
+    if cfg["epochs"] is not None:
+        if cfg["protocol"] != "per_task":
+            raise SystemExit("experiments: `epochs` is a per_task key (multi_task: put --epochs in fit_args)")
+        if "--epochs" in map(str, cfg["fit_args"]):
+            raise SystemExit("experiments: give the epochs once: `epochs` or --epochs in fit_args, not both")
     return cfg
+
+
+def per_task(cfg: dict) -> bool:
+    return cfg["protocol"] == "per_task"
 
 
 def lam_name(lam: float) -> str:
@@ -108,23 +150,37 @@ class Unit:
 
     def describe(self) -> str:
         p = self.params
+        own = p.get("per_task")  # a per-task unit: its model is trained on p["task"] only
         if self.kind == "train":
             lam = f" lambda_max {lam_name(p['lambda_max'])}" if p.get("lambda_max") is not None else ""
-            return f"train {p['variant']} seed {self.seed}{lam}"
+            return f"train {p['variant']} seed {self.seed}" + (f" on {p['task']}" if own else "") + lam
         if self.kind == "eval":
-            return f"eval {p['row']} (seed {self.seed}, eval seed {p['eval_seed']}) on {p['task']}, {p['episodes']} episodes"
+            return (f"eval {p['row']} (seed {self.seed}, eval seed {p['eval_seed']}) on {p['task']}, {p['episodes']} episodes"
+                    + (f", {p['task']}'s own model" if own else ""))
         if self.kind == "metrics":
-            return f"continuation metrics + tau sweep of {p['variant']} seed {self.seed}"
+            return (f"continuation metrics + tau sweep of {p['variant']} seed {self.seed}"
+                    + (f" on {p['task']} ({p['task']}'s own model)" if own else ""))
         return f"data: {p['what']}"
 
 
-def train_id(variant: str, seed: int, lam: float | None = None, dataset: str = "main") -> str:
+def train_id(variant: str, seed: int, lam: float | None = None, dataset: str = "main", task: str | None = None) -> str:
+    """multi_task: train-<variant>-s<seed>[-lam<l>-<dataset>]; per_task: train-<variant>-s<seed>-<task>[-lam<l>]."""
+    if task is not None:
+        return f"train-{variant}-s{seed}-{task}" + ("" if lam is None else f"-lam{lam_name(lam)}")
     suffix = "" if lam is None else f"-lam{lam_name(lam)}-{dataset}"
     return f"train-{variant}-s{seed}{suffix}"
 
 
+def eval_id(row: str, seed: int, eval_seed: int, task: str, episodes: int, per_task: bool) -> str:
+    """multi_task: eval-<row>-s<seed>-e<es>-<task>-n<N>; per_task (the model of <task>):
+    eval-<row>-s<seed>-<task>-e<es>-n<N>, the train unit's tail first."""
+    if per_task:
+        return f"eval-{row}-s{seed}-{task}-e{eval_seed}-n{episodes}"
+    return f"eval-{row}-s{seed}-e{eval_seed}-{task}-n{episodes}"
+
+
 def plan_units(cfg: dict) -> list[Unit]:
-    """Every unit of the full protocol, in work order."""
+    """Every unit of the full protocol (cfg["protocol"]), in work order."""
     units: dict[str, Unit] = {}
     order: list[str] = []
 
@@ -133,10 +189,18 @@ def plan_units(cfg: dict) -> list[Unit]:
             units[u.id] = u
             order.append(u.id)
 
-    add(Unit("data-train", "data", {"data"}, params={"what": "training set", "name": "train"}))
+    if per_task(cfg):
+        plan_per_task(cfg, add)
+    else:
+        plan_multi_task(cfg, add)
+    return [units[i] for i in order]
+
+
+def plan_multi_task(cfg: dict, add) -> None:
+    add(Unit("data-train", "data", {"data"}, params={"what": "training set", "name": "train", "set": "train"}))
     add(Unit("data-heldout", "data", {"data", "metrics"},
              params={"what": f"{cfg['heldout_demos']} held-out demonstrations per task (seeds from {cfg['heldout_seed']})",
-                     "name": "heldout"}))
+                     "name": "heldout", "set": "heldout"}))
     for seed in cfg["seeds"]:
         eval_seeds = cfg["eval_seeds"] or [seed + cfg["eval_seed_offset"]]
         for phase, names in enumerate(PHASES):
@@ -150,22 +214,79 @@ def plan_units(cfg: dict) -> list[Unit]:
                          params={"variant": variant, "dataset": "train", "lambda_max": None}))
                 for task in cfg["tasks"]:
                     for es in eval_seeds:
-                        add(Unit(f"eval-{name}-s{seed}-e{es}-{task}-n{cfg['episodes']}", "eval", {name}, seed=seed,
+                        add(Unit(eval_id(name, seed, es, task, cfg["episodes"], False), "eval", {name}, seed=seed,
                                  deps=[tid], phase=phase,
                                  params={"row": name, "variant": variant, "switch": switch, "task": task,
                                          "eval_seed": es, "episodes": cfg["episodes"], "train": tid}))
                 if name in HEAD_VARIANTS and switch == "predicted":
                     add(Unit(f"metrics-{variant}-s{seed}-n{cfg['heldout_demos']}", "metrics", {name, "metrics"},
                              seed=seed, deps=[tid, "data-heldout"], phase=phase,
-                             params={"variant": variant, "train": tid}))
-    return [units[i] for i in order]
+                             params={"variant": variant, "train": tid, "heldout": "data-heldout"}))
+
+
+def task_data_units(cfg: dict, task: str, add) -> None:
+    """data-train-<task> (train_demos demonstrations of the task, or its export in task_datasets_dir)
+    and data-heldout-<task> (heldout_demos demonstrations from heldout_seed on)."""
+    add(Unit(f"data-train-{task}", "data", {"data"},
+             params={"what": f"training set of {task} only", "name": f"train-{task}", "set": "train", "task": task}))
+    add(Unit(f"data-heldout-{task}", "data", {"data", "metrics"},
+             params={"what": f"{cfg['heldout_demos']} held-out demonstrations of {task} (seeds from {cfg['heldout_seed']})",
+                     "name": f"heldout-{task}", "set": "heldout", "task": task}))
+
+
+def plan_per_task(cfg: dict, add) -> None:
+    """Per (variant, seed, task): train-<variant>-s<seed>-<task> on data-train-<task>, its evals on
+    that task and (variants with a head) metrics-<variant>-s<seed>-<task>-n<N> on data-heldout-<task>."""
+    for seed in cfg["seeds"]:
+        eval_seeds = cfg["eval_seeds"] or [seed + cfg["eval_seed_offset"]]
+        for phase, names in enumerate(PHASES):
+            for name in names:
+                if name == "lambda":
+                    lam_units_per_task(cfg, seed, phase, eval_seeds, add)
+                    continue
+                variant, switch, _ = ROWS[name]
+                for task in cfg["tasks"]:
+                    task_data_units(cfg, task, add)
+                    tid = train_id(variant, seed, task=task)
+                    add(Unit(tid, "train", {name, variant}, seed=seed, deps=[f"data-train-{task}"], phase=phase,
+                             params={"variant": variant, "dataset": f"train-{task}", "lambda_max": None, "task": task,
+                                     "per_task": True}))
+                    for es in eval_seeds:
+                        add(Unit(eval_id(name, seed, es, task, cfg["episodes"], True), "eval", {name}, seed=seed,
+                                 deps=[tid], phase=phase,
+                                 params={"row": name, "variant": variant, "switch": switch, "task": task,
+                                         "eval_seed": es, "episodes": cfg["episodes"], "train": tid, "per_task": True}))
+                    if name in HEAD_VARIANTS and switch == "predicted":
+                        add(Unit(f"metrics-{variant}-s{seed}-{task}-n{cfg['heldout_demos']}", "metrics",
+                                 {name, "metrics"}, seed=seed, deps=[tid, f"data-heldout-{task}"], phase=phase,
+                                 params={"variant": variant, "train": tid, "heldout": f"data-heldout-{task}",
+                                         "task": task, "per_task": True}))
+
+
+def lam_units_per_task(cfg: dict, seed: int, phase: int, eval_seeds: list[int], add) -> None:
+    """lambda_max sensitivity on lambda_task's own model: lambda_default is its sadp model, every other
+    value trains train-sadp-s<seed>-<task>-lam<l> on data-train-<task>."""
+    task = cfg["lambda_task"]
+    task_data_units(cfg, task, add)
+    for lam in cfg["lambda_values"]:
+        default = abs(lam - cfg["lambda_default"]) < 1e-12
+        tid = train_id("sadp", seed, None if default else lam, task=task)
+        add(Unit(tid, "train", {"sadp"} if default else {"lambda"}, seed=seed, deps=[f"data-train-{task}"], phase=phase,
+                 params={"variant": "sadp", "dataset": f"train-{task}", "lambda_max": None if default else lam,
+                         "task": task, "per_task": True}))
+        for es in eval_seeds:
+            add(Unit(f"eval-lambda{lam_name(lam)}-s{seed}-{task}-e{es}-n{cfg['episodes']}", "eval", {"lambda"},
+                     seed=seed, deps=[tid], phase=phase,
+                     params={"row": f"lambda{lam_name(lam)}", "variant": "sadp", "switch": "predicted", "task": task,
+                             "eval_seed": es, "episodes": cfg["episodes"], "train": tid, "lambda_max": lam,
+                             "per_task": True}))
 
 
 def lam_units(cfg: dict, seed: int, phase: int, eval_seeds: list[int], add) -> None:
     ds = cfg["lambda_dataset"]
     if ds == "task":
         add(Unit("data-lambda", "data", {"data", "lambda"},
-                 params={"what": f"training set of {cfg['lambda_task']} only", "name": "lambda"}))
+                 params={"what": f"training set of {cfg['lambda_task']} only", "name": "lambda", "set": "lambda"}))
     for lam in cfg["lambda_values"]:
         if ds == "main" and abs(lam - cfg["lambda_default"]) < 1e-12:
             tid = train_id("sadp", seed)  # the main sadp model is lambda_default on the main set
@@ -196,7 +317,8 @@ def select(units: list[Unit], only: list[str] | None, seeds: list[int] | None, t
             return False
         if seeds is not None and u.seed not in seeds:
             return False
-        if tasks is not None and u.kind == "eval" and u.params["task"] not in tasks:
+        # Evaluations on other tasks, and per task every unit of another task's model.
+        if tasks is not None and (u.kind == "eval" or u.params.get("per_task")) and u.params["task"] not in tasks:
             return False
         return True
 

@@ -1,5 +1,8 @@
 """Running the units: each runs the real binaries, its output logged under WORK/logs/, and writes
-its result as WORK/results/<unit>.json; a unit whose JSON exists is skipped. Progress with tqdm."""
+its result as RESULTS/<unit>.json (default docs/results/, committed, so the experiments resume on
+another machine; results left in the old place, WORK/results/, are still read); a unit whose JSON
+exists is skipped. Paths inside the results are relative to the repository root where they lie
+under it. Progress with tqdm."""
 
 from __future__ import annotations
 
@@ -15,7 +18,7 @@ import time
 from pathlib import Path
 
 from . import ROOT
-from .plan import Unit
+from .plan import Unit, per_task
 
 
 class BudgetExceeded(Exception):
@@ -30,7 +33,10 @@ class Runner:
     def __init__(self, cfg: dict, args: argparse.Namespace):
         self.cfg = cfg
         self.work = Path(args.work).resolve()
-        self.results = self.work / "results"
+        results = getattr(args, "results", None)
+        self.results = Path(results).resolve() if results else ROOT / "docs" / "results"
+        # Before results were committed they lived in WORK/results: still read there.
+        self.legacy_results = self.work / "results"
         self.logs = self.work / "logs"
         self.bin = Path(args.bin).resolve()
         self.sadp_train = Path(args.sadp_train).resolve()
@@ -46,7 +52,13 @@ class Runner:
 
     # paths
     def result_path(self, uid: str) -> Path:
-        return self.results / f"{uid}.json"
+        """Where unit `uid`'s result is (the results folder, else the old WORK/results) or will be written."""
+        p = self.results / f"{uid}.json"
+        if not p.is_file():
+            old = self.legacy_results / f"{uid}.json"
+            if old.is_file():
+                return old
+        return p
 
     def done(self, uid: str) -> bool:
         return self.result_path(uid).is_file()
@@ -59,14 +71,27 @@ class Runner:
         return self.work / "data" / name
 
     def dataset_of(self, name: str) -> Path:
-        r = self.result(f"data-{name}" if name != "train" else "data-train")
+        r = self.result(f"data-{name}")
         if r is None:
             raise UnitFailed(f"data set {name} not made yet")
-        return Path(r["dataset"])
+        return self.here(r["dataset"], f"data-{name}")
 
-    def existing_for(self, variant: str, seed: int) -> dict | None:
+    def here(self, p: str, uid: str) -> Path:
+        """A path from a result file (relative: to the repository root), which must exist on this machine."""
+        path = resolve(p)
+        if not path.exists():
+            raise UnitFailed(f"{path} (from the result of {uid}) is not on this machine: copy it here, or delete "
+                             f"{rel_root(self.result_path(uid))} to make it again")
+        return path
+
+    def existing_for(self, variant: str, seed: int, task: str | None = None) -> dict | None:
+        """The [[existing]] entry standing for (variant, seed) — per_task: for (variant, seed, task),
+        an entry with that `task`; multi_task: an entry without `task`."""
+        if per_task(self.cfg) and task is None:
+            return None
+        want = task if per_task(self.cfg) else None
         for e in self.cfg["existing"]:
-            if e.get("variant") == variant and int(e.get("seed", 0)) == seed:
+            if e.get("variant") == variant and int(e.get("seed", 0)) == seed and e.get("task") == want:
                 return e
         return None
 
@@ -125,21 +150,40 @@ class Runner:
         return [str(self.bin), *map(str, args)]
 
     # unit kinds
+    def existing_dataset(self, unit: Unit) -> tuple[Path, str] | None:
+        """An export to use as it is for a training-set unit: multi_task's `dataset`, per_task's
+        <task_datasets_dir>/<task>/dataset; None when there is none (the runner makes one)."""
+        p = unit.params
+        if p.get("set") == "heldout" or p["name"] == "heldout":
+            return None
+        if p.get("task") and self.cfg["task_datasets_dir"]:
+            rel_ds = Path(self.cfg["task_datasets_dir"]) / p["task"] / "dataset"
+            src = f"existing export {rel_ds} (config `task_datasets_dir`)"
+        elif p["name"] == "train" and self.cfg["dataset"]:
+            rel_ds, src = Path(self.cfg["dataset"]), f"existing export {self.cfg['dataset']} (config `dataset`)"
+        else:
+            return None
+        ds = (ROOT / rel_ds).resolve()
+        return (ds, src) if (ds / "manifest.json").is_file() else None
+
     def do_data(self, unit: Unit) -> None:
         started, cmds = time.time(), []
-        name = unit.params["name"]
+        p = unit.params
+        name, kind = p["name"], p.get("set", p["name"])
         d = self.data_dir(name)
         store = d / "store"
-        if name == "train" and self.cfg["dataset"] and (ROOT / self.cfg["dataset"]).joinpath("manifest.json").is_file():
-            ds = (ROOT / self.cfg["dataset"]).resolve()
-            self.write_result(unit, {"dataset": str(ds), "manifest_sha256": sha256(ds / "manifest.json"),
-                                     "source": f"existing export {self.cfg['dataset']} (config `dataset`)",
-                                     **manifest_summary(ds)}, cmds, started)
+        found = self.existing_dataset(unit)
+        if found is not None:
+            ds, src = found
+            self.write_result(unit, {"dataset": portable(ds), "manifest_sha256": sha256(ds / "manifest.json"),
+                                     "source": src, **manifest_summary(ds)}, cmds, started)
             return
-        if name == "heldout":
-            tasks, n, seed = self.cfg["tasks"], self.cfg["heldout_demos"], self.cfg["heldout_seed"]
-        elif name == "lambda":
+        if kind == "heldout":
+            tasks, n, seed = ([p["task"]] if p.get("task") else self.cfg["tasks"]), self.cfg["heldout_demos"], self.cfg["heldout_seed"]
+        elif kind == "lambda":
             tasks, n, seed = [self.cfg["lambda_task"]], self.cfg["train_demos"], self.cfg["train_seed"]
+        elif p.get("task"):
+            tasks, n, seed = [p["task"]], self.cfg["train_demos"], self.cfg["train_seed"]
         else:
             tasks, n, seed = self.cfg["train_tasks"], self.cfg["train_demos"], self.cfg["train_seed"]
         if store.exists():  # a half-made data set from an interrupted run: start it again
@@ -153,34 +197,44 @@ class Runner:
         c = self.tui("--store", store, "review", "--accept-unreviewed", "--queue", "--author", "experiments")
         self.run(unit, c)
         cmds.append(c)
-        data = {"store": str(store), "tasks": tasks, "attempts_per_task": n, "first_seed": seed,
+        data = {"store": portable(store), "tasks": tasks, "attempts_per_task": n, "first_seed": seed,
                 "kept": count_episodes(store)}
-        if name != "heldout":
+        if kind != "heldout":
             ds = d / "dataset"
             c = self.tui("--store", store, "export", "--out", ds, "--encoder", ROOT / "models/text-encoder")
             self.run(unit, c)
             cmds.append(c)
-            data.update({"dataset": str(ds), "manifest_sha256": sha256(ds / "manifest.json"), **manifest_summary(ds)})
+            data.update({"dataset": portable(ds), "manifest_sha256": sha256(ds / "manifest.json"), **manifest_summary(ds)})
         self.write_result(unit, data, cmds, started)
 
     def do_train(self, unit: Unit, bar_factory) -> None:
         started, cmds = time.time(), []
         p = unit.params
-        existing = self.existing_for(p["variant"], unit.seed) if p.get("lambda_max") is None else None
+        data_uid = f"data-{p['dataset']}"
+        existing = self.existing_for(p["variant"], unit.seed, p.get("task")) if p.get("lambda_max") is None else None
         if existing is not None:
             bundle = (ROOT / existing["bundle"]).resolve()
             if not (bundle / "policy.json").is_file():
-                raise UnitFailed(f"config [[existing]] names {existing['bundle']} for {p['variant']} seed {unit.seed}, "
+                what = f"{p['variant']} seed {unit.seed}" + (f" task {p['task']}" if p.get("task") else "")
+                raise UnitFailed(f"config [[existing]] names {existing['bundle']} for {what}, "
                                  "but it holds no policy.json: ship it first, or remove the entry to train here")
             pj = json.loads((bundle / "policy.json").read_text())
             prov = pj.get("provenance", {})
-            used = self.result("data-train") or {}
+            used = self.result(data_uid) or {}
             note = None
             if used.get("manifest_sha256") and prov.get("dataset_manifest_sha256") not in (None, used["manifest_sha256"]):
-                note = ("trained on a different export than data-train "
-                        f"(bundle: {prov.get('dataset_manifest_sha256')}, data-train: {used['manifest_sha256']})")
-            self.write_result(unit, {"bundle": str(bundle), "variant": pj.get("variant"), "existing": True,
-                                     "run": existing.get("run"), "provenance": prov, "note": note}, cmds, started)
+                note = (f"trained on a different export than {data_uid} "
+                        f"(bundle: {prov.get('dataset_manifest_sha256')}, {data_uid}: {used['manifest_sha256']})")
+            run = resolve(existing["run"]) if existing.get("run") else None
+            gate = read_gate(bundle / "gate.json") or (read_gate(run / "gate.json") if run and run.is_dir() else None)
+            if gate is None and prov.get("gate"):
+                gate = {"final": prov["gate"], "source": "policy.json provenance"}
+            wall = existing.get("wall_s")
+            if wall is None:
+                wall = next((prov[k] for k in ("train_wall_s", "wall_s", "train_seconds") if prov.get(k) is not None), None)
+            self.write_result(unit, {"bundle": portable(bundle), "variant": pj.get("variant"), "existing": True,
+                                     "run": existing.get("run"), "provenance": prov, "note": note, "gate": gate,
+                                     "train_wall_s": wall}, cmds, started)
             return
         dataset = self.dataset_of(p["dataset"])
         run = self.work / "runs" / unit.id
@@ -197,19 +251,25 @@ class Runner:
                 ev = json.loads(line)
             except ValueError:
                 return
-            if ev.get("event") == "start" and bar is not None:
+            if not isinstance(ev, dict) or bar is None:
+                return
+            if ev.get("event") == "start":
                 bar.reset(total=int(ev.get("steps", 0)) or None)
-            elif ev.get("event") == "step" and bar is not None:
+            elif ev.get("event") == "step":
                 bar.total = int(ev.get("total", bar.total or 0)) or bar.total
                 bar.n = int(ev.get("step", 0))
                 bar.set_postfix(loss=f"{ev.get('loss_action', 0):.4f}", refresh=False)
                 bar.refresh()
+            elif ev.get("event") == "gate" and ev.get("pos_err_mm_median") is not None:
+                bar.set_postfix(loss=bar.postfix, gate_mm=f"{ev['pos_err_mm_median']:.1f}", refresh=True)
 
+        t_fit = time.time()
         try:
             self.run(unit, c, progress)
         finally:
             if bar is not None:
                 bar.close()
+            wall = add_train_wall(run, time.time() - t_fit)  # every try counts, the interrupted ones too
         cmds.append(c)
         bundle = run / "bundle"
         if not (bundle / "policy.json").is_file():  # a step-limited run leaves a checkpoint only
@@ -217,11 +277,19 @@ class Runner:
             self.run(unit, c)
             cmds.append(c)
         pj = json.loads((bundle / "policy.json").read_text())
-        self.write_result(unit, {"bundle": str(bundle), "run": str(run), "variant": pj.get("variant"),
-                                 "existing": False, "provenance": pj.get("provenance", {})}, cmds, started)
+        self.write_result(unit, {"bundle": portable(bundle), "run": portable(run), "variant": pj.get("variant"),
+                                 "existing": False, "provenance": pj.get("provenance", {}),
+                                 "gate": read_gate(run / "gate.json"), "train_wall_s": wall["seconds"],
+                                 "train_invocations": wall["invocations"]}, cmds, started)
 
     def fit_args(self) -> list[str]:
-        """`fit_args`, or (match_existing) the training settings of the existing sadp bundle."""
+        """The arguments after --variant/--seed/--out/--progress of every `sadp-train fit`. per_task:
+        `--epochs` when the config sets `epochs`, then `fit_args` (default none: the trainer's own
+        defaults). multi_task: `fit_args`, or (match_existing) the training settings of the existing
+        multi-task sadp bundle."""
+        if per_task(self.cfg):
+            epochs = [] if self.cfg["epochs"] is None else ["--epochs", str(self.cfg["epochs"])]
+            return epochs + [str(a) for a in self.cfg["fit_args"]]
         e = self.existing_for("sadp", 0)
         pj_path = (ROOT / e["bundle"] / "policy.json") if e else None
         if not (self.cfg["match_existing"] and pj_path is not None and pj_path.is_file()):
@@ -243,7 +311,7 @@ class Runner:
         r = self.result(train_uid)
         if r is None:
             raise UnitFailed(f"{train_uid} has no result yet")
-        return Path(r["bundle"])
+        return self.here(r["bundle"], train_uid)
 
     def do_eval(self, unit: Unit) -> None:
         started = time.time()
@@ -259,10 +327,13 @@ class Runner:
     def do_metrics(self, unit: Unit) -> None:
         started = time.time()
         p = unit.params
-        held = self.result("data-heldout")
+        held_uid = p.get("heldout", "data-heldout")
+        held = self.result(held_uid)
         raw = self.work / "raw" / f"{unit.id}.json"
-        c = self.tui("--store", held["store"], "metrics", "--predict", self.bundle_of(p["train"]), "--tau",
-                     self.cfg["tau"], "--out", self.work / "reports" / unit.id, "--timelines", 2, "--json", raw)
+        only = ["--task", p["task"]] if p.get("task") else []
+        c = self.tui("--store", self.here(held["store"], held_uid), "metrics", *only, "--predict",
+                     self.bundle_of(p["train"]), "--tau", self.cfg["tau"], "--out", self.work / "reports" / unit.id,
+                     "--timelines", 2, "--json", raw)
         self.run(unit, c)
         self.write_result(unit, {"metrics": json.loads(raw.read_text())}, [c], started)
 
@@ -360,6 +431,53 @@ def count_episodes(store: Path) -> dict:
     return out
 
 
+def portable(p: Path) -> str:
+    """A path for a result file: relative to the repository root when under it (so the committed
+    results hold no machine's absolute paths), else absolute."""
+    p = Path(p).resolve()
+    try:
+        return str(p.relative_to(ROOT))
+    except ValueError:
+        return str(p)
+
+
+def resolve(p: str | Path) -> Path:
+    """A path from a result file or the config: relative ones are relative to the repository root."""
+    p = Path(p)
+    return p if p.is_absolute() else ROOT / p
+
+
+def rel_root(p: Path) -> str:
+    return portable(p)
+
+
+def read_gate(path: Path) -> dict | None:
+    """The trainer's gate.json (open-loop first-action error and continuation scores on held-out
+    episodes, every checkpoint and the end), or None when the run has none."""
+    try:
+        doc = json.loads(Path(path).read_text())
+    except (OSError, ValueError):
+        return None
+    return doc if isinstance(doc, dict) else None
+
+
+TRAIN_WALL = "experiments-train-wall.json"
+
+
+def add_train_wall(run: Path, seconds: float) -> dict:
+    """Adds one `sadp-train fit` invocation's wall time to RUN/experiments-train-wall.json, so a
+    training resumed over several sessions reports its whole time."""
+    path = Path(run) / TRAIN_WALL
+    try:
+        doc = json.loads(path.read_text())
+    except (OSError, ValueError):
+        doc = {"seconds": 0.0, "invocations": 0}
+    doc = {"seconds": round(float(doc.get("seconds", 0.0)) + seconds, 1), "invocations": int(doc.get("invocations", 0)) + 1}
+    if Path(run).is_dir():
+        path.write_text(json.dumps(doc) + "\n")
+    return doc
+
+
 def git_revision() -> str | None:
     try:
         return subprocess.run(["git", "rev-parse", "HEAD"], cwd=ROOT, capture_output=True, text=True,
@@ -382,6 +500,8 @@ def summary(r: dict | None) -> str:
     if r["kind"] == "metrics":
         return ", ".join(f"{k} F1 {v['f1']:.1f}" for k, v in r["metrics"]["tasks"].items())
     if r["kind"] == "train":
-        return f"bundle {r['bundle']}" + (" (existing)" if r.get("existing") else "")
+        final = (r.get("gate") or {}).get("final") or {}
+        gate = f", gate {final['pos_err_mm_median']:.1f} mm median" if final.get("pos_err_mm_median") is not None else ""
+        return f"bundle {r['bundle']}" + (" (existing)" if r.get("existing") else "") + gate
     return r.get("dataset") or r.get("store", "")
 

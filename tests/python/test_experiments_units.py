@@ -1,7 +1,10 @@
 """The pure parts of the scripts/experiments package, without the binaries: the protocol's units
-(plan), the RESULTS.md splice and a render with no results yet (render), the runner's budget stop
-and summaries (runner), and the command line's --dry-run (cli)."""
+(plan: the per-task protocol, the default, and the multi-task one), the RESULTS.md splice, a render
+with no results yet and one from hand-written result files (render), the runner's budget stop, its
+existing per-task bundles, its result folder and summaries (runner), and the command line's
+--dry-run (cli)."""
 
+import json
 import sys
 from pathlib import Path
 
@@ -13,6 +16,7 @@ sys.path.insert(0, str(ROOT / "scripts"))
 from experiments import cli, plan, render, runner  # noqa: E402
 
 TINY = """
+protocol = "multi_task"
 tasks = ["open_drawer"]
 train_tasks = ["open_drawer"]
 seeds = [0, 1]
@@ -26,14 +30,27 @@ existing = []
 """
 
 
-def tiny_cfg(tmp_path: Path) -> Path:
+# The per-task protocol (the default), two tasks.
+TINY_TASK = """
+tasks = ["open_drawer", "close_drawer"]
+seeds = [0, 1]
+episodes = 2
+heldout_demos = 2
+lambda_values = [0.1, 0.5]
+lambda_task = "meat_off_grill"
+existing = []
+"""
+
+
+def tiny_cfg(tmp_path: Path, text: str = TINY) -> Path:
     p = tmp_path / "tiny.toml"
-    p.write_text(TINY)
+    p.write_text(text)
     return p
 
 
-def args(tmp_path: Path, *extra: str):
-    return cli.parser().parse_args(["--config", str(tiny_cfg(tmp_path)), "--work", str(tmp_path / "work"),
+def args(tmp_path: Path, *extra: str, text: str = TINY):
+    return cli.parser().parse_args(["--config", str(tiny_cfg(tmp_path, text)), "--work", str(tmp_path / "work"),
+                                    "--results", str(tmp_path / "results"),
                                     "--bin", str(tmp_path / "no-sadp-tui"), "--results-md", str(tmp_path / "R.md"),
                                     "--figures", str(tmp_path / "figures"), "--quiet", *extra])
 
@@ -41,8 +58,15 @@ def args(tmp_path: Path, *extra: str):
 # ───────────────────────────── plan ─────────────────────────────
 
 
-def test_plan_units_work_order_and_dependencies():
-    cfg = plan.load_config(None)
+def multi_task_defaults(tmp_path: Path) -> dict:
+    p = tmp_path / "multi.toml"
+    p.write_text('protocol = "multi_task"\n')
+    return plan.load_config(p)
+
+
+def test_plan_units_work_order_and_dependencies(tmp_path):
+    cfg = multi_task_defaults(tmp_path)
+    assert cfg["fit_args"][:2] == ["--epochs", "40"] and cfg["train_demos"] == 30
     units = plan.plan_units(cfg)
     ids = [u.id for u in units]
     assert len(ids) == len(set(ids))
@@ -148,10 +172,11 @@ def test_runner_stops_at_once_when_no_budget_is_left(tmp_path, capsys):
 
 def test_cli_dry_run_lists_the_scope(tmp_path, capsys):
     a = args(tmp_path)
-    argv = ["--config", str(a.config), "--work", str(a.work), "--dry-run", "--only", "sadp", "--seeds", "0"]
+    argv = ["--config", str(a.config), "--work", str(a.work), "--results", str(a.results), "--dry-run", "--only",
+            "sadp", "--seeds", "0"]
     assert cli.main(argv) == 0
     out = capsys.readouterr().out.splitlines()
-    assert out[0].startswith("sadp-train fit arguments of every trained model: --epochs 40")
+    assert out[0].startswith("protocol multi_task; sadp-train fit arguments of every trained model: --epochs 40")
     assert out[1:] == [
         "todo  data-train  — data: training set",
         "todo  data-heldout  — data: 2 held-out demonstrations per task (seeds from 1000)",
