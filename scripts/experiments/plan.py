@@ -224,14 +224,15 @@ def plan_multi_task(cfg: dict, add) -> None:
                              params={"variant": variant, "train": tid, "heldout": "data-heldout"}))
 
 
-def task_data_units(cfg: dict, task: str, add) -> None:
+def task_data_units(cfg: dict, task: str, add, heldout: bool = True) -> None:
     """data-train-<task> (train_demos demonstrations of the task, or its export in task_datasets_dir)
     and data-heldout-<task> (heldout_demos demonstrations from heldout_seed on)."""
     add(Unit(f"data-train-{task}", "data", {"data"},
              params={"what": f"training set of {task} only", "name": f"train-{task}", "set": "train", "task": task}))
-    add(Unit(f"data-heldout-{task}", "data", {"data", "metrics"},
-             params={"what": f"{cfg['heldout_demos']} held-out demonstrations of {task} (seeds from {cfg['heldout_seed']})",
-                     "name": f"heldout-{task}", "set": "heldout", "task": task}))
+    if heldout:
+        add(Unit(f"data-heldout-{task}", "data", {"data", "metrics"},
+                 params={"what": f"{cfg['heldout_demos']} held-out demonstrations of {task} (seeds from {cfg['heldout_seed']})",
+                         "name": f"heldout-{task}", "set": "heldout", "task": task}))
 
 
 def plan_per_task(cfg: dict, add) -> None:
@@ -265,13 +266,14 @@ def plan_per_task(cfg: dict, add) -> None:
 
 def lam_units_per_task(cfg: dict, seed: int, phase: int, eval_seeds: list[int], add) -> None:
     """lambda_max sensitivity on lambda_task's own model: lambda_default is its sadp model, every other
-    value trains train-sadp-s<seed>-<task>-lam<l> on data-train-<task>."""
+    value trains train-sadp-s<seed>-<task>-lam<l> on data-train-<task>. (When lambda_task is not one of
+    the tasks, its sadp model is a lambda unit: `--only sadp` does not train it.)"""
     task = cfg["lambda_task"]
-    task_data_units(cfg, task, add)
+    task_data_units(cfg, task, add, heldout=False)
     for lam in cfg["lambda_values"]:
         default = abs(lam - cfg["lambda_default"]) < 1e-12
         tid = train_id("sadp", seed, None if default else lam, task=task)
-        add(Unit(tid, "train", {"sadp"} if default else {"lambda"}, seed=seed, deps=[f"data-train-{task}"], phase=phase,
+        add(Unit(tid, "train", {"lambda"}, seed=seed, deps=[f"data-train-{task}"], phase=phase,
                  params={"variant": "sadp", "dataset": f"train-{task}", "lambda_max": None if default else lam,
                          "task": task, "per_task": True}))
         for es in eval_seeds:
