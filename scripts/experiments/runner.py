@@ -245,6 +245,7 @@ class Runner:
         if (run / "checkpoint.pt").is_file():
             c.append("--resume")
         bar = bar_factory(unit)
+        last_gate: list[str] = []  # the newest gate's first-action error, shown beside the loss
 
         def progress(line: str) -> None:
             try:
@@ -258,10 +259,10 @@ class Runner:
             elif ev.get("event") == "step":
                 bar.total = int(ev.get("total", bar.total or 0)) or bar.total
                 bar.n = int(ev.get("step", 0))
-                bar.set_postfix(loss=f"{ev.get('loss_action', 0):.4f}", refresh=False)
+                bar.set_postfix_str(f"loss={ev.get('loss_action', 0):.4f}" + "".join(last_gate), refresh=False)
                 bar.refresh()
-            elif ev.get("event") == "gate" and ev.get("pos_err_mm_median") is not None:
-                bar.set_postfix(loss=bar.postfix, gate_mm=f"{ev['pos_err_mm_median']:.1f}", refresh=True)
+            elif ev.get("event") == "gate" and isinstance(ev.get("pos_err_mm_median"), (int, float)):
+                last_gate[:] = [f", gate {ev['pos_err_mm_median']:.1f} mm"]
 
         t_fit = time.time()
         try:

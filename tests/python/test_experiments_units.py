@@ -311,7 +311,7 @@ GATE = {"tau": 0.2, "frames": 256, "holdout_episodes": 4, "history": [],
                   "gripper_agreement": 0.97, "bacc": 0.91, "f1_switch": 0.8}}
 
 
-def test_existing_per_task_bundles_stand_in_for_training(tmp_path):
+def test_existing_per_task_bundles_stand_in_for_training(tmp_path, capsys):
     b_open = fake_bundle(tmp_path / "policies" / "open_drawer", "open_drawer", GATE)
     extra = (f'[[existing]]\nvariant = "sadp"\nseed = 0\ntask = "open_drawer"\nbundle = "{b_open}"\nrun = "elsewhere"\n'
              f'wall_s = 1800\n'
@@ -337,21 +337,13 @@ def test_existing_per_task_bundles_stand_in_for_training(tmp_path):
     r.do_train(units["train-sadp-s0-close_drawer"], lambda u: None)
     res = r.result("train-sadp-s0-close_drawer")
     assert res["gate"]["final"] == {"pos_err_mm_median": 9.0} and res["train_wall_s"] is None
-    # In the dry run the existing bundle is marked, the trained ones are not.
-    capsys_out = []
-    orig = print
-
-    def grab(*x, **k):
-        capsys_out.append(" ".join(map(str, x)))
-
-    import builtins
-    builtins.print = grab
-    try:
-        assert cli.main(["--config", str(a.config), "--work", str(a.work), "--results", str(a.results), "--dry-run",
-                         "--only", "sadp", "--seeds", "0", "--tasks", "close_drawer"]) == 0
-    finally:
-        builtins.print = orig
-    assert "done  train-sadp-s0-close_drawer  — train sadp seed 0 on close_drawer [existing bundle" in "\n".join(capsys_out)
+    # The dry run finds it done and names the bundle.
+    capsys.readouterr()
+    assert cli.main(["--config", str(a.config), "--work", str(a.work), "--results", str(a.results), "--dry-run",
+                     "--only", "sadp", "--seeds", "0", "--tasks", "close_drawer"]) == 0
+    out = capsys.readouterr().out
+    assert "done  train-sadp-s0-close_drawer  — train sadp seed 0 on close_drawer [existing bundle" in out
+    assert "todo  eval-sadp-s0-close_drawer-e1-n2" in out and "open_drawer" not in out
 
 
 def test_missing_existing_bundle_says_ship_it(tmp_path):
