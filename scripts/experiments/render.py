@@ -385,8 +385,17 @@ def gate_cells(runs: list[tuple[str, dict]]) -> list[str]:
     return cells
 
 
+def train_wall(r: dict) -> float | None:
+    """A train result's training wall time: every `sadp-train fit` invocation of the runner, else (an
+    existing bundle) what it recorded: the entry's wall_s or the trainer's train_seconds."""
+    if r.get("train_wall_s") is not None:
+        return float(r["train_wall_s"])
+    t = gate_final(r).get("train_seconds")
+    return float(t) if isinstance(t, (int, float)) else None
+
+
 def wall_cell(runs: list[tuple[str, dict]]) -> str:
-    walls = [r["train_wall_s"] for _, r in runs if r.get("train_wall_s") is not None]
+    walls = [w for _, r in runs if (w := train_wall(r)) is not None]
     if not walls:
         return "unknown" if runs else "missing"
     return fmt_s(statistics.fmean(walls)) + (f" (mean of {len(walls)})" if len(walls) > 1 else "")
@@ -406,7 +415,7 @@ def per_task_tables(w, rep: Report, cfg: dict, tasks: list[str], mseeds: list, s
       "held out of its training (`gate.json` of its run: error of the composed first action against the "
       "demonstrated command, share of steps over 30 mm, gripper agreement, continuation balanced accuracy "
       "and F1 of the switch class at the gate's tau); training wall time of that model (all its "
-      "`sadp-train fit` invocations).")
+      "`sadp-train fit` invocations; for a shipped bundle, the trainer's own training time).")
     w("")
     cols = ["SADP", "SADP (oracle)", "task_only", f"F1 @ {tau:g}", f"Missed @ {tau:g}"]
     cols += ["Gate: " + GATE_COLS[0][1]] + [n for _, n, _ in GATE_COLS[1:]] + ["Training wall", "Models"]

@@ -229,9 +229,11 @@ class Runner:
             gate = read_gate(bundle / "gate.json") or (read_gate(run / "gate.json") if run and run.is_dir() else None)
             if gate is None and prov.get("gate"):
                 gate = {"final": prov["gate"], "source": "policy.json provenance"}
+            # Its training time: the entry's wall_s, else the trainer's own (the last gate row's
+            # train_seconds: optimiser steps only, summed over resumes).
             wall = existing.get("wall_s")
             if wall is None:
-                wall = next((prov[k] for k in ("train_wall_s", "wall_s", "train_seconds") if prov.get(k) is not None), None)
+                wall = ((gate or {}).get("final") or {}).get("train_seconds")
             self.write_result(unit, {"bundle": portable(bundle), "variant": pj.get("variant"), "existing": True,
                                      "run": existing.get("run"), "provenance": prov, "note": note, "gate": gate,
                                      "train_wall_s": wall}, cmds, started)

@@ -300,7 +300,8 @@ def test_per_task_fit_args_pass_only_epochs_and_the_config(tmp_path):
 def fake_bundle(folder: Path, task: str, gate: dict | None = None) -> Path:
     folder.mkdir(parents=True)
     (folder / "policy.json").write_text(json.dumps({"variant": "sadp", "provenance": {
-        "epochs": 100, "steps": 1234, "dataset_manifest_sha256": "abc", "gate": {"pos_err_mm_median": 9.0}}}))
+        "epochs": 100, "steps": 1234, "dataset_manifest_sha256": "abc",
+        "gate": {"pos_err_mm_median": 9.0, "train_seconds": 2400.0}}}))
     if gate is not None:
         (folder / "gate.json").write_text(json.dumps(gate))
     return folder
@@ -336,7 +337,8 @@ def test_existing_per_task_bundles_stand_in_for_training(tmp_path, capsys):
     r = runner.Runner(plan.load_config(a.config), a)
     r.do_train(units["train-sadp-s0-close_drawer"], lambda u: None)
     res = r.result("train-sadp-s0-close_drawer")
-    assert res["gate"]["final"] == {"pos_err_mm_median": 9.0} and res["train_wall_s"] is None
+    assert res["gate"]["final"] == {"pos_err_mm_median": 9.0, "train_seconds": 2400.0}
+    assert res["train_wall_s"] == 2400.0, "the trainer's training time when the entry gives none"
     # The dry run finds it done and names the bundle.
     capsys.readouterr()
     assert cli.main(["--config", str(a.config), "--work", str(a.work), "--results", str(a.results), "--dry-run",
