@@ -81,7 +81,9 @@ def test_tiny_protocol_runs_resumes_and_renders(tmp_path):
     assert data["tasks"] == ["open_drawer"] and data["attempts_per_task"] == 2
     assert train["provenance"]["dataset_manifest_sha256"] == data["manifest_sha256"]
     assert train["train_wall_s"] > 0 and train["train_invocations"] == 1
-    assert train["gate"]["final"]["pos_err_mm_median"] >= 0, "the run's gate.json is in the result"
+    gate = Path(train["run"]) / "gate.json"
+    if gate.is_file():  # trainers from bundle format 2 on write the open-loop gate
+        assert train["gate"] == json.loads(gate.read_text()), "the run's gate.json is in the result"
     fit = train["commands"][0]
     assert " fit " in fit and "--epochs 1 --tiny --threads 1" in fit and "--variant sadp --seed 0" in fit
     lam = json.loads((res / "train-sadp-s0-open_drawer-lam0.5.json").read_text())
