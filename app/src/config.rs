@@ -1,8 +1,9 @@
 //! Global options shared by the workstation and every subcommand.
 
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 
 use crate::planners::PlannerKind;
+use crate::policy_choice::{POLICIES_DIR, PolicySource};
 use crate::rerun_log::RerunSink;
 use crate::robots::RobotKind;
 
@@ -25,10 +26,15 @@ pub(crate) struct GlobalArgs {
     /// Robot backend.
     #[arg(long, value_enum, default_value_t = RobotKind::Sim, env = "SADP_ROBOT")]
     pub(crate) robot: RobotKind,
-    /// Policy bundle folder (policy.json + encoder.onnx + denoiser.onnx) [default: the bundle
-    /// deployed in the data folder's store, else the shipped policies/default].
+    /// Policy bundle folder (policy.json + encoder.onnx + denoiser.onnx) for every task
+    /// [default: per planned task, the bundle deployed in the store when trained for it, else
+    /// policies/<task>, else the multi-task policies/default].
     #[arg(long, env = "SADP_POLICY")]
     pub(crate) policy: Option<PathBuf>,
+    /// Load no policy (wins over --policy): rollout steps are scripted holds (the robot keeps
+    /// its pose).
+    #[arg(long)]
+    pub(crate) no_policy: bool,
     /// Planner of the workstation's instructions.
     #[arg(long, value_enum, default_value_t = PlannerKind::Builtin, env = "SADP_PLANNER")]
     pub(crate) planner: PlannerKind,
@@ -62,33 +68,20 @@ impl GlobalArgs {
         home.join(".local/share/sadp")
     }
 
-    /// The policy bundle to load: `--policy` (or `$SADP_POLICY`), else the bundle deployed in
-    /// the store of the data folder (`sadp-tui` runs what the operator last deployed), else
-    /// the shipped [`DEFAULT_POLICY`]. A store that does not exist yet is not created here.
-    pub(crate) fn policy_dir(&self) -> PathBuf {
-        if let Some(dir) = &self.policy {
-            return dir.clone();
-        }
-        deployed_bundle(&self.data_dir()).unwrap_or_else(|| PathBuf::from(DEFAULT_POLICY))
+    /// Where the bundle of a task comes from (`--policy`, the store, `policies/`); None with
+    /// `--no-policy`. The choice itself waits for the task: [`crate::policy_choice::choose`].
+    pub(crate) fn policy_source(&self) -> Option<PolicySource> {
+        (!self.no_policy).then(|| PolicySource {
+            explicit: self.policy.clone(),
+            data_dir: self.data_dir(),
+            root: PathBuf::from(POLICIES_DIR),
+        })
     }
 }
 
 /// `--rerun`'s value parser.
 fn parse_rerun(text: &str) -> Result<RerunSink, String> {
     RerunSink::parse(text).map_err(|e| format!("{e:#}"))
-}
-
-/// The shipped default policy bundle (relative to the workspace root).
-pub(crate) const DEFAULT_POLICY: &str = "policies/default";
-
-/// The folder of the bundle deployed in the store in `data_dir`, if there is a store and one is
-/// deployed. A store that cannot be read is left to the store worker to report.
-fn deployed_bundle(data_dir: &Path) -> Option<PathBuf> {
-    if !data_dir.join(sadp_sessions::STORE_FILE).is_file() {
-        return None;
-    }
-    let store = sadp_sessions::Store::open(data_dir).ok()?;
-    store.deployed_bundle().ok().flatten().map(|b| b.path)
 }
 
 #[cfg(test)]
@@ -108,33 +101,21 @@ mod tests {
     }
 
     #[test]
-    fn policy_is_the_flag_else_the_deployed_bundle_else_the_default() {
-        let dir = tempfile::tempdir().unwrap();
-        let data = dir.path().join("data");
-        let g = global(&["--store".as_ref(), data.as_os_str()]);
-        // No store yet: the shipped default, and no store is created as a side effect.
-        assert_eq!(g.policy_dir(), PathBuf::from(DEFAULT_POLICY));
-        assert!(!data.join(sadp_sessions::STORE_FILE).exists());
-        let store = sadp_sessions::Store::open(&data).unwrap();
+    fn policy_source_is_the_flag_the_store_and_the_shipped_folder() {
+        let g = global(&["--store".as_ref(), "d".as_ref()]);
         assert_eq!(
-            g.policy_dir(),
-            PathBuf::from(DEFAULT_POLICY),
-            "none deployed"
+            g.policy_source(),
+            Some(PolicySource {
+                explicit: None,
+                data_dir: "d".into(),
+                root: POLICIES_DIR.into()
+            })
         );
-        let bundle = dir.path().join("b1");
-        std::fs::create_dir_all(&bundle).unwrap();
-        std::fs::write(bundle.join("policy.json"), b"{}").unwrap();
-        store
-            .register_bundle("b1", &bundle, &serde_json::json!({}))
-            .unwrap();
-        store.deploy_bundle("b1").unwrap();
-        assert_eq!(g.policy_dir(), bundle.canonicalize().unwrap());
-        let explicit = global(&[
-            "--store".as_ref(),
-            data.as_os_str(),
-            "--policy".as_ref(),
-            "elsewhere".as_ref(),
-        ]);
-        assert_eq!(explicit.policy_dir(), PathBuf::from("elsewhere"));
+        let g = global(&["--policy".as_ref(), "elsewhere".as_ref()]);
+        assert_eq!(
+            g.policy_source().and_then(|s| s.explicit),
+            Some(PathBuf::from("elsewhere"))
+        );
+        assert_eq!(global(&["--no-policy".as_ref()]).policy_source(), None);
     }
 }

@@ -12,6 +12,7 @@ mod kinematic_robot;
 mod labels;
 mod plan_edit;
 mod planners;
+mod policy_choice;
 mod policy_runner;
 mod recorder;
 mod report;

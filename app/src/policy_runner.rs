@@ -1,7 +1,7 @@
 //! The loaded policy as the rollout loop uses it: a `sadp_policy::Policy` (the ONNX bundle with
 //! its text encoder) plus the texts of the current plan.
 
-use std::path::Path;
+use std::path::{Path, PathBuf};
 use std::sync::Arc;
 
 use anyhow::{Context, Result, bail};
@@ -11,6 +11,16 @@ use sadp_policy::{LoadOptions, OnnxPolicy, OnnxTextEncoder, Policy, RobotSpec, S
 
 /// Where the text encoder lives (made by `make setup`).
 pub(crate) const TEXT_ENCODER_DIR: &str = "models/text-encoder";
+
+/// One policy step as the rollout loop uses it.
+#[derive(Debug, Clone, PartialEq)]
+pub(crate) struct PolicyStep {
+    /// The first action of the composed chunk (the commanded step, clamped).
+    pub(crate) action: RobotAction,
+    pub(crate) p_t: Option<f32>,
+    /// What the step limit shortened (e.g. "policy step clamped to 36 mm (asked 52 mm)").
+    pub(crate) clamped: Vec<String>,
+}
 
 /// A policy bundle ready to run.
 pub(crate) struct PolicyRunner {
@@ -41,12 +51,8 @@ impl PolicyRunner {
     }
 
     /// One policy step on the history (oldest first) for the active subgoal: the first action of
-    /// the chunk and p_t.
-    pub(crate) fn infer(
-        &mut self,
-        history: &[Observation],
-        subgoal: usize,
-    ) -> Result<(RobotAction, Option<f32>)> {
+    /// the composed chunk, p_t and what the step limit clamped.
+    pub(crate) fn infer(&mut self, history: &[Observation], subgoal: usize) -> Result<PolicyStep> {
         let text = self
             .subgoals
             .get(subgoal)
@@ -57,7 +63,27 @@ impl PolicyRunner {
             .first()
             .copied()
             .context("the policy returned an empty action chunk")?;
-        Ok((first, out.p_t))
+        let s = out.first_step;
+        let mut clamped = Vec::new();
+        if s.position_clamped {
+            clamped.push(format!(
+                "policy step clamped to {:.0} mm (asked {:.0} mm)",
+                s.commanded_m * 1e3,
+                s.requested_m * 1e3
+            ));
+        }
+        if s.rotation_clamped {
+            clamped.push(format!(
+                "policy rotation clamped to {:.1}° (asked {:.1}°)",
+                s.commanded_rad.to_degrees(),
+                s.requested_rad.to_degrees()
+            ));
+        }
+        Ok(PolicyStep {
+            action: first,
+            p_t: out.p_t,
+            clamped,
+        })
     }
 
     /// How the switcher decides for this bundle (predicted for variants with a head).
@@ -75,10 +101,21 @@ impl PolicyRunner {
         self.policy.info().policy_ref()
     }
 
+    /// The folder the bundle was loaded from.
+    pub(crate) fn bundle_dir(&self) -> PathBuf {
+        self.policy.info().bundle_dir.clone()
+    }
+
     /// One line for the rollout pane.
     pub(crate) fn describe(&self) -> String {
         let i = self.policy.info();
-        format!("{} ({}, tau {:.2})", i.bundle_id, i.variant.name(), i.tau)
+        format!(
+            "{} ({}, {} actions, tau {:.2})",
+            i.bundle_id,
+            i.variant.name(),
+            i.action_space.kind.name(),
+            i.tau
+        )
     }
 }
 
@@ -86,7 +123,7 @@ impl PolicyRunner {
 pub(crate) fn load(dir: &Path, robot_kind: &str) -> Result<PolicyRunner> {
     if !dir.join("policy.json").exists() {
         bail!(
-            "no policy bundle at {} (policy.json missing): train one, or drive by teleop / scripted steps",
+            "no policy bundle at {} (policy.json missing): pass another --policy, or --no-policy for scripted steps",
             dir.display()
         );
     }

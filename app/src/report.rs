@@ -61,9 +61,15 @@ pub(crate) enum Event {
 /// What the robot worker says about the policy.
 #[derive(Debug, Clone, PartialEq)]
 pub(crate) enum PolicyReport {
-    /// Description and the bundle's tau.
-    Loaded(String, f32),
-    Missing(String),
+    /// Loaded: which bundle (where it came from and what it is), its tau, and a line the
+    /// operator should see about the choice (the multi-task fallback, …).
+    Loaded {
+        line: String,
+        tau: f32,
+        note: Option<String>,
+    },
+    /// The bundle could not be chosen or loaded: one line naming the file and the field.
+    Failed(String),
 }
 
 /// The store's episodes, retraining queue and bundles, as the store worker read them (the app

@@ -83,6 +83,8 @@ pub(crate) enum Drive {
 pub(crate) struct Rollout {
     robot: Box<dyn Robot>,
     policy: Option<PolicyRunner>,
+    /// Why the last bundle could not be loaded: policy steps are refused, not run as holds.
+    policy_error: Option<String>,
     ticker: Ticker,
     rerun: RerunLog,
     /// The camera pipeline the robot's target points come from, if any (logged to Rerun).
@@ -102,6 +104,7 @@ impl Rollout {
         Self {
             robot,
             policy: None,
+            policy_error: None,
             ticker,
             rerun,
             perception: None,
@@ -125,9 +128,36 @@ impl Rollout {
     /// threshold. Returns a line describing it.
     pub(crate) fn set_policy(&mut self, policy: Option<PolicyRunner>) -> Option<String> {
         self.policy = policy;
+        self.policy_error = None;
         let p = self.policy.as_ref()?;
         self.tau = p.tau();
         Some(p.describe())
+    }
+
+    /// A bundle failed to load (`why`): no policy, and policy steps are refused with `why`.
+    pub(crate) fn set_policy_failed(&mut self, why: String) {
+        self.policy = None;
+        self.policy_error = Some(why);
+    }
+
+    /// Why the last bundle failed to load, if it did.
+    pub(crate) fn policy_error(&self) -> Option<&str> {
+        self.policy_error.as_deref()
+    }
+
+    /// Removes the policy (to install another and put this one back later).
+    pub(crate) fn take_policy(&mut self) -> Option<PolicyRunner> {
+        self.policy.take()
+    }
+
+    /// The loaded policy in one line (bundle id, variant, action kind, tau).
+    pub(crate) fn describe_policy(&self) -> Option<String> {
+        self.policy.as_ref().map(PolicyRunner::describe)
+    }
+
+    /// The folder of the loaded bundle.
+    pub(crate) fn policy_dir(&self) -> Option<std::path::PathBuf> {
+        self.policy.as_ref().map(PolicyRunner::bundle_dir)
     }
 
     /// The policy's bundle id and hash (episode metadata).
@@ -200,17 +230,17 @@ impl Rollout {
         }
         self.history.push_back(obs);
         let subgoal = self.switcher.active().min(plan.subgoals.len() - 1);
-        let (action, p_t, source) = match drive {
+        let (action, p_t, source, mut clamped) = match drive {
             Drive::Policy => {
                 let Some(policy) = self.policy.as_mut() else {
                     bail!("no policy loaded: use teleop (3) or scripted steps");
                 };
                 // Oldest first; the policy edge-pads a short history itself.
                 let history = self.history.make_contiguous();
-                let (a, p) = policy.infer(history, subgoal).context("policy step")?;
-                (a, p, FrameSource::Policy)
+                let s = policy.infer(history, subgoal).context("policy step")?;
+                (s.action, s.p_t, FrameSource::Policy, s.clamped)
             }
-            Drive::Manual { action, source } => (action, None, source),
+            Drive::Manual { action, source } => (action, None, source, Vec::new()),
         };
         let current = self
             .history
@@ -256,7 +286,10 @@ impl Rollout {
             p_t,
             action: frame.action,
             latency_ms: started.elapsed().as_secs_f64() * 1e3,
-            clamped: report.clamped,
+            clamped: {
+                clamped.extend(report.clamped);
+                clamped
+            },
         })
     }
 

@@ -12,6 +12,7 @@ use sadp_panes::status::Level;
 use sadp_planner::Planner;
 
 use crate::keymap::Keymap;
+use crate::policy_choice::PolicySource;
 use crate::report::Report;
 use crate::workers::io::IoCmd;
 use crate::workers::robot::RobotCmd;
@@ -37,7 +38,8 @@ pub(crate) struct Workers {
 #[derive(Debug, Clone)]
 pub(crate) struct Settings {
     pub(crate) data_dir: PathBuf,
-    pub(crate) policy_dir: PathBuf,
+    /// Where the bundle of a task comes from; None with `--no-policy` (scripted holds).
+    pub(crate) policy: Option<PolicySource>,
     pub(crate) seed: u64,
     /// Pace runs in real time (TUI) or as fast as possible (headless).
     pub(crate) paced: bool,
@@ -66,6 +68,10 @@ pub(crate) struct AppState {
     pub(crate) draft: Option<Plan>,
     pub(crate) accepted: Option<Plan>,
     pub(crate) task: Option<TaskId>,
+    /// The task whose bundle was last asked for (chosen once per task).
+    pub(crate) policy_task: Option<TaskId>,
+    /// Why the bundle could not be loaded: policy steps are refused with it.
+    pub(crate) policy_error: Option<String>,
     pub(crate) seed: u64,
     pub(crate) recording: Option<Recording>,
     pub(crate) editor: Option<(String, Editor)>,
@@ -103,6 +109,8 @@ impl AppState {
             draft: None,
             accepted: None,
             task: None,
+            policy_task: None,
+            policy_error: None,
             seed,
             recording: None,
             editor: None,

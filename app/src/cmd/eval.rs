@@ -7,8 +7,8 @@
 //! (tau 0: no score is below it) and forces the switch when the simulator's completion predicate
 //! of the active subgoal holds, i.e. the "Oracle Transition" ablation.
 
+use std::collections::HashMap;
 use std::path::PathBuf;
-
 use std::sync::{Arc, Mutex};
 
 use anyhow::{Context, Result, bail};
@@ -21,6 +21,8 @@ use sadp_sim::SimRobot;
 use sadp_ursim::RemoteScenePoints;
 
 use crate::config::GlobalArgs;
+use crate::policy_choice::{bundles_line, choose};
+use crate::policy_runner::PolicyRunner;
 use crate::rerun_log::RerunLog;
 use crate::robots::RobotKind;
 use crate::rollout::{Drive, Rollout, Ticker};
@@ -46,7 +48,8 @@ pub(crate) struct EvalArgs {
     /// Evaluation seeds, comma separated.
     #[arg(long, value_delimiter = ',', default_value = "0,1,2")]
     pub(crate) seeds: Vec<u64>,
-    /// Policy bundle folder [default: the global --policy].
+    /// Policy bundle folder for every task [default: the global --policy, else per task the
+    /// bundle deployed for it, policies/<task>, policies/default].
     #[arg(long, value_name = "DIR")]
     pub(crate) policy: Option<PathBuf>,
     /// Subgoal switching.
@@ -159,32 +162,62 @@ impl Judge for SharedSim {
     }
 }
 
+/// The bundle that ran a task.
+#[derive(Debug, Clone)]
+struct TaskBundle {
+    dir: PathBuf,
+    /// Where it came from (`crate::policy_choice::Choice::label`).
+    label: String,
+    describe: String,
+    policy: sadp_core::PolicyRef,
+}
+
 pub(crate) fn run(global: &GlobalArgs, args: EvalArgs) -> Result<()> {
-    let policy_dir = args.policy.clone().unwrap_or_else(|| global.policy_dir());
     let robot_kind = args.robot.unwrap_or(global.robot);
     if args.episodes == 0 || args.seeds.is_empty() {
         bail!("--episodes and --seeds must not be empty");
+    }
+    let Some(mut source) = global.policy_source() else {
+        bail!("eval runs a policy bundle, and --no-policy loads none");
+    };
+    if let Some(dir) = &args.policy {
+        source.explicit = Some(dir.clone());
     }
     let tasks: Vec<TaskId> = args
         .task
         .iter()
         .map(|t| {
             t.parse::<TaskId>()
-                .map_err(|e| anyhow::anyhow!("--task {t}: {e}"))
+                .map_err(|e| anyhow::anyhow!("--task {t}: {e}; bundles: {}", bundles_line(&source)))
         })
         .collect::<Result<_>>()?;
     let (robot, mut judge) = open_judged(robot_kind)?;
     let kind = robot.kind().to_owned();
-    let runner = crate::policy_runner::load(&policy_dir, &kind)?;
-    let describe = runner.describe();
-    let policy_ref = runner.policy_ref();
+    // Every task's bundle is chosen and loaded (once per folder) before the first episode.
+    let mut pool: HashMap<PathBuf, PolicyRunner> = HashMap::new();
+    let mut bundles: Vec<TaskBundle> = Vec::with_capacity(tasks.len());
+    for &task in &tasks {
+        let choice = choose(&source, task)?;
+        if let Some(note) = choice.note(task) {
+            eprintln!("{note}");
+        }
+        if !pool.contains_key(&choice.dir) {
+            let runner = crate::policy_runner::load(&choice.dir, &kind)?;
+            pool.insert(choice.dir.clone(), runner);
+        }
+        let runner = &pool[&choice.dir];
+        bundles.push(TaskBundle {
+            dir: choice.dir.clone(),
+            label: choice.label(),
+            describe: runner.describe(),
+            policy: runner.policy_ref(),
+        });
+    }
     let ticker = Ticker::Stepped {
         clock: Arc::new(SteppedClock::new(0.0)),
         dt: 0.1,
     };
     let mut rollout = Rollout::new(robot, ticker, RerunLog::off());
-    rollout.set_policy(Some(runner));
-    let bundle_tau = rollout.tau();
 
     let total = tasks.len() as u64 * args.seeds.len() as u64 * u64::from(args.episodes);
     let bar = ProgressBar::new(total).with_style(
@@ -193,7 +226,14 @@ pub(crate) fn run(global: &GlobalArgs, args: EvalArgs) -> Result<()> {
     );
     let mut results = Vec::with_capacity(tasks.len());
     let mut refused = 0u32;
-    for &task in &tasks {
+    for (&task, bundle) in tasks.iter().zip(&bundles) {
+        if rollout.policy_dir().as_ref() != Some(&bundle.dir) {
+            if let Some(old) = rollout.take_policy() {
+                pool.insert(old.bundle_dir(), old);
+            }
+            rollout.set_policy(pool.remove(&bundle.dir));
+        }
+        let bundle_tau = rollout.tau();
         let plan = sadp_planner::plan_for_task(task, task.instruction())
             .with_context(|| format!("the built-in plan of {}", task.name()))?;
         let mut seeds = Vec::with_capacity(args.seeds.len());
@@ -261,7 +301,7 @@ pub(crate) fn run(global: &GlobalArgs, args: EvalArgs) -> Result<()> {
     bar.finish_with_message("done");
     print!("{}", table1(&args.model, &results));
     let prov = Provenance {
-        bundle: format!("{} ({describe})", policy_dir.display()),
+        bundle: bundles_text(&tasks, &bundles),
         dataset: format!("simulator scenes, {} episodes per seed", args.episodes),
         seeds: args.seeds.clone(),
         notes: vec![
@@ -281,37 +321,46 @@ pub(crate) fn run(global: &GlobalArgs, args: EvalArgs) -> Result<()> {
         .with_context(|| format!("writing {}", path.display()))?;
     println!("report: {}", path.display());
     if let Some(json) = &args.json {
-        let value = results_json(
-            &args,
-            robot_kind.name(),
-            &policy_dir,
-            &policy_ref,
-            &describe,
-            refused,
-            &results,
-        );
+        let value = results_json(&args, robot_kind.name(), &bundles, refused, &results);
         write_json(json, &value)?;
         println!("json: {}", json.display());
     }
     Ok(())
 }
 
-/// The evaluation as JSON (`--json`).
+/// The bundles in the report: one, or per task when they differ.
+fn bundles_text(tasks: &[TaskId], bundles: &[TaskBundle]) -> String {
+    let one = |b: &TaskBundle| format!("{} ({})", b.label, b.describe);
+    match bundles.first() {
+        Some(first) if bundles.iter().all(|b| b.dir == first.dir) => one(first),
+        _ => tasks
+            .iter()
+            .zip(bundles)
+            .map(|(t, b)| format!("{t}: {}", one(b)))
+            .collect::<Vec<_>>()
+            .join("; "),
+    }
+}
+
+/// The evaluation as JSON (`--json`): the first task's bundle at the top, each task's with it.
 fn results_json(
     args: &EvalArgs,
     robot: &str,
-    policy_dir: &std::path::Path,
-    policy: &sadp_core::PolicyRef,
-    describe: &str,
+    bundles: &[TaskBundle],
     refused: u32,
     results: &[TaskSuccess],
 ) -> serde_json::Value {
     let tasks: Vec<serde_json::Value> = results
         .iter()
-        .map(|t| {
+        .zip(bundles)
+        .map(|(t, b)| {
             let (mean, std) = t.mean_std();
             serde_json::json!({
                 "task": t.task,
+                "policy": b.dir.display().to_string(),
+                "bundle_id": b.policy.id,
+                "bundle_hash": b.policy.hash,
+                "bundle": b.describe,
                 "seeds": t.seeds.iter().map(|s| serde_json::json!({
                     "seed": s.seed,
                     "successes": s.successes,
@@ -323,12 +372,13 @@ fn results_json(
             })
         })
         .collect();
+    let first = bundles.first();
     serde_json::json!({
         "model": args.model,
-        "policy": policy_dir.display().to_string(),
-        "bundle_id": policy.id,
-        "bundle_hash": policy.hash,
-        "bundle": describe,
+        "policy": first.map(|b| b.dir.display().to_string()),
+        "bundle_id": first.map(|b| b.policy.id.clone()),
+        "bundle_hash": first.map(|b| b.policy.hash.clone()),
+        "bundle": first.map(|b| b.describe.clone()),
         "switch": format!("{:?}", args.switch).to_lowercase(),
         "episodes": args.episodes,
         "seeds": args.seeds,
@@ -409,20 +459,35 @@ mod tests {
                 },
             ],
         }];
-        let policy = sadp_core::PolicyRef {
-            id: "b".into(),
-            hash: "abc".into(),
+        let bundle = TaskBundle {
+            dir: "policies/open_drawer".into(),
+            label: "policies/open_drawer".into(),
+            describe: "b (sadp, relative actions, tau 0.20)".into(),
+            policy: sadp_core::PolicyRef {
+                id: "b".into(),
+                hash: "abc".into(),
+            },
         };
-        let v = results_json(
-            &e,
-            "sim",
-            std::path::Path::new("x/b"),
-            &policy,
-            "b (sadp, tau 0.20)",
-            2,
-            &results,
-        );
+        let v = results_json(&e, "sim", std::slice::from_ref(&bundle), 2, &results);
         assert_eq!(v["bundle_hash"], "abc");
+        assert_eq!(v["tasks"][0]["policy"], "policies/open_drawer");
+        assert_eq!(v["tasks"][0]["bundle_hash"], "abc");
+        let mut other = bundle.clone();
+        other.dir = "policies/default".into();
+        other.label = "policies/default (multi-task fallback)".into();
+        let text = bundles_text(
+            &[TaskId::OpenDrawer, TaskId::CloseDrawer],
+            &[bundle.clone(), other],
+        );
+        assert!(
+            text.starts_with("open_drawer: policies/open_drawer (b (sadp")
+                && text.contains("; close_drawer: policies/default (multi-task fallback)"),
+            "{text}"
+        );
+        assert_eq!(
+            bundles_text(&[TaskId::OpenDrawer], std::slice::from_ref(&bundle)),
+            "policies/open_drawer (b (sadp, relative actions, tau 0.20))"
+        );
         assert_eq!(v["switch"], "predicted");
         assert_eq!(v["refused"], 2);
         let t = &v["tasks"][0];

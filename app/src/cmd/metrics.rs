@@ -11,14 +11,13 @@ use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
 use anyhow::{Context, Result, bail};
-use indicatif::{ProgressBar, ProgressStyle};
 
 use sadp_annotate::{
     Band, ContinuationMetrics, EpisodeScores, Provenance, SweepSeries, TimelinePlot,
     check_teacher_forced, evaluate, metrics_report, paper_taus, plot_score_timeline,
     plot_tau_sweep, table3, tau_sweep,
 };
-use sadp_core::{EpisodeMeta, Frame, LabelSet, Observation, Pose, Proprio};
+use sadp_core::{EpisodeMeta, LabelSet};
 use sadp_sessions::{EpisodeReader, STORE_FILE, StepRecord, Store};
 
 use crate::config::GlobalArgs;
@@ -38,8 +37,10 @@ pub(crate) struct MetricsArgs {
     /// Folder for the report and the PNGs.
     #[arg(long, value_name = "DIR", default_value = "reports/metrics")]
     pub(crate) out: PathBuf,
-    /// Re-score every episode along its labels with this policy bundle (teacher forcing).
-    #[arg(long, value_name = "BUNDLE")]
+    /// Re-score every episode along its labels (teacher forcing) with this policy bundle;
+    /// `--predict` alone: with each episode's task's bundle (the global --policy, else the
+    /// bundle deployed for the task, else policies/<task>, else policies/default).
+    #[arg(long, value_name = "BUNDLE", num_args = 0..=1, default_missing_value = "")]
     pub(crate) predict: Option<PathBuf>,
     /// Score timelines to draw (the first N episodes).
     #[arg(long, default_value_t = 4)]
@@ -51,12 +52,12 @@ pub(crate) struct MetricsArgs {
 }
 
 /// One held-out episode as read.
-struct Loaded {
-    name: String,
-    meta: EpisodeMeta,
-    steps: Vec<StepRecord>,
-    labels: LabelSet,
-    label_source: String,
+pub(crate) struct Loaded {
+    pub(crate) name: String,
+    pub(crate) meta: EpisodeMeta,
+    pub(crate) steps: Vec<StepRecord>,
+    pub(crate) labels: LabelSet,
+    pub(crate) label_source: String,
 }
 
 pub(crate) fn run(global: &GlobalArgs, args: MetricsArgs) -> Result<()> {
@@ -71,8 +72,10 @@ pub(crate) fn run(global: &GlobalArgs, args: MetricsArgs) -> Result<()> {
     let mut bundle_names: Vec<String> = Vec::new();
     let scored: Vec<(Loaded, Vec<Option<f32>>)> = match &args.predict {
         Some(dir) => {
-            bundle_names.push(dir.display().to_string());
-            predict_all(dir, episodes)?
+            let explicit = (!dir.as_os_str().is_empty()).then(|| dir.clone());
+            let (scored, names) = crate::cmd::predict::predict_all(global, explicit, episodes)?;
+            bundle_names = names;
+            scored
         }
         None => episodes
             .into_iter()
@@ -331,91 +334,11 @@ fn load(data_dir: &Path, args: &MetricsArgs) -> Result<(Vec<Loaded>, String)> {
     Ok((out, dataset))
 }
 
-/// The observation a recorded step was taken from.
-fn observation(step: &StepRecord) -> Result<Observation> {
-    let f: &Frame = &step.frame;
-    let p = &f.proprio;
-    if p.len() != 20 {
-        bail!("frame {}: {} proprio values, expected 20", f.step, p.len());
-    }
-    let v = |r: std::ops::Range<usize>| p[r].iter().map(|&x| f64::from(x)).collect::<Vec<_>>();
-    let arr6 = |r: std::ops::Range<usize>| -> [f64; 6] { v(r).try_into().unwrap_or([0.0; 6]) };
-    let tcp = Pose::new(
-        [f64::from(p[12]), f64::from(p[13]), f64::from(p[14])],
-        [
-            f64::from(p[15]),
-            f64::from(p[16]),
-            f64::from(p[17]),
-            f64::from(p[18]),
-        ],
-    )
-    .with_context(|| format!("frame {}: TCP pose in proprio", f.step))?;
-    Ok(Observation {
-        t: f.t,
-        proprio: Proprio {
-            joint_positions: arr6(0..6),
-            joint_velocities: arr6(6..12),
-            tcp,
-            gripper: f64::from(p[19]),
-        },
-        target_points: step.target_points.clone(),
-        rgb: None,
-        depth: None,
-    })
-}
-
-/// Runs the bundle along each demonstration with the labelled subgoal active (teacher forcing)
-/// and collects p_t per frame.
-fn predict_all(bundle: &Path, episodes: Vec<Loaded>) -> Result<Vec<(Loaded, Vec<Option<f32>>)>> {
-    let kind = episodes
-        .first()
-        .map(|e| e.meta.robot_kind.clone())
-        .unwrap_or_default();
-    let mut runner = crate::policy_runner::load(bundle, &kind)?;
-    let total: u64 = episodes.iter().map(|e| e.steps.len() as u64).sum();
-    let bar = ProgressBar::new(total).with_style(
-        ProgressStyle::with_template("predict {bar:40} {pos}/{len} frames ({eta})")
-            .unwrap_or_else(|_| ProgressStyle::default_bar()),
-    );
-    let mut out = Vec::with_capacity(episodes.len());
-    for ep in episodes {
-        runner.begin(&ep.meta.plan)?;
-        let scores = predict_episode(&mut runner, &ep, &bar)
-            .with_context(|| format!("predicting along {}", ep.name))?;
-        out.push((ep, scores));
-    }
-    bar.finish();
-    Ok(out)
-}
-
-fn predict_episode(
-    runner: &mut crate::policy_runner::PolicyRunner,
-    ep: &Loaded,
-    bar: &ProgressBar,
-) -> Result<Vec<Option<f32>>> {
-    let mut scores = Vec::with_capacity(ep.steps.len());
-    let mut history: Vec<Observation> = Vec::with_capacity(2);
-    for (f, step) in ep.steps.iter().enumerate() {
-        if history.len() == 2 {
-            history.remove(0);
-        }
-        history.push(observation(step)?);
-        let subgoal = ep.labels.segment_of(f as u32).unwrap_or(0);
-        let (_, p) = runner.infer(&history, subgoal)?;
-        let Some(p) = p else {
-            bail!("the bundle has no continuation head (variant without p_t)");
-        };
-        scores.push(Some(p));
-        bar.inc(1);
-    }
-    Ok(scores)
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
     use clap::Parser;
-    use sadp_core::{FrameSource, PolicyRef, RECORDER_VERSION, TaskId};
+    use sadp_core::{Frame, FrameSource, PolicyRef, Pose, RECORDER_VERSION, TaskId};
     use sadp_sessions::EpisodeWriter;
 
     #[derive(Parser)]

@@ -5,6 +5,7 @@ pub(crate) mod eval;
 pub(crate) mod export;
 pub(crate) mod generate;
 pub(crate) mod metrics;
+pub(crate) mod predict;
 pub(crate) mod review;
 pub(crate) mod train;
 pub(crate) mod workstation;

@@ -8,6 +8,8 @@ use anyhow::{Context, Result, bail};
 
 use sadp_core::{SteppedClock, SystemClock};
 
+use sadp_panes::rollout::PolicyLine;
+
 use crate::action::Action;
 use crate::config::GlobalArgs;
 use crate::keymap::Keymap;
@@ -108,7 +110,7 @@ fn build(global: &GlobalArgs, headless: bool) -> Result<Built> {
         .with_context(|| format!("--planner {}", global.planner.name()))?;
     let settings = Settings {
         data_dir,
-        policy_dir: global.policy_dir(),
+        policy: global.policy_source(),
         seed: global.seed,
         paced: !headless,
         max_steps: global.max_steps,
@@ -121,7 +123,20 @@ fn build(global: &GlobalArgs, headless: bool) -> Result<Built> {
     };
     let mut app = AppState::new(keymap, workers, settings);
     app.ui.rollout.robot = global.robot.name().to_owned();
-    app.robot(RobotCmd::LoadPolicy(app.settings.policy_dir.clone()));
+    // An explicit --policy loads now (a bundle that cannot load is an error before anything
+    // runs); otherwise the bundle is chosen per task once one is planned.
+    match app.settings.policy.as_ref().map(|s| s.explicit.clone()) {
+        Some(Some(dir)) => app.robot(RobotCmd::LoadPolicy(dir)),
+        Some(None) => {
+            app.ui.rollout.policy = PolicyLine::Missing(
+                "the bundle of the task loads once a task is planned (i, p)".into(),
+            );
+        }
+        None => {
+            app.ui.rollout.policy =
+                PolicyLine::Missing("--no-policy: steps are scripted holds".into());
+        }
+    }
     // Files left by a session that was killed get registered (as interrupted) before anything
     // new is recorded.
     app.io(crate::workers::io::IoCmd::RecoverUnlisted);

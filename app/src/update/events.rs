@@ -26,21 +26,34 @@ impl AppState {
                         ));
                         self.draft = Some(plan);
                         self.accepted = None;
+                        // The task is known: its bundle loads while the plan is reviewed.
+                        if let Some(task) = self.task {
+                            self.choose_policy(task);
+                        }
                         self.ui.plan.selected = 0;
                         self.sync_plan();
                     }
                     Err(e) => self.error(format!("planner: {e}")),
                 }
             }
-            Event::PolicyStatus(r) => {
-                self.ui.rollout.policy = match r {
-                    PolicyReport::Loaded(name, tau) => {
-                        self.ui.rollout.tau = tau;
-                        PolicyLine::Loaded(name)
+            Event::PolicyStatus(r) => match r {
+                PolicyReport::Loaded { line, tau, note } => {
+                    self.ui.rollout.tau = tau;
+                    self.policy_error = None;
+                    match note {
+                        Some(note) => self.warn(note),
+                        None => self.info(format!("policy {line}")),
                     }
-                    PolicyReport::Missing(why) => PolicyLine::Missing(why),
-                };
-            }
+                    self.ui.rollout.policy = PolicyLine::Loaded(line);
+                }
+                // A bundle that cannot load is an error on the status line (a headless run
+                // exits non-zero with it), and the rollout pane says why nothing runs.
+                PolicyReport::Failed(why) => {
+                    self.ui.rollout.policy = PolicyLine::Missing(why.clone());
+                    self.error(why.clone());
+                    self.policy_error = Some(why);
+                }
+            },
             Event::Stepped(r) => self.on_step(&r),
             Event::RunStopped(reason) => {
                 if self.ui.rollout.mode != RunMode::EStopped {

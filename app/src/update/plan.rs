@@ -155,6 +155,9 @@ impl AppState {
             return None;
         }
         self.accepted = Some(plan);
+        if let Some(task) = self.task {
+            self.choose_policy(task);
+        }
         self.sync_plan();
         self.ui.screen = Screen::Rollout;
         self.begin_episode(false)

@@ -5,6 +5,7 @@ use super::misrouted;
 use crate::action::Action;
 use crate::state::AppState;
 use crate::workers::io::IoCmd;
+use crate::workers::robot::RobotCmd;
 
 impl AppState {
     pub(super) fn update_queue(&mut self, action: Action) -> Option<Action> {
@@ -41,7 +42,11 @@ impl AppState {
                     Some(b) => {
                         let (id, path) = (b.id.clone(), b.path.clone());
                         self.io(IoCmd::Deploy(id));
-                        Some(Action::LoadPolicy(path))
+                        // Runs now; another task planned later gets its own choice.
+                        self.policy_task = self.task;
+                        self.ui.rollout.policy = sadp_panes::rollout::PolicyLine::Loading;
+                        self.robot(RobotCmd::LoadPolicy(path.into()));
+                        None
                     }
                     None => {
                         self.warn("no bundle to deploy");

@@ -54,12 +54,30 @@ impl AppState {
             Action::SaveEpisode => self.finish_episode(None),
             Action::SaveEpisodeFailed => self.finish_episode(Some(false)),
             Action::LoadPolicy(dir) => {
+                // Like --policy: this bundle now serves every task.
+                if let Some(source) = self.settings.policy.as_mut() {
+                    source.explicit = Some(dir.clone().into());
+                }
                 self.ui.rollout.policy = PolicyLine::Loading;
                 self.robot(RobotCmd::LoadPolicy(dir.into()));
                 None
             }
             other => misrouted(&other),
         }
+    }
+
+    /// Asks the robot worker to choose and load the bundle of `task` (once per task; with
+    /// `--policy` the bundle loaded at start-up serves every task, `--no-policy` loads none).
+    pub(crate) fn choose_policy(&mut self, task: sadp_core::TaskId) {
+        let Some(source) = self.settings.policy.clone() else {
+            return;
+        };
+        if source.explicit.is_some() || self.policy_task == Some(task) {
+            return;
+        }
+        self.policy_task = Some(task);
+        self.ui.rollout.policy = PolicyLine::Loading;
+        self.robot(RobotCmd::LoadPolicyFor { task, source });
     }
 
     /// Resets the robot for the accepted plan and starts recording an episode.
@@ -118,10 +136,11 @@ impl AppState {
             self.info("already running; pause with space");
             return None;
         }
-        if matches!(
-            self.ui.rollout.policy,
-            PolicyLine::Missing(_) | PolicyLine::Loading
-        ) {
+        if let Some(why) = &self.policy_error {
+            self.error(format!("no policy to run: {why}"));
+            return None;
+        }
+        if matches!(self.ui.rollout.policy, PolicyLine::Missing(_)) {
             self.warn(
                 "no policy loaded: scripted step (robot holds its pose); use teleop (3) to move it",
             );

@@ -25,7 +25,11 @@ fn app() -> (AppState, mpsc::Receiver<crate::workers::robot::RobotCmd>) {
     };
     let settings = Settings {
         data_dir: std::env::temp_dir(),
-        policy_dir: "policies/default".into(),
+        policy: Some(crate::policy_choice::PolicySource {
+            explicit: None,
+            data_dir: std::env::temp_dir(),
+            root: crate::policy_choice::POLICIES_DIR.into(),
+        }),
         seed: 0,
         paced: false,
         max_steps: 100,
@@ -110,6 +114,14 @@ fn plan_edits_change_the_draft_and_errors_show_in_the_status_line() {
 fn accept_starts_an_episode_and_steps_go_to_the_robot_worker() {
     let (mut app, rx) = app();
     planned(&mut app);
+    // The planned task's bundle is chosen (by the robot worker) while the plan is reviewed.
+    assert!(matches!(
+        rx.try_recv(),
+        Ok(crate::workers::robot::RobotCmd::LoadPolicyFor {
+            task: sadp_core::TaskId::PutRubbishInBin,
+            ..
+        })
+    ));
     run(&mut app, Action::PlanAccept);
     assert_eq!(app.ui.screen, Screen::Rollout);
     assert!(app.ui.plan.accepted);
@@ -157,13 +169,55 @@ fn worker_errors_show_and_the_app_keeps_running() {
             .1
             .contains("LLM endpoint unreachable")
     );
+}
+
+#[test]
+fn a_bundle_that_cannot_load_is_an_error_and_refuses_policy_steps() {
+    let (mut app, rx) = app();
+    planned(&mut app);
+    run(&mut app, Action::PlanAccept);
+    while rx.try_recv().is_ok() {}
+    let why = "b/policy.json: field `dims.action`: expected 7 for relative actions, found 8";
     event(
         &mut app,
-        Event::PolicyStatus(PolicyReport::Missing("bundle refused: dims".into())),
+        Event::PolicyStatus(PolicyReport::Failed(why.into())),
+    );
+    assert_eq!(
+        app.ui.status.message.clone(),
+        Some((Level::Error, why.to_owned()))
     );
     assert!(matches!(
-        app.ui.rollout.policy,
-        sadp_panes::rollout::PolicyLine::Missing(_)
+        &app.ui.rollout.policy,
+        sadp_panes::rollout::PolicyLine::Missing(w) if w == why
+    ));
+    run(&mut app, Action::Step(40));
+    assert!(
+        rx.try_recv().is_err(),
+        "no scripted hold steps in its place"
+    );
+    let (level, text) = app.ui.status.message.clone().unwrap();
+    assert_eq!(level, Level::Error);
+    assert!(text.starts_with("no policy to run: ") && text.contains("dims.action"));
+    // A bundle that loads (with a note about the choice) clears it.
+    event(
+        &mut app,
+        Event::PolicyStatus(PolicyReport::Loaded {
+            line:
+                "policies/default (multi-task fallback): default (sadp, absolute actions, tau 0.60)"
+                    .into(),
+            tau: 0.6,
+            note: Some("no bundle for put_rubbish_in_bin: running the multi-task fallback".into()),
+        }),
+    );
+    assert_eq!(app.ui.status.message.clone().unwrap().0, Level::Warn);
+    assert!(matches!(
+        &app.ui.rollout.policy,
+        sadp_panes::rollout::PolicyLine::Loaded(l) if l.contains("multi-task fallback")
+    ));
+    run(&mut app, Action::Step(2));
+    assert!(matches!(
+        rx.try_recv(),
+        Ok(crate::workers::robot::RobotCmd::Steps { n: 2, .. })
     ));
 }
 

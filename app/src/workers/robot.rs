@@ -2,14 +2,15 @@
 //! runs control steps on request, so inference and robot I/O never block the UI. Every command
 //! gets exactly one final report (`done = true`); a run also reports each step on the way.
 
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 use std::sync::mpsc::{Receiver, Sender, TryRecvError};
 use std::time::{Duration, Instant};
 
-use sadp_core::{EpisodeMeta, FrameSource, Plan};
+use sadp_core::{EpisodeMeta, FrameSource, Plan, TaskId};
 use sadp_robot::SceneSpec;
 
 use super::sink::SinkFactory;
+use crate::policy_choice::PolicySource;
 use crate::report::{Event, PolicyReport, Report};
 use crate::rollout::{Drive, Rollout};
 use crate::teleop::twist_action;
@@ -51,7 +52,14 @@ pub(crate) enum RobotCmd {
         success: Option<bool>,
         source: FrameSource,
     },
+    /// Loads the bundle in this folder (`--policy`, a script's `load_policy`, a deploy).
     LoadPolicy(PathBuf),
+    /// Chooses the bundle of `task` (`crate::policy_choice::choose`) and loads it unless it is
+    /// the one loaded.
+    LoadPolicyFor {
+        task: TaskId,
+        source: PolicySource,
+    },
 }
 
 /// Control period of the simulator and the UR5e loop (10 Hz).
@@ -144,6 +152,14 @@ fn run_steps(
         let started = Instant::now();
         let d = match drive {
             StepDrive::PolicyOrHold if rollout.has_policy() => Drive::Policy,
+            // A bundle that failed to load never turns into silent hold steps.
+            StepDrive::PolicyOrHold if let Some(why) = rollout.policy_error() => {
+                send(
+                    Event::WorkerError(format!("no policy to run: {why}")),
+                    false,
+                );
+                return format!("stopped after {i} steps: no policy");
+            }
             StepDrive::PolicyOrHold => match rollout.tcp() {
                 Some(tcp) => Drive::Manual {
                     action: twist_action(tcp, [0.0; 6], true, DT),
@@ -269,22 +285,45 @@ fn handle(rollout: &mut Rollout, cmd: RobotCmd, send: &dyn Fn(Event, bool)) {
             }
         }
         RobotCmd::LoadPolicy(dir) => {
-            match crate::policy_runner::load(&dir, &rollout.robot_kind()) {
-                Ok(p) => {
-                    let line = rollout.set_policy(Some(p)).unwrap_or_default();
-                    send(
-                        Event::PolicyStatus(PolicyReport::Loaded(line, rollout.tau())),
-                        true,
-                    );
-                }
-                Err(e) => {
-                    rollout.set_policy(None);
-                    send(
-                        Event::PolicyStatus(PolicyReport::Missing(format!("{e:#}"))),
-                        true,
-                    );
-                }
-            }
+            let label = dir.display().to_string();
+            let report = load_policy(rollout, &dir, &label, None);
+            send(Event::PolicyStatus(report), true);
         }
+        RobotCmd::LoadPolicyFor { task, source } => {
+            let report = match crate::policy_choice::choose(&source, task) {
+                Ok(choice) => load_policy(rollout, &choice.dir, &choice.label(), choice.note(task)),
+                Err(e) => {
+                    let why = format!("{e:#}");
+                    rollout.set_policy_failed(why.clone());
+                    PolicyReport::Failed(why)
+                }
+            };
+            send(Event::PolicyStatus(report), true);
+        }
+    }
+}
+
+/// Loads the bundle in `dir` (kept when it is the one loaded); `label` says where it came from.
+fn load_policy(
+    rollout: &mut Rollout,
+    dir: &Path,
+    label: &str,
+    note: Option<String>,
+) -> PolicyReport {
+    let describe = match rollout.policy_dir().filter(|d| d == dir) {
+        Some(_) => rollout.describe_policy().unwrap_or_default(),
+        None => match crate::policy_runner::load(dir, &rollout.robot_kind()) {
+            Ok(p) => rollout.set_policy(Some(p)).unwrap_or_default(),
+            Err(e) => {
+                let why = format!("{e:#}");
+                rollout.set_policy_failed(why.clone());
+                return PolicyReport::Failed(why);
+            }
+        },
+    };
+    PolicyReport::Loaded {
+        line: format!("{label}: {describe}"),
+        tau: rollout.tau(),
+        note,
     }
 }
