@@ -2,6 +2,11 @@
 //! set as a subprocess, streams its progress, registers the resulting bundle in the store and
 //! has the store move the export's queue entries exported → training → trained (or failed, with
 //! the reason): `Store::start_training`, `finish_training`, `fail_training`.
+//!
+//! A training set of one task warm-starts from that task's bundle (`--init DIR`: the bundle
+//! `crate::policy_choice` picks for the task, unless it is only the multi-task fallback or has
+//! no `weights.safetensors`); the registered bundle records the tasks it was trained on
+//! (provenance `tasks`), so the store can tell which task a deployed bundle serves.
 
 use std::io::{BufRead, BufReader, Write};
 use std::path::{Path, PathBuf};
@@ -10,7 +15,10 @@ use std::process::{Command, Stdio};
 use anyhow::{Context, Result, anyhow, bail};
 use sadp_sessions::{QueueEntryId, Store, StoreError};
 
+use sadp_core::TaskId;
+
 use crate::config::GlobalArgs;
+use crate::policy_choice::{Origin, choose};
 
 /// Options of `sadp-tui train`.
 #[derive(Debug, clap::Args)]
@@ -38,6 +46,9 @@ pub(crate) struct TrainArgs {
     /// bf16 autocast in the trainer.
     #[arg(long)]
     pub(crate) bf16: bool,
+    /// Train from random weights even when the task has a bundle to warm-start from.
+    #[arg(long)]
+    pub(crate) from_scratch: bool,
     /// The sadp-train executable [default: <workspace>/.venv/bin/sadp-train, else PATH].
     #[arg(long, env = "SADP_TRAIN")]
     pub(crate) sadp_train: Option<PathBuf>,
@@ -52,6 +63,17 @@ pub(crate) fn run(global: &GlobalArgs, args: TrainArgs) -> Result<()> {
         .canonicalize()
         .with_context(|| format!("training set {}", args.dataset.display()))?;
     let entries = queue_entries(&dataset)?;
+    let tasks = manifest_tasks(&dataset)?;
+    let init = match warm_start(global, &args, &tasks) {
+        Ok(dir) => {
+            eprintln!("warm start from {}", dir.display());
+            Some(dir)
+        }
+        Err(why) => {
+            eprintln!("training from scratch: {why}");
+            None
+        }
+    };
     let bundle_id = args
         .bundle_id
         .clone()
@@ -76,7 +98,7 @@ pub(crate) fn run(global: &GlobalArgs, args: TrainArgs) -> Result<()> {
             other => other.into(),
         })?;
 
-    if let Err(err) = run_trainer(&args, &dataset, &out) {
+    if let Err(err) = run_trainer(&args, &dataset, &out, init.as_deref()) {
         store.fail_training(&entries, &format!("training failed: {err:#}"))?;
         return Err(err);
     }
@@ -89,10 +111,12 @@ pub(crate) fn run(global: &GlobalArgs, args: TrainArgs) -> Result<()> {
     })?;
     let policy: serde_json::Value = serde_json::from_str(&policy_json)
         .with_context(|| format!("{}", bundle.join("policy.json").display()))?;
-    let provenance = policy
+    let mut provenance = policy
         .get("provenance")
         .cloned()
-        .unwrap_or(serde_json::Value::Null);
+        .filter(serde_json::Value::is_object)
+        .unwrap_or_else(|| serde_json::json!({}));
+    provenance["tasks"] = serde_json::json!(tasks);
     let record = match store.register_bundle(&bundle_id, &bundle, &provenance) {
         Ok(record) => record,
         Err(err) => {
@@ -108,6 +132,89 @@ pub(crate) fn run(global: &GlobalArgs, args: TrainArgs) -> Result<()> {
         entries.len()
     );
     Ok(())
+}
+
+/// The tasks (scenes) of the manifest's episodes, sorted, each once.
+fn manifest_tasks(dataset: &Path) -> Result<Vec<String>> {
+    let path = dataset.join("manifest.json");
+    let text = std::fs::read_to_string(&path)
+        .with_context(|| format!("cannot read {}", path.display()))?;
+    let manifest: serde_json::Value = serde_json::from_str(&text)
+        .with_context(|| format!("{}: not valid JSON", path.display()))?;
+    let mut tasks: Vec<String> = manifest
+        .get("episodes")
+        .and_then(|e| e.as_array())
+        .map(|eps| {
+            eps.iter()
+                .filter_map(|e| e.get("task")?.as_str().map(str::to_owned))
+                .collect()
+        })
+        .unwrap_or_default();
+    tasks.sort();
+    tasks.dedup();
+    Ok(tasks)
+}
+
+/// The bundle to warm-start from (`sadp-train fit --init DIR`), or why training starts from
+/// random weights: the bundle of the set's one task that `policy_choice` picks (the global
+/// `--policy`, the one deployed for the task, `policies/<task>`; not the multi-task fallback),
+/// of the same variant, with a `weights.safetensors`.
+fn warm_start(global: &GlobalArgs, args: &TrainArgs, tasks: &[String]) -> Result<PathBuf, String> {
+    if args.from_scratch {
+        return Err("--from-scratch".into());
+    }
+    if args.resume {
+        return Err("--resume continues the run's own checkpoint".into());
+    }
+    if args
+        .extra
+        .iter()
+        .any(|a| a == "--init" || a.starts_with("--init="))
+    {
+        return Err("--init is given to sadp-train after --".into());
+    }
+    let [task] = tasks else {
+        return Err(format!(
+            "the training set holds {} tasks ({}), not one",
+            tasks.len(),
+            tasks.join(", ")
+        ));
+    };
+    let task: TaskId = task.parse().map_err(|e| format!("{e}"))?;
+    let source = global
+        .policy_source()
+        .ok_or_else(|| "--no-policy".to_owned())?;
+    let choice = choose(&source, task).map_err(|e| format!("{e:#}"))?;
+    if choice.origin == Origin::Fallback {
+        return Err(format!(
+            "no bundle deployed or shipped for {task} (only the multi-task {})",
+            choice.dir.display()
+        ));
+    }
+    let dir = choice.dir.clone();
+    if !dir.join("weights.safetensors").is_file() {
+        return Err(format!(
+            "{} ({}) has no weights.safetensors",
+            dir.display(),
+            choice.label()
+        ));
+    }
+    let variant = std::fs::read_to_string(dir.join("policy.json"))
+        .ok()
+        .and_then(|t| serde_json::from_str::<serde_json::Value>(&t).ok())
+        .and_then(|v| v.get("variant")?.as_str().map(str::to_owned));
+    match variant {
+        Some(v) if v == args.variant => Ok(dir),
+        Some(v) => Err(format!(
+            "{} is variant {v}, this run trains {}",
+            dir.display(),
+            args.variant
+        )),
+        None => Err(format!(
+            "{} names no variant",
+            dir.join("policy.json").display()
+        )),
+    }
 }
 
 /// Queue entries named by the manifest's episodes (`queue_entry`); none for hand-made sets.
@@ -161,9 +268,15 @@ fn find_sadp_train(explicit: Option<&Path>) -> PathBuf {
         .unwrap_or_else(|| PathBuf::from("sadp-train"))
 }
 
-fn run_trainer(args: &TrainArgs, dataset: &Path, out: &Path) -> Result<()> {
-    let exe = find_sadp_train(args.sadp_train.as_deref());
-    let mut cmd = Command::new(&exe);
+/// The `sadp-train fit` command line (`init`: the bundle to warm-start from).
+fn fit_command(
+    exe: &Path,
+    args: &TrainArgs,
+    dataset: &Path,
+    out: &Path,
+    init: Option<&Path>,
+) -> Command {
+    let mut cmd = Command::new(exe);
     cmd.arg("fit").arg(dataset).args([
         "--variant",
         &args.variant,
@@ -182,9 +295,17 @@ fn run_trainer(args: &TrainArgs, dataset: &Path, out: &Path) -> Result<()> {
     if args.bf16 {
         cmd.arg("--bf16");
     }
-    cmd.args(&args.extra)
-        .stdout(Stdio::piped())
-        .stderr(Stdio::piped());
+    if let Some(dir) = init {
+        cmd.arg("--init").arg(dir);
+    }
+    cmd.args(&args.extra);
+    cmd
+}
+
+fn run_trainer(args: &TrainArgs, dataset: &Path, out: &Path, init: Option<&Path>) -> Result<()> {
+    let exe = find_sadp_train(args.sadp_train.as_deref());
+    let mut cmd = fit_command(&exe, args, dataset, out, init);
+    cmd.stdout(Stdio::piped()).stderr(Stdio::piped());
     let mut child = cmd
         .spawn()
         .with_context(|| format!("cannot start {} (run `make setup`)", exe.display()))?;
@@ -268,6 +389,137 @@ fn progress_text(line: &str) -> Option<String> {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use clap::{Parser, Subcommand};
+
+    #[derive(Parser)]
+    struct Cli {
+        #[command(flatten)]
+        global: GlobalArgs,
+        #[command(subcommand)]
+        command: Sub,
+    }
+
+    #[derive(Subcommand)]
+    enum Sub {
+        Train(TrainArgs),
+    }
+
+    fn parse(args: &[&std::ffi::OsStr]) -> Result<(GlobalArgs, TrainArgs)> {
+        let cli = Cli::try_parse_from(args)?;
+        let Sub::Train(train) = cli.command;
+        Ok((cli.global, train))
+    }
+
+    /// A bundle folder of `variant`, with or without weights.
+    fn bundle(dir: &Path, variant: &str, weights: bool) {
+        std::fs::create_dir_all(dir).unwrap();
+        std::fs::write(
+            dir.join("policy.json"),
+            serde_json::json!({ "variant": variant }).to_string(),
+        )
+        .unwrap();
+        if weights {
+            std::fs::write(dir.join("weights.safetensors"), b"w").unwrap();
+        }
+    }
+
+    #[test]
+    fn warm_starts_from_the_tasks_bundle_and_passes_init() -> Result<()> {
+        let dir = tempfile::tempdir()?;
+        let (data, b1) = (dir.path().join("data"), dir.path().join("b1"));
+        bundle(&b1, "sadp", true);
+        let one = vec!["open_drawer".to_owned()];
+        let args = |extra: &[&str]| {
+            let mut v: Vec<&std::ffi::OsStr> =
+                vec!["sadp-tui".as_ref(), "--store".as_ref(), data.as_os_str()];
+            v.extend(extra.iter().map(|s| std::ffi::OsStr::new(*s)));
+            parse(&v).unwrap()
+        };
+        // The bundle deployed for the task (the store records its tasks) is the warm start.
+        let store = Store::open(&data)?;
+        store.register_bundle("b1", &b1, &serde_json::json!({ "tasks": ["open_drawer"] }))?;
+        store.deploy_bundle("b1")?;
+        let (g, a) = args(&["train", "set"]);
+        assert_eq!(warm_start(&g, &a, &one), Ok(b1.canonicalize()?));
+        let cmd = fit_command(
+            Path::new("sadp-train"),
+            &a,
+            Path::new("/d/set"),
+            Path::new("/r/out"),
+            Some(&b1),
+        );
+        let argv: Vec<String> = cmd
+            .get_args()
+            .map(|s| s.to_string_lossy().into_owned())
+            .collect();
+        let b1s = b1.display().to_string();
+        assert_eq!(
+            argv,
+            [
+                "fit",
+                "/d/set",
+                "--variant",
+                "sadp",
+                "--seed",
+                "0",
+                "--progress",
+                "jsonl",
+                "--out",
+                "/r/out",
+                "--init",
+                &b1s
+            ]
+        );
+        let cmd = fit_command(Path::new("t"), &a, Path::new("s"), Path::new("o"), None);
+        assert!(
+            !cmd.get_args().any(|s| s == "--init"),
+            "no bundle, no --init"
+        );
+        // Another task: the deployed bundle does not serve it, and nothing else exists here.
+        let err = warm_start(&g, &a, &["close_drawer".to_owned()]).unwrap_err();
+        assert!(err.contains("no policy bundle for close_drawer"), "{err}");
+        // Not one task; opted out; resuming; --init given by hand.
+        let err = warm_start(&g, &a, &["a".into(), "b".into()]).unwrap_err();
+        assert!(err.contains("2 tasks (a, b)"), "{err}");
+        let (g2, a2) = args(&["train", "set", "--from-scratch"]);
+        assert_eq!(warm_start(&g2, &a2, &one), Err("--from-scratch".into()));
+        let (g2, a2) = args(&["train", "set", "--resume"]);
+        assert!(warm_start(&g2, &a2, &one).unwrap_err().contains("--resume"));
+        let (g2, a2) = args(&["train", "set", "--", "--init", "x"]);
+        assert!(warm_start(&g2, &a2, &one).unwrap_err().contains("--init"));
+        // An explicit --policy without weights, or of another variant: from scratch, saying so.
+        let b2 = dir.path().join("b2");
+        bundle(&b2, "sadp", false);
+        let b2s = b2.display().to_string();
+        let (g2, a2) = args(&["--policy", &b2s, "train", "set"]);
+        let err = warm_start(&g2, &a2, &one).unwrap_err();
+        assert!(err.contains("has no weights.safetensors"), "{err}");
+        let (g2, a2) = args(&[
+            "--policy",
+            &b1.display().to_string(),
+            "train",
+            "set",
+            "--variant",
+            "sg_index",
+        ]);
+        let err = warm_start(&g2, &a2, &one).unwrap_err();
+        assert!(
+            err.contains("variant sadp, this run trains sg_index"),
+            "{err}"
+        );
+        Ok(())
+    }
+
+    #[test]
+    fn manifest_tasks_are_read_once_each() -> Result<()> {
+        let dir = tempfile::tempdir()?;
+        std::fs::write(
+            dir.path().join("manifest.json"),
+            r#"{"episodes":[{"task":"open_drawer"},{"task":"close_drawer"},{"task":"open_drawer"}]}"#,
+        )?;
+        assert_eq!(manifest_tasks(dir.path())?, ["close_drawer", "open_drawer"]);
+        Ok(())
+    }
 
     #[test]
     fn progress_lines_are_parsed() {
@@ -288,23 +540,6 @@ mod tests {
     /// The real trainer (workspace .venv) on a small synthetic set: the bundle is registered.
     #[test]
     fn trains_and_registers_a_bundle() -> Result<()> {
-        use clap::{Parser, Subcommand};
-        #[derive(Parser)]
-        struct Cli {
-            #[command(flatten)]
-            global: GlobalArgs,
-            #[command(subcommand)]
-            command: Sub,
-        }
-        #[derive(Subcommand)]
-        enum Sub {
-            Train(TrainArgs),
-        }
-        fn parse(args: &[&std::ffi::OsStr]) -> Result<(GlobalArgs, TrainArgs)> {
-            let cli = Cli::try_parse_from(args)?;
-            let Sub::Train(train) = cli.command;
-            Ok((cli.global, train))
-        }
         let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("..");
         let python = root.join(".venv/bin/python");
         assert!(
@@ -343,6 +578,11 @@ mod tests {
                 && bundle.path.join("parity.safetensors").is_file()
         );
         assert_eq!(bundle.provenance["seed"], 0);
+        let tasks = &bundle.provenance["tasks"];
+        assert!(
+            tasks.as_array().is_some_and(|t| !t.is_empty()),
+            "the store records the set's tasks: {tasks}"
+        );
         assert!(
             bundle.provenance["dataset_manifest_sha256"]
                 .as_str()
