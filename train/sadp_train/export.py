@@ -305,4 +305,11 @@ def export_from_checkpoint(checkpoint: Path, out: Path) -> Path:
             "gate": state["gates"][-1] if state.get("gates") else None}
     if "head_stage" in state:
         prov["head_stage"] = state["head_stage"]
+        # The head changed after the fit's last gate: gate this policy again on the same frames.
+        from sadp_train.gate import DEFAULT_TAU, Gate
+
+        gate = Gate([(data, data.val_rows)], data.action_space, tau=tc.get("tau", DEFAULT_TAU)) if len(data.val_rows) else None
+        if gate:
+            prov["gate_fit"] = prov["gate"]
+            prov["gate"] = {"step": state["step"], "after": "head_stage", **gate.evaluate(policy, data.normaliser)}
     return write_bundle(policy, data, out, prov, seed=tc["seed"])

@@ -342,7 +342,7 @@ def fit(
         if rank != 0:
             return
         doc = {"tau": cfg.tau, "frames": gate.n if gate else 0, "holdout_episodes": data.data_report["holdout_episodes"],
-               "val": cfg.val, "history": gates, "final": gates[-1] if gates else None}
+               "val": cfg.val, "data_report": data.data_report, "history": gates, "final": gates[-1] if gates else None}
         tmp = out / "gate.json.tmp"
         tmp.write_text(json.dumps(doc, indent=1))
         os.replace(tmp, out / "gate.json")

@@ -20,7 +20,8 @@ def _mean(rows, key):
 
 def test_short_run_lowers_both_losses_and_writes_curves(small_set, tmp_path):
     # lambda_max 1: the tiny head learns within 300 steps (the paper default 0.1 needs longer).
-    res = fit(small_set, tmp_path / "run", _cfg(lambda_max=1.0), ModelConfig.tiny(), progress="none", export=False, threads=1)
+    # Two noise draws keep it short on a loaded CI core; the resume test below uses the default 8.
+    res = fit(small_set, tmp_path / "run", _cfg(lambda_max=1.0, noise_draws=2), ModelConfig.tiny(), progress="none", export=False, threads=1)
     h = res.history
     assert res.finished and len(h) == res.steps and res.steps > 100
     first, last = h[:15], h[-15:]
@@ -35,6 +36,7 @@ def test_short_run_lowers_both_losses_and_writes_curves(small_set, tmp_path):
 
 def test_deterministic_and_resume_continues_at_the_same_step(small_set, tmp_path):
     cfg = dict(epochs=2, checkpoint_every=5)
+    assert _cfg(**cfg).noise_draws == 8  # several draws per encoded observation, resumed exactly
     a = fit(small_set, tmp_path / "a", _cfg(**cfg), ModelConfig.tiny(), progress="none", export=False, threads=1)
     # Interrupted after step 7 (mid-epoch), then resumed.
     b1 = fit(small_set, tmp_path / "b", _cfg(**cfg, max_steps=7), ModelConfig.tiny(), progress="none", export=False, threads=1)
