@@ -44,7 +44,9 @@ fn good_bundle_loads_with_info_and_hash() {
         (2, 4, 20, info.action_space.kind.dim())
     );
     assert!(info.action_space.step_limit_m() > 0.0);
-    assert_eq!(info.tau, 0.2);
+    // The trainer ships the held-out gate's best tau (provenance.tau_choice), else 0.2.
+    assert_eq!(info.tau, p.manifest().tau);
+    assert!(info.tau > 0.0 && info.tau < 1.0, "{}", info.tau);
     assert_eq!(info.bundle_hash.len(), 64);
     assert_eq!(info.policy_ref().hash, info.bundle_hash);
     assert_eq!(info.text_encoder.id, "synthetic-random");
