@@ -110,15 +110,12 @@ impl Workspace {
             .arg(self.snapshots())
             .arg("--robot")
             .arg(robot)
-            // These flows use scripted steps; the shipped policy (policies/default) must not
-            // change them. A test that wants a policy passes its own `--policy`.
+            // These flows use scripted steps; the shipped policies must not change them. A test
+            // that wants a policy passes its own `--policy`.
             .args(if extra.contains(&"--policy") {
-                vec![]
+                None
             } else {
-                vec![
-                    "--policy".to_owned(),
-                    self.dir.path().join("no-policy").display().to_string(),
-                ]
+                Some("--no-policy")
             })
             .args(extra)
             .current_dir(workspace_root())

@@ -113,16 +113,16 @@ fn ports_free(base: u16) -> bool {
 /// The headless command `Workspace::run_script` builds, for any robot and environment.
 fn tui_command(ws: &Workspace, name: &str, script: &str, robot: &str) -> Command {
     // Scripted steps: no policy bundle (as in the other end-to-end flows).
-    tui_command_with(ws, name, script, robot, &ws.dir.path().join("no-policy"))
+    tui_command_with(ws, name, script, robot, None)
 }
 
-/// [`tui_command`] with the policy bundle `policy`.
+/// [`tui_command`] with the policy bundle `policy` (None: `--no-policy`).
 fn tui_command_with(
     ws: &Workspace,
     name: &str,
     script: &str,
     robot: &str,
-    policy: &Path,
+    policy: Option<&Path>,
 ) -> Command {
     let path = ws.dir.path().join(format!("{name}.script"));
     std::fs::write(&path, script).expect("write script");
@@ -136,8 +136,10 @@ fn tui_command_with(
         .arg(ws.snapshots())
         .arg("--robot")
         .arg(robot)
-        .arg("--policy")
-        .arg(policy)
+        .args(match policy {
+            Some(p) => vec!["--policy".as_ref(), p.as_os_str()],
+            None => vec![std::ffi::OsStr::new("--no-policy")],
+        })
         .current_dir(workspace_root());
     cmd
 }
@@ -350,7 +352,13 @@ fn the_shipped_policy_drives_ursim_like_the_simulator() {
     let ws = Workspace::new();
     let script = "set_task \"put the rubbish in the bin\"\nplan\nplan_accept\nstep 12\n\
                   save_episode\nquit\n";
-    let out = output(emu.with_env(tui_command_with(&ws, "policy", script, "ur5e", &policy)));
+    let out = output(emu.with_env(tui_command_with(
+        &ws,
+        "policy",
+        script,
+        "ur5e",
+        Some(&policy),
+    )));
     let log = String::from_utf8_lossy(&out.stderr);
     assert!(out.status.success(), "{log}");
     assert!(log.contains("ran 12 steps"), "{log}");

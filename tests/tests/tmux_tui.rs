@@ -100,9 +100,8 @@ fn task_entry_steps_and_quit_in_tmux() {
     let ws = Workspace::new();
     let bin = sadp_tui();
     let cmd = format!(
-        "{} --robot sim --store {} --policy {}/no-policy ; echo sadp-tui-exited-$? ; sleep 30",
+        "{} --robot sim --store {} --no-policy ; echo sadp-tui-exited-$? ; sleep 30",
         bin.display(),
-        ws.data().display(),
         ws.data().display()
     );
     let tmux = Tmux::start(&cmd);

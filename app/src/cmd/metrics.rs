@@ -20,6 +20,7 @@ use sadp_annotate::{
 use sadp_core::{EpisodeMeta, LabelSet};
 use sadp_sessions::{EpisodeReader, STORE_FILE, StepRecord, Store};
 
+use crate::cmd::predict::Loaded;
 use crate::config::GlobalArgs;
 
 /// Options of `sadp-tui metrics`.
@@ -49,15 +50,6 @@ pub(crate) struct MetricsArgs {
     /// the tau sweep (for scripts such as scripts/experiments.py).
     #[arg(long, value_name = "FILE")]
     pub(crate) json: Option<PathBuf>,
-}
-
-/// One held-out episode as read.
-pub(crate) struct Loaded {
-    pub(crate) name: String,
-    pub(crate) meta: EpisodeMeta,
-    pub(crate) steps: Vec<StepRecord>,
-    pub(crate) labels: LabelSet,
-    pub(crate) label_source: String,
 }
 
 pub(crate) fn run(global: &GlobalArgs, args: MetricsArgs) -> Result<()> {

@@ -8,4 +8,5 @@ pub(crate) mod metrics;
 pub(crate) mod predict;
 pub(crate) mod review;
 pub(crate) mod train;
+pub(crate) mod warm_start;
 pub(crate) mod workstation;

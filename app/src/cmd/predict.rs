@@ -8,12 +8,20 @@ use std::path::PathBuf;
 use anyhow::{Context, Result, bail};
 use indicatif::{ProgressBar, ProgressStyle};
 
-use sadp_core::{Frame, Observation, Pose, Proprio, TaskId};
+use sadp_core::{EpisodeMeta, Frame, LabelSet, Observation, Pose, Proprio, TaskId};
 use sadp_sessions::StepRecord;
 
-use super::metrics::Loaded;
 use crate::config::GlobalArgs;
 use crate::policy_runner::PolicyRunner;
+
+/// One held-out episode as read.
+pub(crate) struct Loaded {
+    pub(crate) name: String,
+    pub(crate) meta: EpisodeMeta,
+    pub(crate) steps: Vec<StepRecord>,
+    pub(crate) labels: LabelSet,
+    pub(crate) label_source: String,
+}
 
 /// The observation a recorded step was taken from.
 fn observation(step: &StepRecord) -> Result<Observation> {

@@ -3,10 +3,9 @@
 //! has the store move the export's queue entries exported → training → trained (or failed, with
 //! the reason): `Store::start_training`, `finish_training`, `fail_training`.
 //!
-//! A training set of one task warm-starts from that task's bundle (`--init DIR`: the bundle
-//! `crate::policy_choice` picks for the task, unless it is only the multi-task fallback or has
-//! no `weights.safetensors`); the registered bundle records the tasks it was trained on
-//! (provenance `tasks`), so the store can tell which task a deployed bundle serves.
+//! A training set of one task warm-starts from that task's bundle (`super::warm_start`); the
+//! registered bundle records the tasks it was trained on (provenance `tasks`), so the store can
+//! tell which task a deployed bundle serves.
 
 use std::io::{BufRead, BufReader, Write};
 use std::path::{Path, PathBuf};
@@ -15,10 +14,8 @@ use std::process::{Command, Stdio};
 use anyhow::{Context, Result, anyhow, bail};
 use sadp_sessions::{QueueEntryId, Store, StoreError};
 
-use sadp_core::TaskId;
-
+use super::warm_start::{manifest_tasks, warm_start};
 use crate::config::GlobalArgs;
-use crate::policy_choice::{Origin, choose};
 
 /// Options of `sadp-tui train`.
 #[derive(Debug, clap::Args)]
@@ -64,7 +61,10 @@ pub(crate) fn run(global: &GlobalArgs, args: TrainArgs) -> Result<()> {
         .with_context(|| format!("training set {}", args.dataset.display()))?;
     let entries = queue_entries(&dataset)?;
     let tasks = manifest_tasks(&dataset)?;
-    let init = match warm_start(global, &args, &tasks) {
+    let init = match init_skipped(&args).map_or_else(
+        || warm_start(global.policy_source().as_ref(), &tasks, &args.variant),
+        Err,
+    ) {
         Ok(dir) => {
             eprintln!("warm start from {}", dir.display());
             Some(dir)
@@ -134,86 +134,20 @@ pub(crate) fn run(global: &GlobalArgs, args: TrainArgs) -> Result<()> {
     Ok(())
 }
 
-/// The tasks (scenes) of the manifest's episodes, sorted, each once.
-fn manifest_tasks(dataset: &Path) -> Result<Vec<String>> {
-    let path = dataset.join("manifest.json");
-    let text = std::fs::read_to_string(&path)
-        .with_context(|| format!("cannot read {}", path.display()))?;
-    let manifest: serde_json::Value = serde_json::from_str(&text)
-        .with_context(|| format!("{}: not valid JSON", path.display()))?;
-    let mut tasks: Vec<String> = manifest
-        .get("episodes")
-        .and_then(|e| e.as_array())
-        .map(|eps| {
-            eps.iter()
-                .filter_map(|e| e.get("task")?.as_str().map(str::to_owned))
-                .collect()
-        })
-        .unwrap_or_default();
-    tasks.sort();
-    tasks.dedup();
-    Ok(tasks)
-}
-
-/// The bundle to warm-start from (`sadp-train fit --init DIR`), or why training starts from
-/// random weights: the bundle of the set's one task that `policy_choice` picks (the global
-/// `--policy`, the one deployed for the task, `policies/<task>`; not the multi-task fallback),
-/// of the same variant, with a `weights.safetensors`.
-fn warm_start(global: &GlobalArgs, args: &TrainArgs, tasks: &[String]) -> Result<PathBuf, String> {
+/// Why this run must not warm-start, whatever bundle there is.
+fn init_skipped(args: &TrainArgs) -> Option<String> {
     if args.from_scratch {
-        return Err("--from-scratch".into());
-    }
-    if args.resume {
-        return Err("--resume continues the run's own checkpoint".into());
-    }
-    if args
+        Some("--from-scratch".into())
+    } else if args.resume {
+        Some("--resume continues the run's own checkpoint".into())
+    } else if args
         .extra
         .iter()
         .any(|a| a == "--init" || a.starts_with("--init="))
     {
-        return Err("--init is given to sadp-train after --".into());
-    }
-    let [task] = tasks else {
-        return Err(format!(
-            "the training set holds {} tasks ({}), not one",
-            tasks.len(),
-            tasks.join(", ")
-        ));
-    };
-    let task: TaskId = task.parse().map_err(|e| format!("{e}"))?;
-    let source = global
-        .policy_source()
-        .ok_or_else(|| "--no-policy".to_owned())?;
-    let choice = choose(&source, task).map_err(|e| format!("{e:#}"))?;
-    if choice.origin == Origin::Fallback {
-        return Err(format!(
-            "no bundle deployed or shipped for {task} (only the multi-task {})",
-            choice.dir.display()
-        ));
-    }
-    let dir = choice.dir.clone();
-    if !dir.join("weights.safetensors").is_file() {
-        return Err(format!(
-            "{} ({}) has no weights.safetensors",
-            dir.display(),
-            choice.label()
-        ));
-    }
-    let variant = std::fs::read_to_string(dir.join("policy.json"))
-        .ok()
-        .and_then(|t| serde_json::from_str::<serde_json::Value>(&t).ok())
-        .and_then(|v| v.get("variant")?.as_str().map(str::to_owned));
-    match variant {
-        Some(v) if v == args.variant => Ok(dir),
-        Some(v) => Err(format!(
-            "{} is variant {v}, this run trains {}",
-            dir.display(),
-            args.variant
-        )),
-        None => Err(format!(
-            "{} names no variant",
-            dir.join("policy.json").display()
-        )),
+        Some("--init is given to sadp-train after --".into())
+    } else {
+        None
     }
 }
 
@@ -410,49 +344,28 @@ mod tests {
         Ok((cli.global, train))
     }
 
-    /// A bundle folder of `variant`, with or without weights.
-    fn bundle(dir: &Path, variant: &str, weights: bool) {
-        std::fs::create_dir_all(dir).unwrap();
-        std::fs::write(
-            dir.join("policy.json"),
-            serde_json::json!({ "variant": variant }).to_string(),
-        )
-        .unwrap();
-        if weights {
-            std::fs::write(dir.join("weights.safetensors"), b"w").unwrap();
-        }
-    }
-
     #[test]
-    fn warm_starts_from_the_tasks_bundle_and_passes_init() -> Result<()> {
-        let dir = tempfile::tempdir()?;
-        let (data, b1) = (dir.path().join("data"), dir.path().join("b1"));
-        bundle(&b1, "sadp", true);
-        let one = vec!["open_drawer".to_owned()];
-        let args = |extra: &[&str]| {
+    fn the_fit_command_passes_init_and_opt_outs_skip_it() -> Result<()> {
+        let parse_train = |extra: &[&str]| {
             let mut v: Vec<&std::ffi::OsStr> =
-                vec!["sadp-tui".as_ref(), "--store".as_ref(), data.as_os_str()];
+                vec!["sadp-tui".as_ref(), "train".as_ref(), "set".as_ref()];
             v.extend(extra.iter().map(|s| std::ffi::OsStr::new(*s)));
-            parse(&v).unwrap()
+            parse(&v).map(|(_, a)| a)
         };
-        // The bundle deployed for the task (the store records its tasks) is the warm start.
-        let store = Store::open(&data)?;
-        store.register_bundle("b1", &b1, &serde_json::json!({ "tasks": ["open_drawer"] }))?;
-        store.deploy_bundle("b1")?;
-        let (g, a) = args(&["train", "set"]);
-        assert_eq!(warm_start(&g, &a, &one), Ok(b1.canonicalize()?));
+        let a = parse_train(&[])?;
+        assert_eq!(init_skipped(&a), None);
+        let init = Path::new("/b/open_drawer");
         let cmd = fit_command(
             Path::new("sadp-train"),
             &a,
             Path::new("/d/set"),
             Path::new("/r/out"),
-            Some(&b1),
+            Some(init),
         );
         let argv: Vec<String> = cmd
             .get_args()
             .map(|s| s.to_string_lossy().into_owned())
             .collect();
-        let b1s = b1.display().to_string();
         assert_eq!(
             argv,
             [
@@ -467,7 +380,7 @@ mod tests {
                 "--out",
                 "/r/out",
                 "--init",
-                &b1s
+                "/b/open_drawer"
             ]
         );
         let cmd = fit_command(Path::new("t"), &a, Path::new("s"), Path::new("o"), None);
@@ -475,66 +388,14 @@ mod tests {
             !cmd.get_args().any(|s| s == "--init"),
             "no bundle, no --init"
         );
-        // Another task: the deployed bundle does not serve it, and nothing else exists here.
-        let err = warm_start(&g, &a, &["close_drawer".to_owned()]).unwrap_err();
-        assert!(err.contains("no policy bundle for close_drawer"), "{err}");
-        // Not one task; opted out; resuming; --init given by hand.
-        let err = warm_start(&g, &a, &["a".into(), "b".into()]).unwrap_err();
-        assert!(err.contains("2 tasks (a, b)"), "{err}");
-        let (g2, a2) = args(&["train", "set", "--from-scratch"]);
-        assert_eq!(warm_start(&g2, &a2, &one), Err("--from-scratch".into()));
-        let (g2, a2) = args(&["train", "set", "--resume"]);
-        assert!(warm_start(&g2, &a2, &one).unwrap_err().contains("--resume"));
-        let (g2, a2) = args(&["train", "set", "--", "--init", "x"]);
-        assert!(warm_start(&g2, &a2, &one).unwrap_err().contains("--init"));
-        // An explicit --policy without weights, or of another variant: from scratch, saying so.
-        let b2 = dir.path().join("b2");
-        bundle(&b2, "sadp", false);
-        let b2s = b2.display().to_string();
-        let (g2, a2) = args(&["--policy", &b2s, "train", "set"]);
-        let err = warm_start(&g2, &a2, &one).unwrap_err();
-        assert!(err.contains("has no weights.safetensors"), "{err}");
-        let (g2, a2) = args(&[
-            "--policy",
-            &b1.display().to_string(),
-            "train",
-            "set",
-            "--variant",
-            "sg_index",
-        ]);
-        let err = warm_start(&g2, &a2, &one).unwrap_err();
-        assert!(
-            err.contains("variant sadp, this run trains sg_index"),
-            "{err}"
-        );
-        Ok(())
-    }
-
-    #[test]
-    fn manifest_tasks_are_read_once_each() -> Result<()> {
-        let dir = tempfile::tempdir()?;
-        std::fs::write(
-            dir.path().join("manifest.json"),
-            r#"{"episodes":[{"task":"open_drawer"},{"task":"close_drawer"},{"task":"open_drawer"}]}"#,
-        )?;
-        assert_eq!(manifest_tasks(dir.path())?, ["close_drawer", "open_drawer"]);
-        Ok(())
-    }
-
-    #[test]
-    fn progress_lines_are_parsed() {
-        let t = progress_text(
-            r#"{"event":"step","step":5,"total":10,"epoch":1,"loss_action":0.5,"loss_cont":0.01,"samples_per_s":100}"#,
-        );
         assert_eq!(
-            t.as_deref(),
-            Some("\rstep 5/10 epoch 1  action 0.5000  continuation 0.0100  100 samples/s   ")
+            init_skipped(&parse_train(&["--from-scratch"])?),
+            Some("--from-scratch".into())
         );
-        assert!(progress_text("not json").is_none());
-        assert!(
-            progress_text(r#"{"event":"bundle","path":"/x/bundle"}"#)
-                .is_some_and(|s| s.contains("/x/bundle"))
-        );
+        assert!(init_skipped(&parse_train(&["--resume"])?).is_some_and(|w| w.contains("--resume")));
+        let hand = parse_train(&["--", "--init", "x"])?;
+        assert!(init_skipped(&hand).is_some_and(|w| w.contains("--init")));
+        Ok(())
     }
 
     /// The real trainer (workspace .venv) on a small synthetic set: the bundle is registered.
