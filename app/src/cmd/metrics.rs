@@ -17,10 +17,9 @@ use sadp_annotate::{
     check_teacher_forced, evaluate, metrics_report, paper_taus, plot_score_timeline,
     plot_tau_sweep, table3, tau_sweep,
 };
-use sadp_core::{EpisodeMeta, LabelSet};
-use sadp_sessions::{EpisodeReader, STORE_FILE, StepRecord, Store};
+use sadp_sessions::{EpisodeReader, STORE_FILE, Store};
 
-use crate::cmd::predict::Loaded;
+use crate::cmd::predict::{Loaded, Scored};
 use crate::config::GlobalArgs;
 
 /// Options of `sadp-tui metrics`.
@@ -62,7 +61,7 @@ pub(crate) fn run(global: &GlobalArgs, args: MetricsArgs) -> Result<()> {
         bail!("no episodes found in {dataset}");
     }
     let mut bundle_names: Vec<String> = Vec::new();
-    let scored: Vec<(Loaded, Vec<Option<f32>>)> = match &args.predict {
+    let scored: Scored = match &args.predict {
         Some(dir) => {
             let explicit = (!dir.as_os_str().is_empty()).then(|| dir.clone());
             let (scored, names) = crate::cmd::predict::predict_all(global, explicit, episodes)?;
@@ -330,8 +329,10 @@ fn load(data_dir: &Path, args: &MetricsArgs) -> Result<(Vec<Loaded>, String)> {
 mod tests {
     use super::*;
     use clap::Parser;
-    use sadp_core::{Frame, FrameSource, PolicyRef, Pose, RECORDER_VERSION, TaskId};
-    use sadp_sessions::EpisodeWriter;
+    use sadp_core::{
+        EpisodeMeta, Frame, FrameSource, LabelSet, PolicyRef, Pose, RECORDER_VERSION, TaskId,
+    };
+    use sadp_sessions::{EpisodeWriter, StepRecord};
 
     #[derive(Parser)]
     struct Cli {

@@ -56,6 +56,9 @@ fn observation(step: &StepRecord) -> Result<Observation> {
     })
 }
 
+/// Episodes with a score (p_t, or None) per frame.
+pub(crate) type Scored = Vec<(Loaded, Vec<Option<f32>>)>;
+
 /// The bundle folder of each episode: `explicit`, else its task's choice.
 fn bundle_dirs(
     global: &GlobalArgs,
@@ -93,7 +96,7 @@ pub(crate) fn predict_all(
     global: &GlobalArgs,
     explicit: Option<PathBuf>,
     episodes: Vec<Loaded>,
-) -> Result<(Vec<(Loaded, Vec<Option<f32>>)>, Vec<String>)> {
+) -> Result<(Scored, Vec<String>)> {
     let dirs = bundle_dirs(global, explicit, &episodes)?;
     let kind = episodes
         .first()
