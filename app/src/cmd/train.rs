@@ -313,6 +313,25 @@ fn progress_text(line: &str) -> Option<String> {
             num("steps"),
             num("world_size")
         ),
+        // The trainer's open-loop gate on held-out demonstrations (first action, continuation).
+        "gate" => {
+            let mut line = format!(
+                "\ngate at step {}: first action {:.1} mm median, {:.1} mm p90, {:.0} % over 30 mm, gripper {:.0} %",
+                num("step"),
+                num("pos_err_mm_median"),
+                num("pos_err_mm_p90"),
+                100.0 * num("over_30mm"),
+                100.0 * num("gripper_agreement")
+            );
+            if let Some(bacc) = v.get("bacc").and_then(serde_json::Value::as_f64) {
+                line += &format!(
+                    "; continuation BAcc {bacc:.2}, F1 {:.2} at tau {:.2}",
+                    num("f1_switch"),
+                    num("tau")
+                );
+            }
+            line
+        }
         other => format!(
             "\n{other}: {}",
             v.get("path").and_then(|s| s.as_str()).unwrap_or("")
@@ -342,6 +361,31 @@ mod tests {
         let cli = Cli::try_parse_from(args)?;
         let Sub::Train(train) = cli.command;
         Ok((cli.global, train))
+    }
+
+    #[test]
+    fn progress_lines_are_parsed() {
+        let t = progress_text(
+            r#"{"event":"step","step":5,"total":10,"epoch":1,"loss_action":0.5,"loss_cont":0.01,"samples_per_s":100}"#,
+        );
+        assert_eq!(
+            t.as_deref(),
+            Some("\rstep 5/10 epoch 1  action 0.5000  continuation 0.0100  100 samples/s   ")
+        );
+        assert!(progress_text("not json").is_none());
+        assert!(
+            progress_text(r#"{"event":"bundle","path":"/x/bundle"}"#)
+                .is_some_and(|s| s.contains("/x/bundle"))
+        );
+        let g = progress_text(
+            r#"{"event":"gate","step":40,"pos_err_mm_median":4.25,"pos_err_mm_p90":12.0,"over_30mm":0.02,"gripper_agreement":0.97,"tau":0.2,"bacc":0.81,"f1_switch":0.7}"#,
+        );
+        assert_eq!(
+            g.as_deref(),
+            Some(
+                "\ngate at step 40: first action 4.2 mm median, 12.0 mm p90, 2 % over 30 mm, gripper 97 %; continuation BAcc 0.81, F1 0.70 at tau 0.20"
+            )
+        );
     }
 
     #[test]
