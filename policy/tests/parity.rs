@@ -286,3 +286,27 @@ fn composition_reproduces_hand_made_fixtures() {
     let worst = check_composed(&space, &st, 2, "hand-made");
     assert!(worst <= 1e-6, "{worst:e}");
 }
+
+/// Every bundle shipped under `policies/` (per-task format 2 bundles and the multi-task v1 one)
+/// reproduces its own fixtures, composition included.
+#[test]
+fn shipped_bundles_reproduce_their_fixtures() {
+    let root = common::workspace().join("policies");
+    let mut dirs: Vec<_> = std::fs::read_dir(&root)
+        .map(|rd| rd.flatten().map(|e| e.path()).collect())
+        .unwrap_or_default();
+    dirs.retain(|d: &std::path::PathBuf| d.join("parity.safetensors").is_file());
+    dirs.sort();
+    if dirs.is_empty() {
+        eprintln!("skipped: no shipped bundle under {}", root.display());
+        return;
+    }
+    for dir in dirs {
+        let json: serde_json::Value =
+            serde_json::from_str(&std::fs::read_to_string(dir.join("policy.json")).unwrap())
+                .unwrap();
+        let variant = json["variant"].as_str().unwrap().to_owned();
+        eprintln!("{}:", dir.display());
+        check_bundle(&dir, &variant);
+    }
+}
