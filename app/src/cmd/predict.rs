@@ -8,12 +8,20 @@ use std::path::PathBuf;
 use anyhow::{Context, Result, bail};
 use indicatif::{ProgressBar, ProgressStyle};
 
-use sadp_core::{Frame, Observation, Pose, Proprio, TaskId};
+use sadp_core::{EpisodeMeta, Frame, LabelSet, Observation, Pose, Proprio, TaskId};
 use sadp_sessions::StepRecord;
 
-use super::metrics::Loaded;
 use crate::config::GlobalArgs;
 use crate::policy_runner::PolicyRunner;
+
+/// One held-out episode as read.
+pub(crate) struct Loaded {
+    pub(crate) name: String,
+    pub(crate) meta: EpisodeMeta,
+    pub(crate) steps: Vec<StepRecord>,
+    pub(crate) labels: LabelSet,
+    pub(crate) label_source: String,
+}
 
 /// The observation a recorded step was taken from.
 fn observation(step: &StepRecord) -> Result<Observation> {
@@ -47,6 +55,9 @@ fn observation(step: &StepRecord) -> Result<Observation> {
         depth: None,
     })
 }
+
+/// Episodes with a score (p_t, or None) per frame.
+pub(crate) type Scored = Vec<(Loaded, Vec<Option<f32>>)>;
 
 /// The bundle folder of each episode: `explicit`, else its task's choice.
 fn bundle_dirs(
@@ -85,7 +96,7 @@ pub(crate) fn predict_all(
     global: &GlobalArgs,
     explicit: Option<PathBuf>,
     episodes: Vec<Loaded>,
-) -> Result<(Vec<(Loaded, Vec<Option<f32>>)>, Vec<String>)> {
+) -> Result<(Scored, Vec<String>)> {
     let dirs = bundle_dirs(global, explicit, &episodes)?;
     let kind = episodes
         .first()
