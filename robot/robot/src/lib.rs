@@ -14,6 +14,6 @@ mod target;
 
 pub use demo::DemoScene;
 pub use limits::{Limited, Limits};
-pub use robot::{ApplyReport, Robot, RobotError, RobotStatus, SceneSpec};
+pub use robot::{ApplyReport, Recovery, Robot, RobotError, RobotStatus, SceneSpec, StopHandle};
 pub use shape::Shape;
 pub use target::{SuccessJudge, TargetPointSource};

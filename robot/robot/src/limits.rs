@@ -7,7 +7,7 @@
 
 use sadp_core::{Action, Observation};
 
-use crate::{ApplyReport, Robot, RobotError, RobotStatus, SceneSpec};
+use crate::{ApplyReport, Recovery, Robot, RobotError, RobotStatus, SceneSpec, StopHandle};
 
 /// Workspace box and speed limit.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -141,5 +141,13 @@ impl<R: Robot> Robot for Limited<R> {
 
     fn status(&self) -> RobotStatus {
         self.inner.status()
+    }
+
+    fn stop_handle(&self) -> Option<std::sync::Arc<dyn StopHandle>> {
+        self.inner.stop_handle()
+    }
+
+    fn recover(&mut self, recovery: Recovery) -> Result<(), RobotError> {
+        self.inner.recover(recovery)
     }
 }

@@ -1,6 +1,8 @@
 //! The one interface every robot backend implements (simulator, UR5e, test doubles) and that
 //! safety limits wrap as decorators.
 
+use std::sync::Arc;
+
 use sadp_core::{Action, Observation, TaskId};
 
 /// Which scene to reset to: a task family and the seed of its randomised initial placement.
@@ -43,6 +45,10 @@ pub enum RobotError {
     Connection { endpoint: String, reason: String },
     #[error("robot fault: {0}")]
     Fault(String),
+    /// A stop is in force (the operator's e-stop or a signal): nothing moves until the operator
+    /// recovers ([`Robot::recover`]).
+    #[error("robot stopped: {0}")]
+    Stopped(String),
     #[error("unknown target object {0:?} in this scene")]
     UnknownObject(String),
     /// Perception cannot give current target points (no camera, stale or dropped frame, wrong
@@ -51,6 +57,25 @@ pub enum RobotError {
     Perception(String),
     #[error("{0}")]
     Other(String),
+}
+
+/// Stops a robot from any thread, at once: it does not wait for the call the robot is in (a
+/// moveJ, a servo step), so the operator's e-stop and a signal always win. Taken from the robot
+/// before it moves to its worker ([`Robot::stop_handle`]).
+pub trait StopHandle: Send + Sync {
+    /// Stops all motion now and keeps the robot stopped until [`Robot::recover`]. `Err` when the
+    /// controller did not confirm the stop (the operator must not be told it stopped).
+    fn stop(&self) -> Result<(), RobotError>;
+    /// Whether a stop is in force.
+    fn is_stopped(&self) -> bool;
+}
+
+/// What the operator confirmed when asking for a recovery.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub struct Recovery {
+    /// Unlock a protective stop (the operator has inspected its cause). Without it a protective
+    /// stop is reported and left locked.
+    pub unlock_protective_stop: bool,
 }
 
 /// A robot arm with a parallel gripper, seen through observations and driven by absolute TCP-pose
@@ -70,4 +95,15 @@ pub trait Robot: Send {
     fn stop(&mut self) -> Result<(), RobotError>;
     /// Current status.
     fn status(&self) -> RobotStatus;
+    /// A handle that stops this robot from another thread without waiting for its current call;
+    /// `None` where every call is short (the simulator: `stop` between steps is enough).
+    fn stop_handle(&self) -> Option<Arc<dyn StopHandle>> {
+        None
+    }
+    /// Clears a stop or a fault as the operator asked, without moving the arm. Robots whose
+    /// `reset` clears a stop accept it as is.
+    fn recover(&mut self, recovery: Recovery) -> Result<(), RobotError> {
+        let _ = recovery;
+        Ok(())
+    }
 }

@@ -13,9 +13,11 @@ mod robot;
 mod rtde_client;
 mod safety;
 pub mod script;
+mod stop;
 
 pub use dashboard::{DashboardClient, DashboardError};
 pub use gripper::{DigitalOutputGripper, GripperAdapter};
 pub use robot::{Ur5eConfig, Ur5ePorts, Ur5eRobot};
 pub use rtde_client::{ControllerVersion, DataPackage, Recipe, RtdeClient, RtdeError, RtdeEvent};
 pub use safety::{ArmState, Workspace, gate};
+pub use stop::Ur5eStop;

@@ -86,7 +86,11 @@ pub(crate) struct LinkState {
 pub(crate) struct Link {
     pub(crate) state: Mutex<LinkState>,
     pub(crate) changed: Condvar,
+    /// Ends the link thread.
     pub(crate) stop: AtomicBool,
+    /// The operator's stop ([`super::stop::Ur5eStop`]): the thread sends the program's stop mode
+    /// instead of the command, and every wait returns.
+    pub(crate) halted: Arc<AtomicBool>,
 }
 
 pub(crate) fn lock(l: &Link) -> MutexGuard<'_, LinkState> {
@@ -94,7 +98,21 @@ pub(crate) fn lock(l: &Link) -> MutexGuard<'_, LinkState> {
 }
 
 impl Link {
-    /// Waits (I/O wait on the controller's packages) until `done` holds or the deadline passes.
+    /// A link whose motion stops while `halted` is set.
+    pub(crate) fn new(halted: Arc<AtomicBool>) -> Self {
+        Self {
+            halted,
+            ..Self::default()
+        }
+    }
+
+    /// Whether the operator's stop is in force.
+    pub(crate) fn halted(&self) -> bool {
+        self.halted.load(Ordering::SeqCst)
+    }
+
+    /// Waits (I/O wait on the controller's packages) until `done` holds or the deadline passes;
+    /// returns false at once when a stop is in force (the caller checks [`Link::halted`]).
     pub(crate) fn wait_until(
         &self,
         timeout: Duration,
@@ -105,6 +123,9 @@ impl Link {
         loop {
             if done(&g) {
                 return true;
+            }
+            if self.halted() {
+                return false;
             }
             let now = Instant::now();
             if now >= deadline {
@@ -259,11 +280,18 @@ pub(crate) fn spawn(
                             g.tracking_n += 1;
                         }
                     }
-                    let Some(cmd) = g.command else {
+                    let Some(mut cmd) = g.command else {
                         drop(g);
                         link.changed.notify_all();
                         continue;
                     };
+                    if link.halted() {
+                        // The operator's stop wins over whatever the robot asked: the program
+                        // interrupts a move or a servo target for it.
+                        cmd.mode = script::MODE_STOP;
+                        cmd.goal = arm.tcp;
+                        g.sent = None;
+                    }
                     let (target, sent) = next_target(g.sent, &cmd, &arm, &cfg, dt);
                     g.sent = sent;
                     if g.pending_seq.is_none() && arm.ack != cmd.seq {

@@ -11,7 +11,9 @@ use std::time::{Duration, Instant};
 use sadp_core::{Action, Observation, Pose, Proprio};
 
 use sadp_robot::kinematics::{axis_angle_to_quaternion, quaternion_to_axis_angle};
-use sadp_robot::{ApplyReport, Robot, RobotError, RobotStatus, SceneSpec, TargetPointSource};
+use sadp_robot::{
+    ApplyReport, Recovery, Robot, RobotError, RobotStatus, SceneSpec, StopHandle, TargetPointSource,
+};
 
 use super::dashboard::{DashboardClient, DashboardError};
 use super::gripper::{DigitalOutputGripper, GripperAdapter};
@@ -19,6 +21,7 @@ use super::link::{self, Command, Link, LinkConfig};
 use super::rtde_client::{RtdeClient, RtdeError};
 use super::safety::{ArmState, Workspace, gate};
 use super::script;
+use super::stop::Ur5eStop;
 
 /// The controller's ports (the real UR ones by default).
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -62,9 +65,11 @@ pub struct Ur5eConfig {
     /// Client-side TCP speed limit for servo targets (m/s) and rotation limit (rad/s).
     pub max_tcp_speed: f64,
     pub max_rot_speed: f64,
-    /// Targets further than this (m) from the TCP go by moveL instead of servoing.
-    pub move_threshold: f64,
-    /// moveL speed (m/s) and acceleration (m/s²).
+    /// The largest TCP step one `apply` commands (m): a farther target is clamped onto the way
+    /// there and the clamp reported, never turned into an unsupervised long move. Default 0.04 m:
+    /// the scripted demonstrations' largest step (0.024 m) + 50 %, rounded up.
+    pub max_step: f64,
+    /// moveJ (`reset`, homing) speed (rad/s) and acceleration (rad/s²).
     pub move_speed: f64,
     pub move_accel: f64,
     pub workspace: Workspace,
@@ -77,7 +82,8 @@ pub struct Ur5eConfig {
     pub late_after: Duration,
     /// How long recovery keeps asking to unlock a protective stop.
     pub unlock_timeout: Duration,
-    /// Power on and release the brakes on connect if the arm is off.
+    /// Power on and release the brakes on connect (and on recovery) if the arm is off. Off by
+    /// default: a powered-off arm is refused with one line saying how (`SADP_UR_POWER_ON=1`).
     pub power_on: bool,
     /// Joint positions `reset` moves to (moveJ); `None` leaves the arm where it is.
     pub home_q: Option<[f64; 6]>,
@@ -96,7 +102,7 @@ impl Default for Ur5eConfig {
             gain: 300.0,
             max_tcp_speed: 0.25,
             max_rot_speed: 1.0,
-            move_threshold: 0.1,
+            max_step: 0.04,
             move_speed: 0.25,
             move_accel: 1.2,
             workspace: Workspace::default(),
@@ -105,7 +111,7 @@ impl Default for Ur5eConfig {
             connect_timeout: Duration::from_secs(2),
             late_after: Duration::from_millis(100),
             unlock_timeout: Duration::from_secs(10),
-            power_on: true,
+            power_on: false,
             home_q: Some(sadp_robot::kinematics::HOME_Q),
             gripper_settle: Duration::from_millis(900),
         }
@@ -121,7 +127,7 @@ pub struct Ur5eRobot {
     gripper: DigitalOutputGripper,
     points: Option<Box<dyn TargetPointSource>>,
     objects: Vec<String>,
-    stopped: Option<String>,
+    stop: Arc<Ur5eStop>,
     seq: i32,
     polyscope: String,
 }
@@ -172,6 +178,9 @@ fn wire_to_pose(p: &[f64; 6]) -> Pose {
     }
 }
 
+/// Why a stopped robot refuses to move.
+const STOPPED: &str = "stopped by the operator; recover before moving again";
+
 fn distance(a: &[f64; 6], b: &[f64; 6]) -> f64 {
     (0..3).map(|i| (a[i] - b[i]).powi(2)).sum::<f64>().sqrt()
 }
@@ -184,15 +193,16 @@ impl Ur5eRobot {
         let mut dashboard =
             DashboardClient::connect(dash_addr, config.connect_timeout).map_err(dash_err)?;
         let polyscope = dashboard.polyscope_version().map_err(dash_err)?;
+        let stop = Arc::new(Ur5eStop::new(dash_addr, config.connect_timeout));
         let mut robot = Self {
             config,
             dashboard,
-            link: Arc::new(Link::default()),
+            link: Arc::new(Link::new(stop.flag())),
             thread: None,
             gripper: DigitalOutputGripper::default(),
             points: None,
             objects: Vec::new(),
-            stopped: None,
+            stop,
             seq: 0,
             polyscope,
         };
@@ -256,8 +266,8 @@ impl Ur5eRobot {
 
     /// Why the robot cannot move now, as one line; `None` when ready.
     pub fn fault(&self) -> Option<String> {
-        if let Some(s) = &self.stopped {
-            return Some(s.clone());
+        if self.stop.is_stopped() {
+            return Some(STOPPED.into());
         }
         let g = link::lock(&self.link);
         if let Some(f) = &g.fault {
@@ -271,8 +281,14 @@ impl Ur5eRobot {
 
     fn power_up(&mut self) -> Result<(), RobotError> {
         let mode = self.dashboard.robot_mode().map_err(dash_err)?;
-        if mode == "RUNNING" || !self.config.power_on {
+        if mode == "RUNNING" {
             return Ok(());
+        }
+        if !self.config.power_on {
+            return Err(RobotError::NotReady(format!(
+                "the arm is not powered on with brakes released (robot mode {mode}): do it on \
+                 the pendant, or set SADP_UR_POWER_ON=1 to let the workstation power it on"
+            )));
         }
         let safety = self.dashboard.safety_status().map_err(dash_err)?;
         if safety.contains("EMERGENCY") {
@@ -318,7 +334,7 @@ impl Ur5eRobot {
                 Err(e) => return Err(rtde_err(e)),
             }
         };
-        self.link = Arc::new(Link::default());
+        self.link = Arc::new(Link::new(self.stop.flag()));
         let cfg = LinkConfig {
             frequency: self.config.frequency,
             max_tcp_speed: self.config.max_tcp_speed,
@@ -410,7 +426,6 @@ impl Ur5eRobot {
         self.link.wait_until(self.config.connect_timeout, |s| {
             s.sent.is_some() || s.fault.is_some()
         });
-        self.stopped = None;
         Ok(())
     }
 
@@ -441,13 +456,24 @@ impl Ur5eRobot {
     }
 
     fn check_ready(&self) -> Result<ArmState, RobotError> {
+        self.check_stop()?;
         if let Some(f) = self.fault() {
             return Err(RobotError::NotReady(f));
         }
         self.wait_arm()
     }
 
-    /// Moves to joint positions by moveJ and waits for arrival.
+    /// `Err(Stopped)` while the operator's stop is in force.
+    fn check_stop(&self) -> Result<(), RobotError> {
+        if self.stop.is_stopped() {
+            return Err(RobotError::Stopped(STOPPED.into()));
+        }
+        Ok(())
+    }
+
+    /// Moves to joint positions by moveJ and waits for arrival; a stop interrupts the move (the
+    /// program decelerates the arm to rest) and returns `Err(Stopped)` at once. Only `reset`
+    /// (the operator's `x`, a new episode) moves this way.
     pub fn move_joints(&mut self, q: [f64; 6]) -> Result<(), RobotError> {
         self.check_ready()?;
         if q.iter()
@@ -470,6 +496,7 @@ impl Ur5eRobot {
                         || (a.ack == seq && a.program_status == script::STATUS_ARRIVED)
                 })
         });
+        self.check_stop()?;
         if let Some(f) = self.fault() {
             return Err(RobotError::Fault(f));
         }
@@ -481,11 +508,12 @@ impl Ur5eRobot {
         Ok(())
     }
 
-    /// Recovers after a fault: reconnects a dropped link, unlocks a protective stop once the
-    /// controller allows it, powers up after a released e-stop, re-uploads the program and
-    /// re-primes the servo target to the actual pose. Refuses (one line) while an e-stop is
-    /// still engaged.
-    pub fn recover(&mut self) -> Result<(), RobotError> {
+    /// The operator's recovery ([`Robot::recover`]): reconnects a dropped link, unlocks a
+    /// protective stop only when `recovery` says the operator confirmed it (once the controller
+    /// allows it), powers up after a released e-stop only with `power_on`, lifts the operator's
+    /// stop, re-uploads the program and re-primes the servo target to the actual pose. Nothing
+    /// moves. Refuses (one line) while an e-stop is still engaged.
+    fn recover_now(&mut self, recovery: Recovery) -> Result<(), RobotError> {
         let dash_addr = SocketAddr::new(self.config.host, self.config.ports.dashboard);
         if self.dashboard.safety_status().is_err() {
             self.dashboard = DashboardClient::connect(dash_addr, self.config.connect_timeout)
@@ -495,6 +523,13 @@ impl Ur5eRobot {
         if safety.contains("EMERGENCY") {
             return Err(RobotError::NotReady(
                 "emergency stop engaged: release the e-stop button, then recover".into(),
+            ));
+        }
+        if safety.contains("PROTECTIVE") && !recovery.unlock_protective_stop {
+            return Err(RobotError::NotReady(
+                "protective stop: inspect its cause, then confirm the unlock (recover with \
+                 unlock_protective_stop)"
+                    .into(),
             ));
         }
         if safety.contains("PROTECTIVE") {
@@ -519,6 +554,7 @@ impl Ur5eRobot {
             }
         }
         self.power_up()?;
+        self.stop.clear();
         let link_dead =
             self.link.stop.load(Ordering::SeqCst) || link::lock(&self.link).fault.is_some();
         if link_dead {
@@ -602,8 +638,17 @@ impl Robot for Ur5eRobot {
         }
         let mut position = pose.position;
         report.clamped = self.config.workspace.clamp(&mut position);
+        let away = distance(&pose_to_wire(&Pose { position, ..pose }), &arm.tcp);
+        if away > self.config.max_step && away.is_finite() {
+            // Supervised motion only: a step no longer than the limit, towards the target.
+            let s = self.config.max_step / away;
+            position = std::array::from_fn(|i| arm.tcp[i] + (position[i] - arm.tcp[i]) * s);
+            report.clamped.push(format!(
+                "target {away:.3} m away: step clamped to {} m",
+                self.config.max_step
+            ));
+        }
         let goal = pose_to_wire(&Pose { position, ..pose });
-        let far = distance(&goal, &arm.tcp) > self.config.move_threshold;
         let gripper = action.gripper.clamp(0.0, 1.0);
         let grip_changed = link::lock(&self.link)
             .command
@@ -615,19 +660,10 @@ impl Robot for Ur5eRobot {
             self.link.wait_until(wait, |s| {
                 s.fault.is_some() || s.arm.is_some_and(|a| a.timestamp >= until)
             });
+            self.check_stop()?;
             if let Some(f) = self.fault() {
                 return Err(RobotError::Fault(f));
             }
-        }
-        if far {
-            report.clamped.push(format!(
-                "target {:.3} m away: moved by moveL at {} m/s",
-                distance(&goal, &arm.tcp),
-                self.config.move_speed
-            ));
-            self.set_command(script::MODE_MOVE_L, goal, Some(gripper));
-            self.wait_move()?;
-            return Ok(report);
         }
         self.set_command(script::MODE_SERVO_POSE, goal, Some(gripper));
         let tol = self.config.settle_tolerance;
@@ -639,6 +675,7 @@ impl Robot for Ur5eRobot {
                         || (distance(&a.tcp, &goal) <= tol && s.sent == Some(goal))
                 })
         });
+        self.check_stop()?;
         if let Some(f) = self.fault() {
             return Err(RobotError::Fault(f));
         }
@@ -663,21 +700,29 @@ impl Robot for Ur5eRobot {
         Ok(report)
     }
 
+    /// Stops through the stop handle (flag + the handle's own dashboard `stop`); `Err` when the
+    /// controller did not confirm.
     fn stop(&mut self) -> Result<(), RobotError> {
         if let Some(arm) = self.arm_state() {
             self.set_command(script::MODE_STOP, arm.tcp, None);
         }
-        self.stopped = Some("stopped by the operator".into());
-        let _ = self.dashboard.stop();
-        Ok(())
+        self.stop.stop()
     }
 
     fn status(&self) -> RobotStatus {
         match self.fault() {
             None => RobotStatus::Ready,
-            Some(s) if self.stopped.is_some() => RobotStatus::Stopped { reason: s },
+            Some(reason) if self.stop.is_stopped() => RobotStatus::Stopped { reason },
             Some(reason) => RobotStatus::Fault { reason },
         }
+    }
+
+    fn stop_handle(&self) -> Option<Arc<dyn StopHandle>> {
+        Some(self.stop.clone())
+    }
+
+    fn recover(&mut self, recovery: Recovery) -> Result<(), RobotError> {
+        self.recover_now(recovery)
     }
 }
 

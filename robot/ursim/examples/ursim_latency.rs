@@ -58,6 +58,9 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             rtde: p.rtde,
         },
         home_q: None,
+        // The emulator boots powered off; 9 cm servo moves (above the default step limit).
+        power_on: true,
+        max_step: 0.1,
         ..Ur5eConfig::default()
     })?;
     let mut worst = 0.0f64;

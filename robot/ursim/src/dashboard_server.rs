@@ -6,6 +6,7 @@
 use std::io::{BufRead, BufReader, Write};
 use std::net::{TcpListener, TcpStream};
 use std::sync::Arc;
+use std::sync::atomic::Ordering;
 use std::time::Duration;
 
 use super::state::{robot_mode, safety_mode};
@@ -102,6 +103,9 @@ fn safety_name(m: i32) -> &'static str {
 }
 
 fn serve_dashboard(stream: TcpStream, shared: Arc<Shared>) {
+    if shared.dashboard_down.load(Ordering::SeqCst) {
+        return;
+    }
     let welcome = "Connected: Universal Robots Dashboard Server";
     line_loop(stream, &shared, Some(welcome), |cmd| {
         dashboard(&shared, cmd)
@@ -110,6 +114,9 @@ fn serve_dashboard(stream: TcpStream, shared: Arc<Shared>) {
 
 /// One dashboard command → its reply (URCL's `dashboard_client_implementation_g5` texts).
 fn dashboard(shared: &Shared, cmd: &str) -> Option<String> {
+    if shared.dashboard_down.load(Ordering::SeqCst) {
+        return None;
+    }
     let lower = cmd.to_ascii_lowercase();
     let [major, minor, bugfix, build] = shared.version;
     let reply = match lower.as_str() {

@@ -1,6 +1,6 @@
 //! Faults injected on command (tests, demos): what each does to the controller, and the text
 //! form used by the control channel and the CLI (`protective_stop`, `estop`, `release_estop`,
-//! `drop`, `late <ms>`, `malformed size|type`).
+//! `drop`, `late <ms>`, `malformed size|type`, `dashboard_down`, `dashboard_up`).
 
 use super::motion::Motion;
 use super::state::{Controller, robot_mode, safety_mode};
@@ -22,6 +22,11 @@ pub enum Fault {
     LatePackets { ms: u64 },
     /// The next RTDE package to each client is malformed.
     Malformed(Malformation),
+    /// The dashboard server stops answering: every command gets `Disconnected` and its
+    /// connection closes, new connections close at once (a failing dashboard `stop`).
+    DashboardDown,
+    /// The dashboard server answers again.
+    DashboardUp,
 }
 
 /// How a malformed package is broken.
@@ -51,10 +56,12 @@ impl Fault {
             },
             ("malformed", Some("size")) => Fault::Malformed(Malformation::WrongSize),
             ("malformed", Some("type")) => Fault::Malformed(Malformation::UnknownType),
+            ("dashboard_down", None) => Fault::DashboardDown,
+            ("dashboard_up", None) => Fault::DashboardUp,
             _ => {
                 return Err(format!(
                     "unknown fault {line:?}: expected protective_stop, estop, release_estop, \
-                     drop, late <ms>, malformed size|type"
+                     drop, late <ms>, malformed size|type, dashboard_down, dashboard_up"
                 ));
             }
         })
@@ -88,7 +95,11 @@ pub(crate) fn apply(ctl: &mut Controller, fault: Fault) {
                 ctl.safety_mode = safety_mode::NORMAL;
             }
         }
-        Fault::DropConnections | Fault::LatePackets { .. } | Fault::Malformed(_) => {}
+        Fault::DropConnections
+        | Fault::LatePackets { .. }
+        | Fault::Malformed(_)
+        | Fault::DashboardDown
+        | Fault::DashboardUp => {}
     }
 }
 

@@ -131,6 +131,8 @@ pub(crate) struct Shared {
     pub(crate) input_owner: Mutex<std::collections::HashMap<String, u64>>,
     pub(crate) malformed: Mutex<Vec<(u64, Malformation)>>,
     pub(crate) rtde_clients: AtomicU64,
+    /// The dashboard answers nothing ([`Fault::DashboardDown`]).
+    pub(crate) dashboard_down: AtomicBool,
     pub(crate) version: [u32; 4],
     /// The world the arm acts in, if one is embedded (see [`EmulatedScene`]).
     pub(crate) scene: Mutex<scene::SceneSlot>,
@@ -301,6 +303,7 @@ impl UrSim {
             input_owner: Mutex::new(Default::default()),
             malformed: Mutex::new(Vec::new()),
             rtde_clients: AtomicU64::new(0),
+            dashboard_down: AtomicBool::new(false),
             version: config.version,
             scene: Mutex::new(scene::SceneSlot::default()),
         });
@@ -412,6 +415,8 @@ pub(crate) fn close_all(shared: &Shared) {
 pub(crate) fn inject(shared: &Shared, fault: Fault) {
     match fault {
         Fault::DropConnections => close_all(shared),
+        Fault::DashboardDown => shared.dashboard_down.store(true, Ordering::SeqCst),
+        Fault::DashboardUp => shared.dashboard_down.store(false, Ordering::SeqCst),
         Fault::LatePackets { ms } => {
             let until = shared.epoch.elapsed().as_micros() as u64 + ms * 1000;
             shared.late_until_us.store(until, Ordering::SeqCst);

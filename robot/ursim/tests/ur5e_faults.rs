@@ -10,7 +10,7 @@ use std::net::TcpStream;
 use std::time::Duration;
 
 use sadp_core::{Action, Pose};
-use sadp_robot::{Robot, RobotStatus};
+use sadp_robot::{Recovery, Robot, RobotStatus};
 use sadp_ur5e::{DashboardClient, RtdeClient, RtdeError, Ur5eConfig, Ur5eRobot};
 use sadp_ursim::{Fault, Malformation, UrSim};
 use ur5e_common::{config, dist, sim, wait_for};
@@ -46,7 +46,11 @@ fn fault_mid_motion(sim: &UrSim, robot: &mut Ur5eRobot, fault: Fault) -> String 
 }
 
 fn recover_and_move(sim: &UrSim, robot: &mut Ur5eRobot) {
-    robot.recover().expect("recovers");
+    recover_and_move_with(sim, robot, Recovery::default());
+}
+
+fn recover_and_move_with(sim: &UrSim, robot: &mut Ur5eRobot, recovery: Recovery) {
+    robot.recover(recovery).expect("recovers");
     assert_eq!(robot.status(), RobotStatus::Ready);
     // Re-primed at the actual pose: no jump when servoing resumes.
     let sent = robot.last_sent_target().unwrap();
@@ -85,7 +89,17 @@ fn protective_stop_refuses_unlock_until_the_delay_then_recovers() {
         "{reply}"
     );
     assert_eq!(dash.safety_status().unwrap(), "PROTECTIVE_STOP");
-    recover_and_move(&sim, &mut robot);
+    // Recovery leaves a protective stop locked unless the operator confirms the unlock.
+    let refused = robot.recover(Recovery::default()).unwrap_err().to_string();
+    assert!(
+        refused.contains("protective stop") && refused.contains("confirm the unlock"),
+        "{refused}"
+    );
+    assert_eq!(dash.safety_status().unwrap(), "PROTECTIVE_STOP");
+    let confirmed = Recovery {
+        unlock_protective_stop: true,
+    };
+    recover_and_move_with(&sim, &mut robot, confirmed);
     assert_eq!(dash.safety_status().unwrap(), "NORMAL");
 }
 
@@ -135,7 +149,7 @@ fn emergency_stop_refuses_recovery_until_released() {
     let mut robot = Ur5eRobot::connect(config(&sim)).unwrap();
     let line = fault_mid_motion(&sim, &mut robot, Fault::EmergencyStop);
     assert!(line.contains("emergency stop"), "{line}");
-    let refused = robot.recover().unwrap_err().to_string();
+    let refused = robot.recover(Recovery::default()).unwrap_err().to_string();
     assert!(refused.contains("release the e-stop button"), "{refused}");
     sim.inject(Fault::ReleaseEmergencyStop);
     recover_and_move(&sim, &mut robot);
@@ -192,11 +206,19 @@ fn malformed_requests_get_a_text_message_and_the_connection_closes() {
 #[test]
 fn a_powered_off_arm_is_refused_with_the_reason_when_power_on_is_not_allowed() {
     let sim = sim();
-    let cfg = sadp_ur5e::Ur5eConfig {
+    // The workstation's default: connecting never powers the arm on or releases its brakes.
+    assert!(!Ur5eConfig::default().power_on);
+    let cfg = Ur5eConfig {
         power_on: false,
         ..config(&sim)
     };
     let err = Ur5eRobot::connect(cfg).unwrap_err().to_string();
-    assert!(err.contains("robot_mode 3 is not RUNNING"), "{err}");
-    assert!(!sim.snapshot().program_running);
+    assert!(!err.contains('\n'), "one line: {err}");
+    assert!(
+        err.contains("robot mode POWER_OFF") && err.contains("SADP_UR_POWER_ON=1"),
+        "{err}"
+    );
+    let snap = sim.snapshot();
+    assert_eq!(snap.robot_mode, 3, "still powered off");
+    assert!(!snap.program_running);
 }

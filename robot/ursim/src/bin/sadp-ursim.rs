@@ -30,7 +30,8 @@ OPTIONS:
   -h, --help             this text
 
 CONTROL PORT (one command per line): protective_stop | estop | release_estop | drop |
-  late <ms> | malformed size|type | status | points a,b | reset TASK SEED | success";
+  late <ms> | malformed size|type | dashboard_down | dashboard_up | status | points a,b |
+  reset TASK SEED | success";
 
 /// What the command line asks for.
 struct Args {

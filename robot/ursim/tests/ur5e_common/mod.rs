@@ -26,6 +26,9 @@ pub(crate) fn config(sim: &UrSim) -> Ur5eConfig {
             rtde: p.rtde,
         },
         home_q: None,
+        // The emulator boots powered off, as a real arm does: these tests let the client power
+        // it on (the workstation's default is to refuse; `SADP_UR_POWER_ON=1`).
+        power_on: true,
         // Tests share 2 cores with builds: allow a slow host before calling packages late.
         late_after: Duration::from_millis(250),
         ..Ur5eConfig::default()
