@@ -103,7 +103,13 @@ pub(crate) enum Action {
     /// Runs until the last subgoal finishes or `n` steps have run.
     RunUntilDone(u32),
     Reset,
+    /// Stops the arm now: the UI thread calls the robot's stop handle itself (it does not wait
+    /// for the robot worker's current call), then the worker records the stop.
     Estop,
+    /// Clears a stop or a fault without moving the arm (a protective stop stays locked).
+    Recover,
+    /// Recovers and unlocks a protective stop: the operator has inspected its cause.
+    UnlockProtectiveStop,
     ForceSwitch,
     ToggleHold,
     SetTau(f32),
@@ -206,6 +212,8 @@ impl Action {
             | A::RunUntilDone(_)
             | A::Reset
             | A::Estop
+            | A::Recover
+            | A::UnlockProtectiveStop
             | A::ForceSwitch
             | A::ToggleHold
             | A::SetTau(_)

@@ -37,6 +37,8 @@ pub(crate) enum Event {
     Stepped(Box<StepReport>),
     RunStopped(String),
     RobotReady(String),
+    /// The robot recovered from a stop or fault (the operator's recover).
+    Recovered(String),
     /// A subgoal end was marked at this frame; the next active subgoal.
     Marked(u32, Option<usize>),
     EpisodeClosed(PathBuf, u32, FrameSource),

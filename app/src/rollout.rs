@@ -362,6 +362,19 @@ impl Rollout {
         result.context("stopping the robot")
     }
 
+    /// Clears a stop or fault as the operator confirmed (nothing moves); recorded as an event.
+    pub(crate) fn recover(&mut self, recovery: sadp_robot::Recovery) -> Result<()> {
+        self.robot
+            .recover(recovery)
+            .context("recovering the robot")?;
+        self.event(if recovery.unlock_protective_stop {
+            "operator recovers the robot (protective stop unlocked)"
+        } else {
+            "operator recovers the robot"
+        });
+        Ok(())
+    }
+
     /// Closes the episode being recorded; returns its path (None when nothing was recording).
     pub(crate) fn finish(&mut self, success: Option<bool>) -> Result<Option<PathBuf>> {
         let Some(rec) = self.recorder.take() else {

@@ -10,6 +10,7 @@ use sadp_core::{Plan, TaskId};
 use sadp_panes::ScreenState;
 use sadp_panes::status::Level;
 use sadp_planner::Planner;
+use sadp_robot::StopHandle;
 
 use crate::keymap::Keymap;
 use crate::report::Report;
@@ -31,6 +32,9 @@ pub(crate) struct Workers {
     pub(crate) planner: Arc<dyn Planner>,
     /// Where spawned one-shot jobs (planning) report.
     pub(crate) reports: Sender<Report>,
+    /// Stops the robot from this thread, without waiting for the robot worker (`None`: the
+    /// robot's calls are short, its worker stops it between steps).
+    pub(crate) stop: Option<Arc<dyn StopHandle>>,
 }
 
 /// Settings fixed at start-up.

@@ -90,6 +90,8 @@ fn build(global: &GlobalArgs, headless: bool) -> Result<Built> {
         Err(e) => (RerunLog::off(), Some(format!("Rerun off: {e:#}"))),
     };
     let (backend, robot_note) = crate::robots::open(global.robot);
+    // Taken before the robot moves to its worker: the UI thread stops the arm through it.
+    let stop = backend.robot.stop_handle();
     let rollout = Rollout::new(backend.robot, ticker, rerun).with_perception(backend.perception);
     let (robot_tx, robot_rx) = mpsc::channel();
     let tx = report_tx.clone();
@@ -118,6 +120,7 @@ fn build(global: &GlobalArgs, headless: bool) -> Result<Built> {
         io: io_tx,
         planner,
         reports: report_tx.clone(),
+        stop,
     };
     let mut app = AppState::new(keymap, workers, settings);
     app.ui.rollout.robot = global.robot.name().to_owned();

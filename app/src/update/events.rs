@@ -53,6 +53,12 @@ impl AppState {
                 }
                 self.info(reason);
             }
+            Event::Recovered(msg) => {
+                if self.ui.rollout.mode == RunMode::EStopped {
+                    self.ui.rollout.mode = RunMode::Paused;
+                }
+                self.info(msg);
+            }
             Event::RobotReady(msg) => {
                 self.ui.rollout.mode = RunMode::Idle;
                 self.ui.rollout.robot = msg.split(' ').next().unwrap_or("").to_owned();

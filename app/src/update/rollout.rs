@@ -3,7 +3,7 @@
 
 use sadp_core::{EpisodeMeta, FrameSource, Plan, RECORDER_VERSION};
 use sadp_panes::rollout::{PolicyLine, RunMode, SwitchControl};
-use sadp_robot::SceneSpec;
+use sadp_robot::{Recovery, SceneSpec};
 
 use super::misrouted;
 use crate::action::Action;
@@ -29,9 +29,17 @@ impl AppState {
                 self.begin_episode(false)
             }
             Action::Estop => {
-                self.robot(RobotCmd::Estop);
-                self.ui.rollout.mode = RunMode::EStopped;
-                self.warn("E-STOP sent");
+                self.estop();
+                None
+            }
+            Action::Recover => {
+                self.robot(RobotCmd::Recover(Recovery::default()));
+                None
+            }
+            Action::UnlockProtectiveStop => {
+                self.robot(RobotCmd::Recover(Recovery {
+                    unlock_protective_stop: true,
+                }));
                 None
             }
             Action::ForceSwitch => {
@@ -59,6 +67,20 @@ impl AppState {
                 None
             }
             other => misrouted(&other),
+        }
+    }
+
+    /// The e-stop: the robot's stop handle first, from this thread (a stop does not wait for the
+    /// worker's current call), then the worker ends the run and records the stop. The status
+    /// line says stopped only when the controller confirmed it.
+    pub(crate) fn estop(&mut self) {
+        let direct = self.workers.stop.as_ref().map(|h| h.stop());
+        self.robot(RobotCmd::Estop);
+        self.ui.rollout.mode = RunMode::EStopped;
+        match direct {
+            Some(Ok(())) => self.warn("E-STOP: arm stopped; R recovers, then x resets"),
+            Some(Err(e)) => self.error(format!("E-STOP: {e}")),
+            None => self.warn("E-STOP sent"),
         }
     }
 

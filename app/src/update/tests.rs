@@ -22,6 +22,7 @@ fn app() -> (AppState, mpsc::Receiver<crate::workers::robot::RobotCmd>) {
         io,
         planner: Arc::new(sadp_planner::BuiltinPlanner::new()),
         reports,
+        stop: None,
     };
     let settings = Settings {
         data_dir: std::env::temp_dir(),
@@ -181,4 +182,76 @@ fn the_help_line_follows_the_screen() {
         "{}",
         app.ui.status.help
     );
+}
+
+/// A stop handle that records its calls and answers as told.
+struct FakeStop {
+    calls: std::sync::atomic::AtomicU32,
+    confirm: bool,
+}
+
+impl sadp_robot::StopHandle for FakeStop {
+    fn stop(&self) -> Result<(), sadp_robot::RobotError> {
+        self.calls.fetch_add(1, std::sync::atomic::Ordering::SeqCst);
+        if self.confirm {
+            Ok(())
+        } else {
+            Err(sadp_robot::RobotError::Fault(
+                "stop NOT confirmed by the controller (dashboard down)".into(),
+            ))
+        }
+    }
+    fn is_stopped(&self) -> bool {
+        self.calls.load(std::sync::atomic::Ordering::SeqCst) > 0
+    }
+}
+
+#[test]
+fn estop_calls_the_stop_handle_from_the_ui_thread_and_says_stopped_only_when_confirmed() {
+    for confirm in [true, false] {
+        let (mut app, rx) = app();
+        let handle = Arc::new(FakeStop {
+            calls: Default::default(),
+            confirm,
+        });
+        app.workers.stop = Some(handle.clone());
+        planned(&mut app);
+        run(&mut app, Action::PlanAccept);
+        run(&mut app, Action::Run);
+        // The worker is busy with the run (nobody answers here): the stop does not wait for it.
+        run(&mut app, Action::Estop);
+        assert_eq!(handle.calls.load(std::sync::atomic::Ordering::SeqCst), 1);
+        assert_eq!(app.ui.rollout.mode, sadp_panes::rollout::RunMode::EStopped);
+        let (level, text) = app.ui.status.message.clone().unwrap();
+        if confirm {
+            assert_eq!(level, Level::Warn);
+            assert!(
+                text.contains("arm stopped") && text.contains("R recovers"),
+                "{text}"
+            );
+        } else {
+            assert_eq!(level, Level::Error);
+            assert!(text.contains("NOT confirmed"), "{text}");
+            assert!(!text.contains("arm stopped"), "{text}");
+        }
+        // The worker still gets the e-stop (it ends the run and records the stop).
+        let cmds: Vec<_> = rx.try_iter().collect();
+        assert!(
+            cmds.iter()
+                .any(|c| matches!(c, crate::workers::robot::RobotCmd::Estop))
+        );
+        // Recovery is the operator's explicit action; a protective-stop unlock is a second one.
+        run(&mut app, Action::Recover);
+        run(&mut app, Action::UnlockProtectiveStop);
+        let recoveries: Vec<bool> = rx
+            .try_iter()
+            .filter_map(|c| match c {
+                crate::workers::robot::RobotCmd::Recover(r) => Some(r.unlock_protective_stop),
+                _ => None,
+            })
+            .collect();
+        assert_eq!(recoveries, vec![false, true]);
+        event(&mut app, Event::Recovered("ur5e recovered".into()));
+        assert_eq!(app.ui.rollout.mode, sadp_panes::rollout::RunMode::Paused);
+    }
 }

@@ -1,5 +1,6 @@
 //! `--robot ur5e` configured from the environment: `SADP_UR_HOST`, `SADP_UR_PORT_BASE`,
-//! `SADP_UR_POINTS`, `SADP_UR_LATE_MS` (docs/OPERATOR.md), and the target-point source they name.
+//! `SADP_UR_POINTS`, `SADP_UR_LATE_MS`, `SADP_UR_POWER_ON`, `SADP_UR_MAX_STEP` (docs/OPERATOR.md),
+//! and the target-point source they name.
 
 use std::net::SocketAddr;
 use std::time::Duration;
@@ -29,7 +30,10 @@ pub(crate) enum PointsFrom {
 /// `SADP_UR_PORT_BASE` (default 29999: the controller's real ports), `SADP_UR_POINTS`
 /// (`ursim`, `replay:FILE`, `realsense[:SERIAL]` or `none`, default `none`),
 /// `SADP_UR_LATE_MS` (milliseconds without an RTDE package before motion is held as "packages
-/// late", 10..=10000, default 100). Errors name the variable and value.
+/// late", 10..=10000, default 100), `SADP_UR_POWER_ON` (`1`: power on and release the brakes of
+/// a powered-off arm; default `0`: refuse it with one line), `SADP_UR_MAX_STEP` (the largest TCP
+/// step of one control step in metres, 0.001..=0.1, default 0.04). Errors name the variable and
+/// value.
 pub(crate) fn from_vars(
     var: impl Fn(&str) -> Option<String>,
 ) -> Result<(Ur5eConfig, u16, PointsFrom), ConfigError> {
@@ -56,6 +60,18 @@ pub(crate) fn from_vars(
             .filter(|ms| (10..=10_000).contains(ms))
             .ok_or_else(|| bad("SADP_UR_LATE_MS", &ms, "not a time in ms (10..=10000)"))?;
         cfg.late_after = Duration::from_millis(late);
+    }
+    cfg.power_on = match var("SADP_UR_POWER_ON").as_deref() {
+        None | Some("0") => false,
+        Some("1") => true,
+        Some(other) => return Err(bad("SADP_UR_POWER_ON", other, "expected 0 or 1")),
+    };
+    if let Some(m) = var("SADP_UR_MAX_STEP") {
+        cfg.max_step = m
+            .parse::<f64>()
+            .ok()
+            .filter(|m| (0.001..=0.1).contains(m))
+            .ok_or_else(|| bad("SADP_UR_MAX_STEP", &m, "not a step in metres (0.001..=0.1)"))?;
     }
     let points = match var("SADP_UR_POINTS").as_deref() {
         None | Some("none") => PointsFrom::None,
@@ -145,6 +161,22 @@ mod tests {
             let err = from_vars(vars(bad)).unwrap_err();
             assert!(err.to_string().contains("SADP_UR_LATE_MS"), "{err}");
         }
+        // Power-on is the operator's choice, never a side effect of connecting.
+        let (cfg, _, _) = from_vars(vars(&[])).unwrap();
+        assert!(!cfg.power_on);
+        let (cfg, _, _) = from_vars(vars(&[("SADP_UR_POWER_ON", "1")])).unwrap();
+        assert!(cfg.power_on);
+        let err = from_vars(vars(&[("SADP_UR_POWER_ON", "yes")])).unwrap_err();
+        assert!(
+            err.to_string().contains("SADP_UR_POWER_ON=\"yes\""),
+            "{err}"
+        );
+        let (cfg, _, _) = from_vars(vars(&[])).unwrap();
+        assert_eq!(cfg.max_step, 0.04);
+        let (cfg, _, _) = from_vars(vars(&[("SADP_UR_MAX_STEP", "0.02")])).unwrap();
+        assert_eq!(cfg.max_step, 0.02);
+        let err = from_vars(vars(&[("SADP_UR_MAX_STEP", "0.5")])).unwrap_err();
+        assert!(err.to_string().contains("SADP_UR_MAX_STEP"), "{err}");
     }
 
     #[test]

@@ -7,7 +7,7 @@ use std::sync::mpsc::{Receiver, Sender, TryRecvError};
 use std::time::{Duration, Instant};
 
 use sadp_core::{EpisodeMeta, FrameSource, Plan};
-use sadp_robot::SceneSpec;
+use sadp_robot::{Recovery, RobotError, SceneSpec};
 
 use super::sink::SinkFactory;
 use crate::report::{Event, PolicyReport, Report};
@@ -42,6 +42,8 @@ pub(crate) enum RobotCmd {
     },
     Pause,
     Estop,
+    /// Clears a stop or fault as the operator confirmed (nothing moves).
+    Recover(Recovery),
     ForceSwitch,
     Hold(bool),
     Tau(f32),
@@ -164,6 +166,8 @@ fn run_steps(
         };
         match rollout.step(d) {
             Ok(report) => send(Event::Stepped(Box::new(report)), false),
+            // The operator's stop (or a signal) interrupted the step: not an error.
+            Err(e) if is_stop(&e) => return format!("stopped by the operator after {i} steps"),
             Err(e) => {
                 send(Event::WorkerError(format!("{e:#}")), false);
                 return format!("stopped by an error after {i} steps");
@@ -180,6 +184,12 @@ fn run_steps(
         }
     }
     format!("ran {n} steps")
+}
+
+/// Whether a step failed because a stop is in force.
+fn is_stop(e: &anyhow::Error) -> bool {
+    e.chain()
+        .any(|c| matches!(c.downcast_ref::<RobotError>(), Some(RobotError::Stopped(_))))
 }
 
 fn handle(rollout: &mut Rollout, cmd: RobotCmd, send: &dyn Fn(Event, bool)) {
@@ -223,10 +233,20 @@ fn handle(rollout: &mut Rollout, cmd: RobotCmd, send: &dyn Fn(Event, bool)) {
         RobotCmd::Pause => send(Event::Notice("paused".into()), true),
         RobotCmd::Estop => match rollout.estop() {
             Ok(()) => send(
-                Event::Notice("E-STOP: robot stopped; reset (x) to continue".into()),
+                Event::Notice("E-STOP: robot stopped; R recovers, then x resets".into()),
                 true,
             ),
             Err(e) => send(Event::WorkerError(format!("e-stop: {e:#}")), true),
+        },
+        RobotCmd::Recover(recovery) => match rollout.recover(recovery) {
+            Ok(()) => send(
+                Event::Recovered(format!(
+                    "{} recovered: ready (nothing moved; x resets)",
+                    rollout.robot_kind()
+                )),
+                true,
+            ),
+            Err(e) => send(Event::WorkerError(format!("{e:#}")), true),
         },
         RobotCmd::ForceSwitch => {
             rollout.force_switch();
