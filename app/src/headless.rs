@@ -68,13 +68,18 @@ pub(crate) fn run(
     Ok(outcome)
 }
 
-/// Waits for every outstanding worker command.
+/// Waits for every outstanding worker command (and takes any report already there: a signal
+/// arrives as one).
 fn settle(
     app: &mut AppState,
     reports: &Receiver<Report>,
     outcome: &mut Outcome,
     line: usize,
 ) -> Result<()> {
+    while let Ok(report) = reports.try_recv() {
+        app.report(report)?;
+        check_status(app, outcome, line);
+    }
     while app.pending > 0 {
         let report = match reports.recv_timeout(WORKER_TIMEOUT) {
             Ok(r) => r,

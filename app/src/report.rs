@@ -56,6 +56,8 @@ pub(crate) enum Event {
     /// The folder of the exported training set.
     Exported(String),
     Notice(String),
+    /// SIGINT / SIGTERM / SIGHUP arrived (its name): stop, save the open episode, exit.
+    Signal(String),
     DeviceStatus(String),
     WorkerError(String),
 }

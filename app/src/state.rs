@@ -82,6 +82,8 @@ pub(crate) struct AppState {
     pub(crate) message_seq: u64,
     /// The twist held on the gamepad (or set by a script's `twist`).
     pub(crate) stick_twist: [f32; 6],
+    /// A signal asked the app to exit (its name): it quits once every worker has answered.
+    pub(crate) exit_on_idle: Option<String>,
 }
 
 impl AppState {
@@ -115,6 +117,7 @@ impl AppState {
             snapshot: None,
             message_seq: 0,
             stick_twist: [0.0; 6],
+            exit_on_idle: None,
         };
         app.refresh_help();
         app

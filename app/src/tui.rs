@@ -23,7 +23,8 @@ const FRAME: Duration = Duration::from_millis(33);
 /// Teleop with a held stick steps at the control rate.
 const TELEOP_PERIOD: Duration = Duration::from_millis(100);
 
-fn restore() {
+/// Leaves raw mode and the alternate screen (also before an exit on a second signal).
+pub(crate) fn restore() {
     let _ = disable_raw_mode();
     let _ = execute!(
         std::io::stdout(),

@@ -1,13 +1,15 @@
 //! Headless SADP rollouts against the real `sadp-ursim` binary with the simulator's
 //! `put_rubbish_in_bin` embedded (`--robot ur5e`, `SADP_UR_POINTS=ursim`): the same script run on
 //! `--robot sim` and on the emulator gives episodes that agree (start pose, TCP path, target
-//! points), and an emulator killed mid-rollout is reported in one line with the frames recorded
-//! so far saved. Every emulator and workstation process is killed by a guard, even on failure.
+//! points), an emulator killed mid-rollout is reported in one line with the frames recorded
+//! so far saved, and a SIGTERM mid-run stops the arm and registers the episode before sadp-tui
+//! exits. Every emulator and workstation process is killed by a guard, even on failure.
 
-use std::io::{BufRead, BufReader};
-use std::net::TcpListener;
+use std::io::{BufRead, BufReader, Write};
+use std::net::{TcpListener, TcpStream};
 use std::path::{Path, PathBuf};
 use std::process::{Child, ChildStderr, Command, Output, Stdio};
+use std::time::{Duration, Instant};
 
 use sadp_core::FrameSource;
 use sadp_e2e::{Workspace, assert_ok, sadp_tui, sadp_ursim, workspace_root};
@@ -413,4 +415,94 @@ fn eval_on_ursim_is_judged_by_the_embedded_scene() {
     let seed = &v["tasks"][0]["seeds"][0];
     assert_eq!(seed["episodes"], 1, "{v}");
     assert!(seed["successes"].as_u64().is_some_and(|s| s <= 1), "{v}");
+}
+
+/// One `status` request on the emulator's control channel (port base + 6).
+fn emulator_status(base: u16) -> String {
+    let mut s = TcpStream::connect(("127.0.0.1", base + 6)).expect("control port");
+    s.set_read_timeout(Some(Duration::from_secs(5)))
+        .expect("timeout");
+    s.write_all(b"status\n").expect("status request");
+    let mut line = String::new();
+    BufReader::new(s)
+        .read_line(&mut line)
+        .expect("status answer");
+    line
+}
+
+/// The joints of a `status` line.
+fn status_q(status: &str) -> String {
+    let at = status.find(" q=").expect("q in status") + 3;
+    let end = status[at..]
+        .find(" last_stop")
+        .map_or(status.len(), |e| at + e);
+    status[at..end].to_owned()
+}
+
+#[test]
+fn sigterm_mid_run_stops_the_arm_and_registers_the_episode() {
+    let emu = Emulator::start();
+    let ws = Workspace::new();
+    let script = "set_task \"put the rubbish in the bin\"\nplan\nplan_accept\nstep 4\n\
+                  step 100000\nsave_episode\nquit\n";
+    // The shipped policy moves the arm when it is there; scripted hold steps otherwise.
+    let policy = workspace_root().join("policies").join("default");
+    let mut cmd = if policy.join("policy.json").is_file() {
+        emu.with_env(tui_command_with(&ws, "sigterm", script, "ur5e", &policy))
+    } else {
+        emu.tui(&ws, "sigterm", script)
+    };
+    cmd.stdout(Stdio::null()).stderr(Stdio::piped());
+    let mut tui = Killed(cmd.spawn().expect("spawn sadp-tui"));
+    let mut stderr = BufReader::new(tui.0.stderr.take().expect("stderr"));
+    let before = read_until(&mut stderr, "ran 4 steps");
+    assert!(before.contains("ran 4 steps"), "{before}");
+    // Line 5's long run is going on the controller.
+    let running = emulator_status(emu.base);
+    assert!(running.contains("program_running=true"), "{running}");
+    let pid = tui.0.id().to_string();
+    let kill = Command::new("kill").args(["-TERM", &pid]).status();
+    assert!(kill.is_ok_and(|s| s.success()), "kill -TERM {pid}");
+    let deadline = Instant::now() + Duration::from_secs(60);
+    let status = loop {
+        if let Some(status) = tui.0.try_wait().expect("wait") {
+            break status;
+        }
+        assert!(
+            Instant::now() < deadline,
+            "sadp-tui did not exit after SIGTERM"
+        );
+        std::thread::sleep(Duration::from_millis(20));
+    };
+    let mut after = String::new();
+    let _ = std::io::Read::read_to_string(&mut stderr, &mut after);
+    let log = format!("{before}{after}");
+    assert!(!log.contains("panicked"), "{log}");
+    // An orderly exit with one line (not death by the signal, not the grace-period exit).
+    assert_eq!(status.code(), Some(1), "{status}: {log}");
+    assert!(
+        log.contains("sadp-tui: SIGTERM: the arm was stopped and the open episode saved"),
+        "{log}"
+    );
+    assert!(!log.contains("exiting now"), "{log}");
+
+    // The arm: the program was stopped from the dashboard and the joints are at rest.
+    let stopped = emulator_status(emu.base);
+    assert!(stopped.contains("program_running=false"), "{stopped}");
+    assert!(stopped.contains("stopped from the dashboard"), "{stopped}");
+    std::thread::sleep(Duration::from_millis(200));
+    let later = emulator_status(emu.base);
+    assert_eq!(status_q(&stopped), status_q(&later), "joints at rest");
+
+    // The episode: closed and registered with every frame recorded.
+    let files = ws.episode_files();
+    assert_eq!(files.len(), 1, "{files:?}");
+    let reader = EpisodeReader::open(&files[0]).expect("episode opens");
+    assert!(!reader.is_interrupted(), "closed before the exit");
+    let n = reader.n_frames();
+    assert!(n >= 4, "at least the first run's 4 frames: {n}");
+    let store = Store::open(&ws.data()).expect("store");
+    let eps = store.episodes().expect("episodes");
+    assert_eq!(eps.len(), 1, "registered before the exit");
+    assert_eq!(u64::from(eps[0].n_frames), n);
 }

@@ -3,15 +3,17 @@
 
 use std::sync::Arc;
 use std::sync::mpsc;
+use std::time::Duration;
 
 use anyhow::{Context, Result, bail};
 
 use sadp_core::{SteppedClock, SystemClock};
+use sadp_robot::StopHandle;
 
 use crate::action::Action;
 use crate::config::GlobalArgs;
 use crate::keymap::Keymap;
-use crate::report::Report;
+use crate::report::{Event, Report};
 use crate::rerun_log::RerunLog;
 use crate::rollout::{Rollout, Ticker};
 use crate::state::{AppState, Settings, Workers};
@@ -32,6 +34,11 @@ pub(crate) fn run(global: &GlobalArgs) -> Result<()> {
     };
     let headless = script.is_some();
     let (mut app, reports, threads) = build(global, headless)?;
+    watch_signals(
+        app.workers.stop.clone(),
+        app.workers.reports.clone(),
+        headless,
+    )?;
     // Closing the workers' channels makes them close any open recording; wait for that, so
     // nothing recorded is lost when the process exits.
     let shut_down = |app: AppState| {
@@ -44,8 +51,12 @@ pub(crate) fn run(global: &GlobalArgs) -> Result<()> {
         Some(lines) => {
             let result =
                 crate::headless::run(&mut app, &reports, &lines, global.snapshots.as_deref());
+            let signal = app.exit_on_idle.clone();
             shut_down(app);
             let outcome = result?;
+            if let Some(name) = signal {
+                bail!("{}", signal_exit(&name, &outcome.errors));
+            }
             if !outcome.errors.is_empty() {
                 bail!(
                     "script ran {} lines with {} error(s); first: {}",
@@ -59,10 +70,82 @@ pub(crate) fn run(global: &GlobalArgs) -> Result<()> {
         }
         None => {
             let result = crate::tui::run(&mut app, &reports);
+            let signal = app.exit_on_idle.clone();
             shut_down(app);
-            result
+            result?;
+            if let Some(name) = signal {
+                bail!("{}", signal_exit(&name, &[]));
+            }
+            Ok(())
         }
     }
+}
+
+/// How long an exit on a signal may take (stopping, closing and registering the episode) before
+/// the process exits anyway.
+const SIGNAL_GRACE: Duration = Duration::from_secs(10);
+
+/// The one line a run ended by a signal exits with (non-zero).
+fn signal_exit(name: &str, errors: &[String]) -> String {
+    match errors.first() {
+        None => format!("{name}: the arm was stopped and the open episode saved; exiting"),
+        Some(first) => format!(
+            "{name}: exiting after {} error(s); first: {first}",
+            errors.len()
+        ),
+    }
+}
+
+/// SIGINT, SIGTERM and SIGHUP: the first stops the arm at once (the stop handle, from this
+/// thread: it waits for nobody) and asks the app to close and register the open episode and
+/// exit; a second one, or [`SIGNAL_GRACE`] without an exit, ends the process at once.
+fn watch_signals(
+    stop: Option<Arc<dyn StopHandle>>,
+    reports: mpsc::Sender<Report>,
+    headless: bool,
+) -> Result<()> {
+    use signal_hook::consts::{SIGHUP, SIGINT, SIGTERM};
+    let mut signals = signal_hook::iterator::Signals::new([SIGINT, SIGTERM, SIGHUP])
+        .context("installing the SIGINT / SIGTERM / SIGHUP handlers")?;
+    let exit_now = move |name: &str, sig: i32, why: &str| {
+        if !headless {
+            crate::tui::restore();
+        }
+        eprintln!("sadp-tui: {name}: {why}; exiting now");
+        std::process::exit(128 + sig);
+    };
+    std::thread::Builder::new()
+        .name("sadp-signals".into())
+        .spawn(move || {
+            let mut first = true;
+            for sig in signals.forever() {
+                let name = match sig {
+                    SIGINT => "SIGINT",
+                    SIGTERM => "SIGTERM",
+                    _ => "SIGHUP",
+                };
+                let stopped = stop.as_ref().map(|h| h.stop());
+                if !first {
+                    exit_now(name, sig, "second signal");
+                }
+                first = false;
+                if let Some(Err(e)) = &stopped {
+                    eprintln!("sadp-tui: {name}: {e}");
+                }
+                if reports
+                    .send(Report::progress(Event::Signal(name.into())))
+                    .is_err()
+                {
+                    exit_now(name, sig, "the app is gone");
+                }
+                std::thread::spawn(move || {
+                    std::thread::sleep(SIGNAL_GRACE);
+                    exit_now(name, sig, "the workers did not finish in time");
+                });
+            }
+        })
+        .context("starting the signal thread")?;
+    Ok(())
 }
 
 /// Builds the app and starts its workers. Nothing here blocks on a model: the policy loads in

@@ -139,6 +139,7 @@ impl AppState {
             }
             // A run that an error stops also reports `RunStopped`, which ends the run mode.
             Event::WorkerError(text) => self.error(text),
+            Event::Signal(name) => self.on_signal(name),
         }
         None
     }

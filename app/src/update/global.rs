@@ -10,6 +10,10 @@ impl AppState {
     pub(super) fn update_global(&mut self, action: Action) -> Option<Action> {
         match action {
             Action::Quit => {
+                // Quitting never leaves a run unsupervised: the arm stops first.
+                if self.running() {
+                    let _ = self.estop();
+                }
                 self.quit = true;
                 None
             }
@@ -38,6 +42,29 @@ impl AppState {
                 None
             }
             other => misrouted(&other),
+        }
+    }
+
+    /// A termination signal: the arm stops (the signal thread has already called the stop
+    /// handle; this records it and ends the run), the open episode is closed and registered,
+    /// and the app quits once the workers have answered.
+    pub(super) fn on_signal(&mut self, name: String) {
+        if self.exit_on_idle.is_some() {
+            return;
+        }
+        self.exit_on_idle = Some(name.clone());
+        let confirmed = self.estop();
+        if self.recording.is_some() {
+            self.finish_episode(None);
+        }
+        // An unconfirmed stop stays on screen as the error it is.
+        if confirmed {
+            self.warn(format!(
+                "{name}: arm stopped; saving the open episode, then exiting"
+            ));
+        }
+        if self.pending == 0 {
+            self.quit = true;
         }
     }
 

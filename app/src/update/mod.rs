@@ -50,6 +50,9 @@ impl AppState {
         while let Some(a) = next {
             next = self.update(a)?;
         }
+        if self.exit_on_idle.is_some() && self.pending == 0 {
+            self.quit = true;
+        }
         Ok(())
     }
 

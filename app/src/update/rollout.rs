@@ -29,7 +29,7 @@ impl AppState {
                 self.begin_episode(false)
             }
             Action::Estop => {
-                self.estop();
+                let _ = self.estop();
                 None
             }
             Action::Recover => {
@@ -72,16 +72,20 @@ impl AppState {
 
     /// The e-stop: the robot's stop handle first, from this thread (a stop does not wait for the
     /// worker's current call), then the worker ends the run and records the stop. The status
-    /// line says stopped only when the controller confirmed it.
-    pub(crate) fn estop(&mut self) {
+    /// line says stopped only when the controller confirmed it; false when it did not.
+    pub(crate) fn estop(&mut self) -> bool {
         let direct = self.workers.stop.as_ref().map(|h| h.stop());
         self.robot(RobotCmd::Estop);
         self.ui.rollout.mode = RunMode::EStopped;
         match direct {
             Some(Ok(())) => self.warn("E-STOP: arm stopped; R recovers, then x resets"),
-            Some(Err(e)) => self.error(format!("E-STOP: {e}")),
+            Some(Err(e)) => {
+                self.error(format!("E-STOP: {e}"));
+                return false;
+            }
             None => self.warn("E-STOP sent"),
         }
+        true
     }
 
     /// Resets the robot for the accepted plan and starts recording an episode.

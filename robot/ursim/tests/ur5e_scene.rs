@@ -75,10 +75,16 @@ fn observations_carry_scene_points_and_the_scene_follows_the_arm() {
 
     // Go to the block, close the gripper, lift: the block's points rise with the TCP.
     let q = obs.proprio.tcp.orientation;
+    // Each control step moves at most the step limit: step until there (as a policy does).
     let go = |robot: &mut Ur5eRobot, at: [f64; 3], grip: f64| {
-        robot
-            .apply(&Action::new(Pose::new(at, q).unwrap(), grip).unwrap())
-            .unwrap();
+        let action = Action::new(Pose::new(at, q).unwrap(), grip).unwrap();
+        for _ in 0..20 {
+            robot.apply(&action).unwrap();
+            if dist(&sim.snapshot().tcp, &at) < 1e-3 {
+                return;
+            }
+        }
+        panic!("did not reach {at:?}");
     };
     go(&mut robot, block, 1.0);
     go(&mut robot, block, 0.0);
