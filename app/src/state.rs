@@ -10,6 +10,7 @@ use sadp_core::{Plan, TaskId};
 use sadp_panes::ScreenState;
 use sadp_panes::status::Level;
 use sadp_planner::Planner;
+use sadp_robot::StopHandle;
 
 use crate::keymap::Keymap;
 use crate::policy_choice::PolicySource;
@@ -32,6 +33,9 @@ pub(crate) struct Workers {
     pub(crate) planner: Arc<dyn Planner>,
     /// Where spawned one-shot jobs (planning) report.
     pub(crate) reports: Sender<Report>,
+    /// Stops the robot from this thread, without waiting for the robot worker (`None`: the
+    /// robot's calls are short, its worker stops it between steps).
+    pub(crate) stop: Option<Arc<dyn StopHandle>>,
 }
 
 /// Settings fixed at start-up.
@@ -84,6 +88,8 @@ pub(crate) struct AppState {
     pub(crate) message_seq: u64,
     /// The twist held on the gamepad (or set by a script's `twist`).
     pub(crate) stick_twist: [f32; 6],
+    /// A signal asked the app to exit (its name): it quits once every worker has answered.
+    pub(crate) exit_on_idle: Option<String>,
 }
 
 impl AppState {
@@ -119,6 +125,7 @@ impl AppState {
             snapshot: None,
             message_seq: 0,
             stick_twist: [0.0; 6],
+            exit_on_idle: None,
         };
         app.refresh_help();
         app

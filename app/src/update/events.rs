@@ -66,6 +66,12 @@ impl AppState {
                 }
                 self.info(reason);
             }
+            Event::Recovered(msg) => {
+                if self.ui.rollout.mode == RunMode::EStopped {
+                    self.ui.rollout.mode = RunMode::Paused;
+                }
+                self.info(msg);
+            }
             Event::RobotReady(msg) => {
                 self.ui.rollout.mode = RunMode::Idle;
                 self.ui.rollout.robot = msg.split(' ').next().unwrap_or("").to_owned();
@@ -146,6 +152,7 @@ impl AppState {
             }
             // A run that an error stops also reports `RunStopped`, which ends the run mode.
             Event::WorkerError(text) => self.error(text),
+            Event::Signal(name) => self.on_signal(name),
         }
         None
     }
