@@ -15,7 +15,7 @@ export HF_HUB_OFFLINE := 1
 export TRANSFORMERS_OFFLINE := 1
 TEXT_ENCODER := models/text-encoder
 
-.PHONY: default-policy experiments setup apt venv text-encoder run test test-rust test-python bench bench-policy fmt clippy
+.PHONY: default-policy task-policies experiments setup apt venv text-encoder run test test-rust test-python bench bench-policy fmt clippy
 
 setup: apt venv text-encoder
 
@@ -70,6 +70,12 @@ fmt:
 
 clippy:
 	cargo clippy --workspace --all-targets -- -D warnings
+
+# The shipped per-task bundles (policies/<task>): 40 demonstrations of the task, the 2-core recipe,
+# resumable; work folder outside the repository (SADP_TASK_WORK).
+#   make task-policies [TASKS="open_drawer close_drawer"] [SADP_TASK_EPOCHS=40]
+task-policies: setup
+	scripts/task-policies.sh $(TASKS)
 
 # The shipped default policy: 30 demonstrations per scene, export, `sadp` training (hours on CPU).
 #   make default-policy [EPOCHS=100] [MAX_STEPS=N]

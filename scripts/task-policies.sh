@@ -9,7 +9,8 @@
 # Usage: scripts/task-policies.sh [--data-only] [TASK ...]      (default: all nine tasks)
 #   SADP_TASK_WORK      work folder   [${XDG_DATA_HOME:-~/.local/share}/sadp/task-policies]
 #   SADP_TASK_EPISODES  demonstrations per task [40]
-#   SADP_TASK_EPOCHS    training epochs per task [60]
+#   SADP_TASK_EPOCHS    training epochs per task [40] (the shipped bundles: 40, or 25 for the three
+#                       largest sets; each policy.json records its epochs and gate)
 #   SADP_TASK_FIT_ARGS  extra arguments for `sadp-train fit`
 set -euo pipefail
 cd "$(dirname "$0")/.."
@@ -20,7 +21,7 @@ TASKS=("$@")
   close_drawer put_item_in_drawer sponge_in_plate toy_in_box_close toy_in_drawer_close)
 WORK=${SADP_TASK_WORK:-${XDG_DATA_HOME:-$HOME/.local/share}/sadp/task-policies}
 EPISODES=${SADP_TASK_EPISODES:-40}
-EPOCHS=${SADP_TASK_EPOCHS:-60}
+EPOCHS=${SADP_TASK_EPOCHS:-40}
 BIN=${SADP_TUI:-target/release/sadp-tui}
 [ -x "$BIN" ] || cargo build --release -p sadp-tui
 mkdir -p "$WORK"
