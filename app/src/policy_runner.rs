@@ -12,6 +12,11 @@ use sadp_policy::{LoadOptions, OnnxPolicy, OnnxTextEncoder, Policy, RobotSpec, S
 /// Where the text encoder lives (made by `make setup`).
 pub(crate) const TEXT_ENCODER_DIR: &str = "models/text-encoder";
 
+/// The smallest position clamp the step report mentions (0.5 mm).
+const REPORTED_CLAMP_M: f64 = 5e-4;
+/// The smallest rotation clamp the step report mentions (0.1°).
+const REPORTED_CLAMP_RAD: f64 = 0.1 * std::f64::consts::PI / 180.0;
+
 /// One policy step as the rollout loop uses it.
 #[derive(Debug, Clone, PartialEq)]
 pub(crate) struct PolicyStep {
@@ -65,14 +70,17 @@ impl PolicyRunner {
             .context("the policy returned an empty action chunk")?;
         let s = out.first_step;
         let mut clamped = Vec::new();
-        if s.position_clamped {
+        // Only clamps that change the command noticeably are reported (a bundle whose
+        // demonstrations never turn has a rotation limit of ~0, and every step's sampling noise
+        // of 1e-6 rad is clamped away).
+        if s.position_clamped && s.requested_m - s.commanded_m >= REPORTED_CLAMP_M {
             clamped.push(format!(
                 "policy step clamped to {:.0} mm (asked {:.0} mm)",
                 s.commanded_m * 1e3,
                 s.requested_m * 1e3
             ));
         }
-        if s.rotation_clamped {
+        if s.rotation_clamped && s.requested_rad - s.commanded_rad >= REPORTED_CLAMP_RAD {
             clamped.push(format!(
                 "policy rotation clamped to {:.1}° (asked {:.1}°)",
                 s.commanded_rad.to_degrees(),

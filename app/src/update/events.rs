@@ -42,7 +42,7 @@ impl AppState {
                     self.policy_error = None;
                     match note {
                         Some(note) => self.warn(note),
-                        None => self.info(format!("policy {line}")),
+                        None => self.info(format!("policy loaded: {line}")),
                     }
                     self.ui.rollout.policy = PolicyLine::Loaded(line);
                 }
