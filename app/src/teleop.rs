@@ -1,6 +1,7 @@
 //! Teleoperation input: keyboard jogs and gamepad axes become a TCP twist, integrated over one
 //! control period into an absolute target pose (the action contract of DESIGN.md §4.1).
 
+use sadp_core::rotation::{axis_angle_to_quaternion, canonical_quaternion, quaternion_multiply};
 use sadp_core::{Action as RobotAction, Pose};
 
 /// Linear jog speed (m/s) and yaw rate (rad/s) of one keyboard jog.
@@ -35,31 +36,16 @@ pub(crate) fn twist_action(tcp: Pose, twist: [f32; 6], gripper_open: bool, dt: f
         *v += f64::from(twist[i]) * dt;
     }
     let w = [twist[3], twist[4], twist[5]].map(|v| f64::from(v) * dt);
-    let angle = (w[0] * w[0] + w[1] * w[1] + w[2] * w[2]).sqrt();
-    let q = if angle > 1e-12 {
-        let s = (angle / 2.0).sin() / angle;
-        let dq = [w[0] * s, w[1] * s, w[2] * s, (angle / 2.0).cos()];
-        quat_mul(dq, tcp.orientation)
-    } else {
-        tcp.orientation
-    };
+    // Recorded like every other command: in the tool-down hemisphere.
+    let q = canonical_quaternion(quaternion_multiply(
+        axis_angle_to_quaternion(w),
+        tcp.orientation,
+    ));
     let tcp = Pose::new(p, q).unwrap_or(tcp);
     RobotAction {
         tcp,
         gripper: if gripper_open { 1.0 } else { 0.0 },
     }
-}
-
-/// Hamilton product of quaternions in xyzw order.
-fn quat_mul(a: [f64; 4], b: [f64; 4]) -> [f64; 4] {
-    let [ax, ay, az, aw] = a;
-    let [bx, by, bz, bw] = b;
-    [
-        aw * bx + ax * bw + ay * bz - az * by,
-        aw * by - ax * bz + ay * bw + az * bx,
-        aw * bz + ax * by - ay * bx + az * bw,
-        aw * bw - ax * bx - ay * by - az * bz,
-    ]
 }
 
 /// Applies the deadzone to a stick value and scales it to a speed.

@@ -31,7 +31,7 @@ def tiny_bundle(tmp: Path) -> Path:
 
     torch.manual_seed(0)
     data = TrainingSet(write_synthetic(tmp / "set", episodes=3, points=512, seed=2))
-    policy = SADPPolicy(ModelConfig.tiny(variant="sadp", n_points=512))
+    policy = SADPPolicy(ModelConfig.tiny(variant="sadp", n_points=512, action_dim=data.dims["action"]))
     bundle = write_bundle(policy, data, tmp / "bundle", {"epochs": 0, "seed": 0})
     # The synthetic set names a random text encoder; the bundle runs with the real one (same dim).
     spec = json.loads((ENCODER / "encoder.json").read_text())
