@@ -1,6 +1,6 @@
 //! Dashboard client (TCP 29999): one line per command, one line per reply.
 
-use std::io::{BufRead, BufReader, Write};
+use std::io::{BufRead, BufReader, Read, Write};
 use std::net::{SocketAddr, TcpStream};
 use std::time::Duration;
 
@@ -21,6 +21,10 @@ pub enum DashboardError {
         reply: String,
     },
 }
+
+/// The longest reply line accepted (the controller's are under 200 bytes): a longer one is an
+/// error and closes the connection, whatever the server sends.
+pub(crate) const MAX_LINE: usize = 4096;
 
 /// A connected dashboard client.
 #[derive(Debug)]
@@ -61,12 +65,22 @@ impl DashboardClient {
 
     fn read_line(&mut self, command: &str) -> Result<String, DashboardError> {
         let mut line = String::new();
-        match self.reader.read_line(&mut line) {
+        let limit = MAX_LINE as u64 + 1;
+        match self.reader.by_ref().take(limit).read_line(&mut line) {
             Ok(0) => Err(DashboardError::Io {
                 endpoint: self.endpoint.clone(),
                 command: command.into(),
                 reason: "connection closed".into(),
             }),
+            Ok(n) if n > MAX_LINE && !line.ends_with('\n') => {
+                // The rest of the line is still on the wire: this connection is unusable.
+                let _ = self.writer.shutdown(std::net::Shutdown::Both);
+                Err(DashboardError::Io {
+                    endpoint: self.endpoint.clone(),
+                    command: command.into(),
+                    reason: format!("reply longer than {MAX_LINE} bytes without a newline"),
+                })
+            }
             Ok(_) => Ok(line.trim_end().to_owned()),
             Err(e) => Err(DashboardError::Io {
                 endpoint: self.endpoint.clone(),
@@ -149,5 +163,42 @@ impl DashboardClient {
     /// `PolyscopeVersion` → the full reply, e.g. `URSoftware 5.21.0.0 (…)`.
     pub fn polyscope_version(&mut self) -> Result<String, DashboardError> {
         self.expect("PolyscopeVersion", "URSoftware")
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    #![allow(clippy::unwrap_used)]
+    use super::*;
+    use std::net::TcpListener;
+
+    /// A server that answers with a line that never ends (64 MiB of it here; the client reads at
+    /// most `MAX_LINE` + 1 bytes of it whatever its length) gets a one-line error, not a hang
+    /// or an allocation of the whole line.
+    #[test]
+    fn a_reply_line_without_an_end_is_refused_after_max_line_bytes() {
+        let listener = TcpListener::bind("127.0.0.1:0").unwrap();
+        let addr = listener.local_addr().unwrap();
+        let server = std::thread::spawn(move || {
+            let (mut s, _) = listener.accept().unwrap();
+            // The client stops reading: the writes back up, then time out.
+            s.set_write_timeout(Some(Duration::from_secs(1))).unwrap();
+            s.write_all(b"Connected: Universal Robots Dashboard Server\n")
+                .unwrap();
+            let junk = vec![b'x'; 1 << 20];
+            // Writes until the client is gone or stops reading.
+            for _ in 0..64 {
+                if s.write_all(&junk).is_err() {
+                    break;
+                }
+            }
+        });
+        let mut c = DashboardClient::connect(addr, Duration::from_secs(2)).unwrap();
+        let err = c.robot_mode().unwrap_err().to_string();
+        assert!(err.contains("longer than 4096 bytes"), "{err}");
+        assert!(!err.contains('\n'));
+        // The connection is closed: the next command fails at once instead of reading junk.
+        assert!(c.robot_mode().is_err());
+        server.join().unwrap();
     }
 }

@@ -65,6 +65,8 @@ pub(crate) struct Command {
 #[derive(Debug, Default)]
 pub(crate) struct LinkState {
     pub(crate) arm: Option<ArmState>,
+    /// When `arm` arrived (its age is checked before it is acted on).
+    pub(crate) received_at: Option<Instant>,
     pub(crate) command: Option<Command>,
     /// The servo pose target actually sent (interpolated towards the goal); `None` outside
     /// `MODE_SERVO_POSE` (see [`next_target`]).
@@ -138,6 +140,18 @@ impl Link {
                 .0;
         }
     }
+}
+
+/// Why the latest controller state may not be acted on: none arrived for longer than
+/// `late_after` (the link thread flags the same gap as "packages late"; this also catches a
+/// link that stopped without saying so).
+pub(crate) fn stale(
+    received_at: Option<Instant>,
+    now: Instant,
+    late_after: Duration,
+) -> Option<String> {
+    let age = now.saturating_duration_since(received_at?);
+    (age > late_after).then(|| format!("no RTDE state for {} ms", age.as_millis()))
 }
 
 /// Settings of the link thread.
@@ -268,6 +282,7 @@ pub(crate) fn spawn(
                         g.pending_seq = None;
                     }
                     g.arm = Some(arm);
+                    g.received_at = Some(Instant::now());
                     if let (Some(sent), Some(c)) = (g.sent, g.command)
                         && c.mode == script::MODE_SERVO_POSE
                         && arm.program_status == script::STATUS_SERVOING
@@ -386,6 +401,18 @@ mod tests {
             accel: 1.2,
             gripper: 1.0,
         }
+    }
+
+    #[test]
+    fn a_controller_state_older_than_the_late_threshold_is_stale() {
+        let t0 = Instant::now();
+        let late = Duration::from_millis(100);
+        assert_eq!(stale(Some(t0), t0 + Duration::from_millis(50), late), None);
+        assert_eq!(
+            stale(Some(t0), t0 + Duration::from_millis(350), late).as_deref(),
+            Some("no RTDE state for 350 ms")
+        );
+        assert_eq!(stale(None, t0, late), None, "no state yet is another error");
     }
 
     #[test]

@@ -460,7 +460,18 @@ impl Ur5eRobot {
         if let Some(f) = self.fault() {
             return Err(RobotError::NotReady(f));
         }
-        self.wait_arm()
+        let arm = self.wait_arm()?;
+        self.check_fresh()?;
+        Ok(arm)
+    }
+
+    /// `Err` when the controller state is too old to act on ([`link::stale`]).
+    fn check_fresh(&self) -> Result<(), RobotError> {
+        let at = link::lock(&self.link).received_at;
+        match link::stale(at, Instant::now(), self.config.late_after) {
+            Some(why) => Err(RobotError::Fault(why)),
+            None => Ok(()),
+        }
     }
 
     /// `Err(Stopped)` while the operator's stop is in force.
@@ -573,6 +584,7 @@ impl Ur5eRobot {
                 reason: f,
             });
         }
+        self.check_fresh()?;
         let proprio = Proprio {
             joint_positions: arm.q,
             joint_velocities: arm.qd,

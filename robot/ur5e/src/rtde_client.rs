@@ -1,7 +1,7 @@
 //! RTDE client (TCP 30004, protocol v2): version negotiation, recipes, start / pause and data
 //! packages both ways. Setup failures name the variables the controller refused.
 
-use std::io::{BufReader, Write};
+use std::io::{Read, Write};
 use std::net::{SocketAddr, TcpStream, ToSocketAddrs};
 use std::time::Duration;
 
@@ -100,7 +100,10 @@ pub enum RtdeEvent {
 pub struct RtdeClient {
     endpoint: String,
     writer: TcpStream,
-    reader: BufReader<TcpStream>,
+    reader: TcpStream,
+    /// Bytes read and not yet a whole packet: a read timeout in the middle of a packet keeps
+    /// them, so the framing survives a slow controller (at most one packet, 64 KiB, plus a read).
+    pending: Vec<u8>,
     output: Option<Recipe>,
     inputs: Vec<Recipe>,
 }
@@ -127,11 +130,12 @@ impl RtdeClient {
         let stream = TcpStream::connect_timeout(&first, timeout).map_err(conn_err)?;
         stream.set_nodelay(true).map_err(conn_err)?;
         stream.set_read_timeout(Some(timeout)).map_err(conn_err)?;
-        let reader = BufReader::new(stream.try_clone().map_err(conn_err)?);
+        let reader = stream.try_clone().map_err(conn_err)?;
         Ok(Self {
             endpoint,
             writer: stream,
             reader,
+            pending: Vec::new(),
             output: None,
             inputs: Vec::new(),
         })
@@ -163,8 +167,32 @@ impl RtdeClient {
             .map_err(|e| self.perr(ProtocolError::Io(e.to_string())))
     }
 
+    /// The next whole packet. A timeout returns `TimedOut` and keeps what was read of a packet
+    /// for the next call.
     fn read(&mut self) -> Result<(Packet, u8), RtdeError> {
-        Packet::read_from(Direction::FromController, &mut self.reader).map_err(|e| self.perr(e))
+        let mut chunk = [0u8; 4096];
+        loop {
+            if let Some((p, ty, used)) =
+                Packet::parse(Direction::FromController, &self.pending).map_err(|e| self.perr(e))?
+            {
+                self.pending.drain(..used);
+                return Ok((p, ty));
+            }
+            match self.reader.read(&mut chunk) {
+                Ok(0) => return Err(self.perr(ProtocolError::Truncated)),
+                Ok(n) => self.pending.extend_from_slice(&chunk[..n]),
+                Err(e) if e.kind() == std::io::ErrorKind::Interrupted => {}
+                Err(e)
+                    if matches!(
+                        e.kind(),
+                        std::io::ErrorKind::WouldBlock | std::io::ErrorKind::TimedOut
+                    ) =>
+                {
+                    return Err(self.perr(ProtocolError::TimedOut));
+                }
+                Err(e) => return Err(self.perr(ProtocolError::Io(e.to_string()))),
+            }
+        }
     }
 
     /// Reads the reply to a request, skipping text messages (logged into `skipped`).
@@ -397,4 +425,72 @@ impl RtdeClient {
 fn short(p: &Packet) -> String {
     let s = format!("{p:?}");
     s.chars().take(80).collect()
+}
+
+#[cfg(test)]
+mod tests {
+    #![allow(clippy::unwrap_used)]
+    use super::*;
+    use std::net::TcpListener;
+
+    fn text(message: &str) -> Vec<u8> {
+        Packet::TextMessage {
+            message: message.into(),
+            source: "test".into(),
+            level: MessageLevel::Info,
+        }
+        .encode()
+        .unwrap()
+    }
+
+    fn is_timeout(e: &RtdeError) -> bool {
+        matches!(
+            e,
+            RtdeError::Protocol {
+                source: ProtocolError::TimedOut,
+                ..
+            }
+        )
+    }
+
+    /// A packet split in two with a 150 ms pause, read with a 50 ms timeout: the timeouts are
+    /// reported, the first half is kept, and the packet and the one after it arrive whole.
+    #[test]
+    fn an_rtde_packet_split_with_a_150_ms_pause_keeps_its_first_bytes() {
+        let listener = TcpListener::bind("127.0.0.1:0").unwrap();
+        let addr = listener.local_addr().unwrap();
+        let (first, second) = (text("split in two"), text("the next one"));
+        let server = std::thread::spawn(move || {
+            let (mut s, _) = listener.accept().unwrap();
+            s.write_all(&first[..5]).unwrap();
+            std::thread::sleep(Duration::from_millis(150));
+            s.write_all(&first[5..]).unwrap();
+            s.write_all(&second).unwrap();
+            // Keep the connection open until the client has read both.
+            let mut buf = [0u8; 1];
+            let _ = s.read(&mut buf);
+        });
+        let mut c = RtdeClient::connect(addr, Duration::from_secs(2)).unwrap();
+        c.set_read_timeout(Duration::from_millis(50)).unwrap();
+        let mut timeouts = 0;
+        let got = loop {
+            match c.receive() {
+                Ok(ev) => break ev,
+                Err(e) if is_timeout(&e) && timeouts < 100 => timeouts += 1,
+                Err(e) => panic!("{e}"),
+            }
+        };
+        assert!(timeouts >= 1, "the pause was seen as a timeout");
+        assert!(
+            matches!(&got, RtdeEvent::Text { message, .. } if message == "split in two"),
+            "{got:?}"
+        );
+        let next = c.receive().unwrap();
+        assert!(
+            matches!(&next, RtdeEvent::Text { message, .. } if message == "the next one"),
+            "{next:?}"
+        );
+        c.close();
+        server.join().unwrap();
+    }
 }

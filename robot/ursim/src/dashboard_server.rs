@@ -3,7 +3,7 @@
 //! `malformed size|type`, `status`, and the embedded scene's `points a,b`, `reset TASK SEED`,
 //! `success`: see `scene_wire`).
 
-use std::io::{BufRead, BufReader, Write};
+use std::io::{BufRead, BufReader, Read, Write};
 use std::net::{TcpListener, TcpStream};
 use std::sync::Arc;
 use std::sync::atomic::Ordering;
@@ -19,6 +19,10 @@ pub(super) fn spawn(l: TcpListener, shared: Arc<Shared>) -> std::thread::JoinHan
 pub(super) fn spawn_control(l: TcpListener, shared: Arc<Shared>) -> std::thread::JoinHandle<()> {
     super::accept_loop(l, shared, serve_control)
 }
+
+/// The longest command line accepted on the dashboard and control ports; a longer one is
+/// answered `error line longer than … bytes` and its connection closed.
+pub(crate) const MAX_LINE: usize = 4096;
 
 /// Reads lines until shutdown or EOF, answering each with `answer` (None closes).
 fn line_loop(
@@ -41,8 +45,15 @@ fn line_loop(
     let mut reader = BufReader::new(stream);
     let mut line = String::new();
     while !shared.shutdown.load(std::sync::atomic::Ordering::SeqCst) {
-        match reader.read_line(&mut line) {
+        let room = (MAX_LINE + 1).saturating_sub(line.len()) as u64;
+        let read = reader.by_ref().take(room).read_line(&mut line);
+        if line.len() > MAX_LINE && !line.ends_with('\n') {
+            let _ = w.write_all(format!("error line longer than {MAX_LINE} bytes\n").as_bytes());
+            break;
+        }
+        match read {
             Ok(0) => break,
+            Ok(_) if !line.ends_with('\n') => {}
             Ok(_) => {
                 let cmd = line.trim().to_owned();
                 line.clear();

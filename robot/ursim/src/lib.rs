@@ -471,8 +471,12 @@ fn spawn_clock(shared: Arc<Shared>) -> JoinHandle<()> {
     })
 }
 
+/// Connections served at once on each port; more are closed as soon as they are accepted (the
+/// controller serves a handful; a client flooding a port cannot exhaust threads).
+pub const MAX_CONNECTIONS: usize = 32;
+
 /// Accept loop shared by the servers: polls a non-blocking listener until shutdown and runs
-/// `handle` on a thread per connection.
+/// `handle` on a thread per connection, at most [`MAX_CONNECTIONS`] at a time.
 pub(crate) fn accept_loop(
     listener: TcpListener,
     shared: Arc<Shared>,
@@ -483,6 +487,12 @@ pub(crate) fn accept_loop(
         while !shared.shutdown.load(Ordering::SeqCst) {
             match listener.accept() {
                 Ok((s, _)) => {
+                    workers.retain(|w| !w.is_finished());
+                    if workers.len() >= MAX_CONNECTIONS {
+                        // Closed at once: the client reads end-of-stream, nothing else.
+                        let _ = s.shutdown(std::net::Shutdown::Both);
+                        continue;
+                    }
                     let _ = s.set_nonblocking(false);
                     let _ = s.set_nodelay(true);
                     let sh = shared.clone();
@@ -490,7 +500,6 @@ pub(crate) fn accept_loop(
                 }
                 Err(_) => std::thread::sleep(Duration::from_millis(5)),
             }
-            workers.retain(|w| !w.is_finished());
         }
         for w in workers {
             let _ = w.join();

@@ -30,6 +30,10 @@ fn complete_program(buf: &str) -> Option<usize> {
     None
 }
 
+/// The longest program accepted (ur_rtde's is about 42 KB): a client that sends more without a
+/// complete program is disconnected.
+pub(crate) const MAX_PROGRAM: usize = 1 << 20;
+
 fn serve(stream: TcpStream, shared: Arc<Shared>) {
     let id = shared.register(&stream);
     let _ = stream.set_read_timeout(Some(Duration::from_millis(50)));
@@ -47,6 +51,9 @@ fn serve(stream: TcpStream, shared: Arc<Shared>) {
         match reader.read(&mut chunk) {
             Ok(0) => break,
             Ok(n) => {
+                if raw.len() + n > MAX_PROGRAM {
+                    break;
+                }
                 raw.extend_from_slice(&chunk[..n]);
                 buf = String::from_utf8_lossy(&raw).into_owned();
                 last_data = Instant::now();
@@ -72,7 +79,7 @@ fn serve(stream: TcpStream, shared: Arc<Shared>) {
             Err(_) => break,
         }
     }
-    if !buf.trim().is_empty() {
+    if !buf.trim().is_empty() && raw.len() <= MAX_PROGRAM {
         flush(&buf);
     }
     shared.unregister(id);
