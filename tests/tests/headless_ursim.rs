@@ -456,7 +456,13 @@ fn sigterm_mid_run_stops_the_arm_and_registers_the_episode() {
     // The shipped policy moves the arm when it is there; scripted hold steps otherwise.
     let policy = workspace_root().join("policies").join("default");
     let mut cmd = if policy.join("policy.json").is_file() {
-        emu.with_env(tui_command_with(&ws, "sigterm", script, "ur5e", Some(&policy)))
+        emu.with_env(tui_command_with(
+            &ws,
+            "sigterm",
+            script,
+            "ur5e",
+            Some(&policy),
+        ))
     } else {
         emu.tui(&ws, "sigterm", script)
     };
