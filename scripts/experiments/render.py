@@ -368,7 +368,8 @@ def metric_rows(rep: Report, mseeds: list, t: str, tasks: list[str]) -> tuple[li
 
 GATE_COLS = [("pos_err_mm_median", "first action, median mm", 1.0), ("pos_err_mm_p90", "p90 mm", 1.0),
              ("over_30mm", "> 30 mm %", 100.0), ("gripper_agreement", "gripper agreement %", 100.0),
-             ("bacc", "BAcc @ tau %", 100.0), ("f1_switch", "F1 @ tau %", 100.0)]
+             ("bacc", "BAcc @ tau %", 100.0), ("f1_switch", "F1 @ tau %", 100.0),
+             ("best_tau", "best tau (bundle's)", 1.0), ("best_f1_switch", "F1 @ best tau %", 100.0)]
 
 
 def gate_final(r: dict) -> dict:
@@ -381,7 +382,8 @@ def gate_cells(runs: list[tuple[str, dict]]) -> list[str]:
     cells = []
     for key, _, scale in GATE_COLS:
         vals = [gate_final(r)[key] for _, r in runs if isinstance(gate_final(r).get(key), (int, float))]
-        cells.append(f"{statistics.fmean(vals) * scale:.1f}" if vals else "missing")
+        digits = 2 if key == "best_tau" else 1
+        cells.append(f"{statistics.fmean(vals) * scale:.{digits}f}" if vals else "missing")
     return cells
 
 

@@ -309,7 +309,8 @@ def fake_bundle(folder: Path, task: str, gate: dict | None = None) -> Path:
 
 GATE = {"tau": 0.2, "frames": 256, "holdout_episodes": 4, "history": [],
         "final": {"step": 1234, "pos_err_mm_median": 3.25, "pos_err_mm_p90": 11.5, "over_30mm": 0.02,
-                  "gripper_agreement": 0.97, "bacc": 0.91, "f1_switch": 0.8}}
+                  "gripper_agreement": 0.97, "bacc": 0.91, "f1_switch": 0.8,
+                  "best_tau": 0.48, "best_f1_switch": 0.95}}
 
 
 def test_existing_per_task_bundles_stand_in_for_training(tmp_path, capsys):
@@ -427,8 +428,9 @@ def test_render_per_task_shows_gate_wall_success_and_continuation(tmp_path):
     assert "### Per-task models at a glance" in md
     line = next(l for l in md.splitlines() if l.startswith("| OpenDrawer | 50.0 ("))
     cells = [c.strip() for c in line.strip("|").split("|")]
-    # Task, SADP, oracle, task_only, F1, missed, gate (median, p90, >30 mm, gripper, BAcc, F1), wall, models
-    assert cells[4:13] == ["80.0", "10.0", "3.2", "11.5", "2.0", "97.0", "91.0", "80.0", "10.0 min"], cells
+    # Task, SADP, oracle, task_only, F1, missed, gate (median, p90, >30 mm, gripper, BAcc, F1, best tau,
+    # F1 at it), wall, models
+    assert cells[4:15] == ["80.0", "10.0", "3.2", "11.5", "2.0", "97.0", "91.0", "80.0", "0.48", "95.0", "10.0 min"], cells
     assert cells[2].startswith("100.0 (") and cells[3].startswith("0.0 (")
     avg = next(l for l in md.splitlines() if l.startswith("| Average | 75.0 | 100.0 | 25.0 | 85.0 | 10.0 | 3.2 |"))
     assert "15.0 min (mean of 2)" in avg
