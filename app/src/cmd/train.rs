@@ -14,7 +14,7 @@ use std::process::{Command, Stdio};
 use anyhow::{Context, Result, anyhow, bail};
 use sadp_sessions::{QueueEntryId, Store, StoreError};
 
-use super::warm_start::{manifest_tasks, warm_start};
+use super::warm_start::{manifest_episodes, manifest_tasks, warm_start};
 use crate::config::GlobalArgs;
 
 /// Options of `sadp-tui train`.
@@ -153,21 +153,11 @@ fn init_skipped(args: &TrainArgs) -> Option<String> {
 
 /// Queue entries named by the manifest's episodes (`queue_entry`); none for hand-made sets.
 fn queue_entries(dataset: &Path) -> Result<Vec<QueueEntryId>> {
-    let path = dataset.join("manifest.json");
-    let text = std::fs::read_to_string(&path)
-        .with_context(|| format!("cannot read {}", path.display()))?;
-    let manifest: serde_json::Value = serde_json::from_str(&text)
-        .with_context(|| format!("{}: not valid JSON", path.display()))?;
-    let mut ids: Vec<QueueEntryId> = manifest
-        .get("episodes")
-        .and_then(|e| e.as_array())
-        .map(|eps| {
-            eps.iter()
-                .filter_map(|e| e.get("queue_entry")?.as_i64())
-                .map(QueueEntryId)
-                .collect()
-        })
-        .unwrap_or_default();
+    let mut ids: Vec<QueueEntryId> = manifest_episodes(dataset)?
+        .iter()
+        .filter_map(|e| e.get("queue_entry")?.as_i64())
+        .map(QueueEntryId)
+        .collect();
     ids.sort();
     ids.dedup();
     Ok(ids)

@@ -11,22 +11,27 @@ use sadp_core::TaskId;
 
 use crate::policy_choice::{Origin, PolicySource, choose};
 
-/// The tasks (scenes) of the manifest's episodes, sorted, each once.
-pub(super) fn manifest_tasks(dataset: &Path) -> Result<Vec<String>> {
+/// The `episodes` entries of a training set's manifest.json (none when it lists none).
+pub(super) fn manifest_episodes(dataset: &Path) -> Result<Vec<serde_json::Value>> {
     let path = dataset.join("manifest.json");
     let text = std::fs::read_to_string(&path)
         .with_context(|| format!("cannot read {}", path.display()))?;
-    let manifest: serde_json::Value = serde_json::from_str(&text)
+    let mut manifest: serde_json::Value = serde_json::from_str(&text)
         .with_context(|| format!("{}: not valid JSON", path.display()))?;
-    let mut tasks: Vec<String> = manifest
-        .get("episodes")
-        .and_then(|e| e.as_array())
-        .map(|eps| {
-            eps.iter()
-                .filter_map(|e| e.get("task")?.as_str().map(str::to_owned))
-                .collect()
-        })
-        .unwrap_or_default();
+    Ok(
+        match manifest.get_mut("episodes").map(serde_json::Value::take) {
+            Some(serde_json::Value::Array(eps)) => eps,
+            _ => Vec::new(),
+        },
+    )
+}
+
+/// The tasks (scenes) of the manifest's episodes, sorted, each once.
+pub(super) fn manifest_tasks(dataset: &Path) -> Result<Vec<String>> {
+    let mut tasks: Vec<String> = manifest_episodes(dataset)?
+        .iter()
+        .filter_map(|e| e.get("task")?.as_str().map(str::to_owned))
+        .collect();
     tasks.sort();
     tasks.dedup();
     Ok(tasks)
