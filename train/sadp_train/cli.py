@@ -70,6 +70,8 @@ def _parser() -> argparse.ArgumentParser:
                      help="episodes held out of training for the open-loop gate (default max(1, 10%% of the episodes); 0: none)")
     fit.add_argument("--val", type=Path, default=None, metavar="DATASET", help="a second training set the gate also evaluates")
     fit.add_argument("--tau", type=float, default=None, help="the gate's continuation threshold (0.2)")
+    fit.add_argument("--head-epochs", type=int, default=None, metavar="N",
+                     help="full-batch steps of the head-only stage after the fit (3000; 0: none; see fit-head)")
     fit.add_argument("--init", type=Path, default=None, metavar="PATH",
                      help="warm start from a checkpoint.pt or a bundle folder (weights.safetensors); fresh optimiser and schedule")
     fit.add_argument("--no-export", action="store_true", help="skip writing the bundle at the end")
@@ -90,7 +92,7 @@ def _parser() -> argparse.ArgumentParser:
     )
     fh.add_argument("checkpoint", type=Path, help="a checkpoint.pt written by fit")
     fh.add_argument("--out", type=Path, required=True, help="checkpoint to write")
-    fh.add_argument("--epochs", type=int, default=300, help="full-batch optimiser steps (300)")
+    fh.add_argument("--epochs", type=int, default=3000, help="full-batch optimiser steps (3000)")
     fh.add_argument("--lr", type=float, default=1e-2)
     fh.add_argument("--threads", type=int, default=None)
     fh.add_argument("--no-progress", action="store_true")

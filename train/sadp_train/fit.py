@@ -68,6 +68,8 @@ class TrainConfig:
     tau: float = DEFAULT_TAU  # the gate's continuation threshold
     init: str | None = None  # warm start: a checkpoint.pt or a bundle folder
     val: str | None = None  # a second training set for the gate
+    head_epochs: int = 3000  # the head-only stage at the end (fit_head.py); 0: none
+    head_lr: float = 1e-2
 
 
 @dataclass
@@ -295,8 +297,10 @@ def fit(
     opt = torch.optim.AdamW(model.parameters(), lr=cfg.lr, betas=cfg.betas, weight_decay=cfg.weight_decay)
     history: list[dict] = []
     gates: list[dict] = []
+    head_stage: list[dict | None] = [None]  # the head-only stage's record, once it ran
     step = 0
     if state is not None:
+        head_stage[0] = state.get("head_stage")
         model.load_state_dict(state["model"])
         ema.load_state_dict(state["ema"])
         opt.load_state_dict(state["opt"])
@@ -326,13 +330,14 @@ def fit(
                noise_draws=k_draws, points=dims["points"], holdout_episodes=len(data.holdout), gate_frames=gate.n if gate else 0,
                frames_dropped=data.data_report["frames_dropped"], init=cfg.init)
 
-    def run_gate() -> dict | None:
+    def run_gate(after: str | None = None) -> dict | None:
         if not gate or rank != 0:
             return None
-        if gates and gates[-1]["step"] == step:
+        if gates and gates[-1]["step"] == step and gates[-1].get("after") == after:
             return gates[-1]
         t0 = time.perf_counter()
-        row = {"step": step, "epoch": step / steps_per_epoch, "train_seconds": train_seconds[0], **gate.evaluate(ema.model, data.normaliser)}
+        row = {"step": step, "epoch": step / steps_per_epoch, "train_seconds": train_seconds[0], **({"after": after} if after else {}),
+               **gate.evaluate(ema.model, data.normaliser)}
         row["seconds"] = time.perf_counter() - t0
         gates.append(row)
         prog.event(event="gate", **row)
@@ -352,7 +357,8 @@ def fit(
             _atomic_save({"model": model.state_dict(), "ema": ema.state_dict(), "opt": opt.state_dict(), "step": step,
                           "model_cfg": model_cfg.to_dict(), "train_cfg": asdict(cfg), "history": history, "gates": gates,
                           "data_cfg": data.options(), "data_report": data.data_report,
-                          "dataset": str(Path(dataset).resolve()), "manifest_sha256": data.manifest_sha256, "world_size": world}, ckpt_path)
+                          "dataset": str(Path(dataset).resolve()), "manifest_sha256": data.manifest_sha256, "world_size": world,
+                          **({"head_stage": head_stage[0]} if head_stage[0] else {})}, ckpt_path)
             write_curves(history, out, gates)
             write_gate_json()
 
@@ -414,7 +420,17 @@ def fit(
     finished = step >= total
     result = FitResult(out=out, steps=step, history=history, finished=finished)
     if rank == 0:
-        run_gate()
+        gate_fit = run_gate()
+        if finished and cfg.head_epochs > 0 and model_cfg.has_head and head_stage[0] is None:
+            from sadp_train.fit_head import copy_head, fit_head_on
+
+            head_stage[0] = fit_head_on(ema.model, data, epochs=cfg.head_epochs, lr=cfg.head_lr, progress=progress == "tqdm")
+            raw = model.module if hasattr(model, "module") else model
+            weights = raw.state_dict()
+            copy_head(ema.model, weights)
+            raw.load_state_dict(weights)
+            prog.event(event="head_stage", **head_stage[0])
+            run_gate(after="head_stage")
         save()
         result.gates = gates
         prog.event(event="checkpoint", path=str(ckpt_path), step=step)
@@ -428,6 +444,9 @@ def fit(
                           "final_loss_action": history[-1]["loss_action"] if history else None,
                           "final_loss_cont": history[-1]["loss_cont"] if history else None,
                           "data_report": data.data_report, "gate": gates[-1] if gates else None}
+            if head_stage[0]:
+                prov_gate_fit = next((g for g in reversed(gates) if g.get("after") is None), gate_fit)
+                provenance.update({"head_stage": head_stage[0], "gate_fit": prov_gate_fit})
             result.bundle = write_bundle(ema.model.cpu(), data, out / "bundle", provenance, seed=cfg.seed)
             prog.event(event="bundle", path=str(result.bundle))
         prog.event(event="done", step=step, finished=finished)
@@ -441,7 +460,7 @@ def fit_from_args(args) -> FitResult:
     if args.epochs is not None and args.epochs < 1:
         raise SadpTrainError(f"--epochs must be at least 1 (got {args.epochs})")
     cfg = TrainConfig(variant=args.variant, epochs=args.epochs or DEFAULT_EPOCHS, seed=args.seed, bf16=args.bf16)
-    for name in ("lambda_max", "batch_size", "lr", "checkpoint_every", "max_steps", "actions", "noise_draws", "points", "holdout", "tau"):
+    for name in ("lambda_max", "batch_size", "lr", "checkpoint_every", "max_steps", "actions", "noise_draws", "points", "holdout", "tau", "head_epochs"):
         val = getattr(args, name, None)
         if val is not None:
             setattr(cfg, name, val)

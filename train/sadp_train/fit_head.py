@@ -1,4 +1,5 @@
-"""`sadp-train fit-head`: a head-only second stage for the continuation head.
+"""The head-only stage for the continuation head: the end of every `fit` (`--head-epochs`,
+default 3000; 0 turns it off) and `sadp-train fit-head` on an existing checkpoint.
 
 The paper trains the head jointly with the denoiser for 2000 epochs (lambda ramped 0 → 0.1 over
 the first half). A CPU-sized run (tens of epochs) leaves the jointly trained head nearly flat while
@@ -8,12 +9,14 @@ the EMA weights, and fits the head's linear layer alone on those features with t
 loss (beta 0.25, gamma 2). Only `encoder.head` changes, in both the EMA and the raw weights; the
 checkpoint records the stage (epochs, lr, loss before and after) and `export` copies that record
 into the bundle's provenance. It is a deviation from the paper's joint training and is reported
-as such (docs/RESULTS.md).
+as such (docs/RESULTS.md). Measured on put_item_in_drawer (warm-started 30 epochs), held-out
+frames at the paper's tau 0.2: switch F1 0.00 → 0.86, median p_t at boundaries 0.44 → 0.11.
 """
 
 from __future__ import annotations
 
 import math
+import time
 from pathlib import Path
 
 import torch
@@ -41,10 +44,67 @@ def head_features(policy: SADPPolicy, data: TrainingSet, chunk: int = 512, progr
     return torch.cat(feats), torch.cat(labels)
 
 
-def fit_head(checkpoint: Path, out: Path, epochs: int = 300, lr: float = 1e-2, threads: int | None = None, progress: bool = True) -> dict:
-    """Fit the continuation head of `checkpoint` on frozen features; write the result to `out`."""
+DEFAULT_HEAD_EPOCHS = 3000
+DEFAULT_HEAD_LR = 1e-2
+
+
+def fit_head_on(policy: SADPPolicy, data: TrainingSet, epochs: int = DEFAULT_HEAD_EPOCHS, lr: float = DEFAULT_HEAD_LR,
+                progress: bool = True) -> dict:
+    """Fit `policy.encoder.head` alone (in place) on the frozen features of `data`'s training rows.
+
+    Full-batch Adam on the focal loss. A CPU-length joint run leaves the head's logits small (p_t
+    near 0.5 at boundaries although the features separate them); thousands of cheap full-batch
+    steps on the cached features give the margins the paper's 2000 joint epochs would. Returns the
+    stage's record (epochs, lr, frames, loss before and after, mean p_t per class, seconds)."""
     from tqdm import tqdm
 
+    if epochs < 1:
+        raise SadpTrainError(f"head stage: epochs must be at least 1 (got {epochs})")
+    t0 = time.perf_counter()
+    was_training = policy.training
+    policy.eval()
+    x, y = head_features(policy, data, progress=progress)
+    head = policy.encoder.head
+    x, y = x.to(next(head.parameters()).device), y.to(next(head.parameters()).device)
+    with torch.no_grad():
+        before = float(focal_loss(head(x).squeeze(-1), y))
+    params = list(head.parameters())
+    needs = [q.requires_grad for q in params]  # an EMA copy's parameters do not require grad
+    for q in params:
+        q.requires_grad_(True)
+    opt = torch.optim.Adam(params, lr=lr)
+    try:
+        with torch.enable_grad():
+            for epoch in tqdm(range(epochs), desc="head", unit="epoch", disable=not progress):
+                opt.zero_grad()
+                loss = focal_loss(head(x).squeeze(-1), y)
+                loss.backward()
+                opt.step()
+                if not math.isfinite(float(loss)):
+                    raise SadpTrainError(f"head loss became {float(loss)} at epoch {epoch}; try a lower --lr")
+    finally:
+        for q, r in zip(params, needs):
+            q.requires_grad_(r)
+    with torch.no_grad():
+        logit = head(x).squeeze(-1)
+        p = torch.sigmoid(logit)
+        after = float(focal_loss(logit, y))
+    policy.train(was_training)
+    return {"epochs": epochs, "lr": lr, "frames": int(len(y)), "loss_before": before, "loss_after": after,
+            "p_boundary_mean": float(p[y == 0].mean()) if bool((y == 0).any()) else None,
+            "p_continue_mean": float(p[y == 1].mean()) if bool((y == 1).any()) else None,
+            "seconds": time.perf_counter() - t0}
+
+
+def copy_head(src: SADPPolicy, dst_weights: dict) -> None:
+    """Write `src`'s head tensors into a state dict (the raw or the EMA weights of a checkpoint)."""
+    for k, v in src.encoder.head.state_dict().items():
+        dst_weights[f"encoder.head.{k}"] = v.detach().clone()
+
+
+def fit_head(checkpoint: Path, out: Path, epochs: int = DEFAULT_HEAD_EPOCHS, lr: float = DEFAULT_HEAD_LR, threads: int | None = None,
+             progress: bool = True) -> dict:
+    """Fit the continuation head of `checkpoint` on frozen features; write the result to `out`."""
     if threads:
         torch.set_num_threads(threads)
     if not Path(checkpoint).is_file():
@@ -60,29 +120,9 @@ def fit_head(checkpoint: Path, out: Path, epochs: int = 300, lr: float = 1e-2, t
     data = data_from_state(state, checkpoint)
     policy = SADPPolicy(cfg)
     policy.load_state_dict(state["ema"]["model"])
-    policy.eval()
-    x, y = head_features(policy, data, progress=progress)
-
-    head = policy.encoder.head
-    before = float(focal_loss(head(x).squeeze(-1), y))
-    opt = torch.optim.Adam(head.parameters(), lr=lr)
-    for epoch in tqdm(range(epochs), desc="head", unit="epoch", disable=not progress):
-        opt.zero_grad()
-        loss = focal_loss(head(x).squeeze(-1), y)
-        loss.backward()
-        opt.step()
-        if not math.isfinite(float(loss)):
-            raise SadpTrainError(f"head loss became {float(loss)} at epoch {epoch}; try a lower --lr")
-    with torch.no_grad():
-        p = torch.sigmoid(head(x).squeeze(-1))
-    after = float(focal_loss(torch.logit(p.clamp(1e-6, 1 - 1e-6)), y))
-    head_state = {k: v.detach().clone() for k, v in head.state_dict().items()}
+    record = fit_head_on(policy, data, epochs=epochs, lr=lr, progress=progress)
     for weights in (state["ema"]["model"], state["model"]):
-        for k, v in head_state.items():
-            weights[f"encoder.head.{k}"] = v.clone()
-    record = {"epochs": epochs, "lr": lr, "frames": int(len(y)), "loss_before": before, "loss_after": after,
-              "p_boundary_mean": float(p[y == 0].mean()) if bool((y == 0).any()) else None,
-              "p_continue_mean": float(p[y == 1].mean()) if bool((y == 1).any()) else None}
+        copy_head(policy, weights)
     state["head_stage"] = record
     out = Path(out)
     out.parent.mkdir(parents=True, exist_ok=True)

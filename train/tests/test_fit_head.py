@@ -38,3 +38,27 @@ def test_refuses_a_variant_without_a_head(small_set, tmp_path):
     ckpt = _short_run(small_set, tmp_path / "run", variant="task_only")
     with pytest.raises(SadpTrainError, match="task_only has no continuation head"):
         fit_head(ckpt, tmp_path / "head.pt", epochs=5, progress=False)
+
+
+def test_fit_ends_with_the_head_stage_and_the_bundle_is_gated_after_it(small_set, tmp_path):
+    import json
+
+    cfg = TrainConfig(epochs=1, seed=3, batch_size=32, lr=3e-3, checkpoint_every=1000, head_epochs=150, holdout=2)
+    res = fit(small_set, tmp_path / "run", cfg, ModelConfig.tiny(), progress="none", export=True, threads=1)
+    state = torch.load(tmp_path / "run" / "checkpoint.pt", weights_only=False)
+    stage = state["head_stage"]
+    assert stage["epochs"] == 150 and stage["loss_after"] < stage["loss_before"], stage
+    # The fit's last gate and the gate of the head it ships, on the same step and frames.
+    before, after = state["gates"][-2], state["gates"][-1]
+    assert before.get("after") is None and after["after"] == "head_stage" and before["step"] == after["step"]
+    assert before["frames"] == after["frames"] > 0
+    prov = json.loads((res.bundle / "policy.json").read_text())["provenance"]
+    assert prov["head_stage"] == stage
+    assert prov["gate"]["after"] == "head_stage" and prov["gate_fit"].get("after") is None
+
+
+def test_head_epochs_zero_skips_the_stage(small_set, tmp_path):
+    cfg = TrainConfig(epochs=1, seed=3, batch_size=32, lr=3e-3, checkpoint_every=1000, head_epochs=0)
+    fit(small_set, tmp_path / "run", cfg, ModelConfig.tiny(), progress="none", export=False, threads=1)
+    state = torch.load(tmp_path / "run" / "checkpoint.pt", weights_only=False)
+    assert "head_stage" not in state and all(g.get("after") is None for g in state["gates"])
