@@ -6,7 +6,7 @@ use ratatui::buffer::Buffer;
 use ratatui::layout::Rect;
 
 use sadp_panes::plan::{PlanRow, PlanState};
-use sadp_panes::rollout::{PolicyLine, RolloutState, RunMode};
+use sadp_panes::rollout::{PolicyLine, RolloutState, RunMode, ScoreSample};
 use sadp_panes::{Screen, ScreenState};
 
 fn state() -> RolloutState {
@@ -16,8 +16,12 @@ fn state() -> RolloutState {
         mode: RunMode::Running,
         step: 400,
         max_steps: 1000,
-        p_history: (0..512)
-            .map(|i| ((i % 37) as f32 / 37.0).clamp(0.0, 1.0))
+        scores: (0..512)
+            .map(|i| ScoreSample {
+                p_t: Some(((i % 37) as f32 / 37.0).clamp(0.0, 1.0)),
+                subgoal: i / 128,
+                switched: i % 128 == 127,
+            })
             .collect(),
         tau: 0.2,
         active: Some((1, "lift the rubbish to a safe height".into())),

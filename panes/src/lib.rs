@@ -7,9 +7,11 @@
 
 pub mod annotation;
 pub mod episodes;
+pub mod perception;
 pub mod plan;
 pub mod queue;
 pub mod rollout;
+mod score_chart;
 pub mod screen;
 pub mod status;
 pub mod task;

@@ -1,5 +1,6 @@
 //! The rollout pane: step / run / pause / reset / e-stop, force or hold the subgoal switch, and
-//! the live continuation score p_t drawn against the threshold tau.
+//! the live continuation score p_t drawn as a line against the threshold tau, with the switch
+//! points marked and the active subgoal of every step as bands under it.
 
 use ratatui::buffer::Buffer;
 use ratatui::layout::{Constraint, Layout, Rect};
@@ -7,6 +8,9 @@ use ratatui::style::{Color, Modifier, Style};
 use ratatui::text::Line;
 use ratatui::widgets::{Block, Paragraph, Widget};
 
+use crate::score_chart::{
+    DotColumn, ScorePlot, TAU_COLOR, band_style, render_bands, render_plot, tau_cell_row,
+};
 use crate::text::clip;
 
 /// Where the rollout stands.
@@ -61,6 +65,17 @@ pub enum PolicyLine {
     Missing(String),
 }
 
+/// One control step as the score chart shows it.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct ScoreSample {
+    /// The continuation score of the step (None: no policy scored it).
+    pub p_t: Option<f32>,
+    /// The subgoal (0-based) active when the step was computed.
+    pub subgoal: usize,
+    /// Whether the switcher ended that subgoal on this step.
+    pub switched: bool,
+}
+
 /// What the rollout pane shows.
 #[derive(Debug, Clone, Default, PartialEq)]
 pub struct RolloutState {
@@ -70,8 +85,8 @@ pub struct RolloutState {
     pub switch: SwitchControl,
     pub step: u32,
     pub max_steps: u32,
-    /// Recent p_t values, oldest first (only the newest that fit are drawn).
-    pub p_history: Vec<f32>,
+    /// Recent steps, oldest first (only the newest that fit are drawn: two per column).
+    pub scores: Vec<ScoreSample>,
     pub tau: f32,
     /// Active subgoal: (index, text) and the number of subgoals.
     pub active: Option<(usize, String)>,
@@ -96,7 +111,7 @@ pub fn render(state: &RolloutState, area: Rect, buf: &mut Buffer) {
     ])
     .areas(inner);
     render_info(state, info, buf);
-    render_chart(&state.p_history, state.tau, chart, buf);
+    render_chart(state, chart, buf);
     let action_line = match &state.last_action {
         Some(a) => format!(
             "action: xyz ({:+.3}, {:+.3}, {:+.3})  q ({:+.2}, {:+.2}, {:+.2}, {:+.2})  grip {:.2}",
@@ -119,8 +134,10 @@ fn render_info(state: &RolloutState, area: Rect, buf: &mut Buffer) {
         None => format!("subgoal: all {} done", state.n_subgoals),
     };
     let p_now = state
-        .p_history
-        .last()
+        .scores
+        .iter()
+        .rev()
+        .find_map(|s| s.p_t)
         .map_or("—".to_owned(), |p| format!("{p:.3}"));
     let latency = state
         .latency_ms
@@ -149,56 +166,56 @@ fn render_info(state: &RolloutState, area: Rect, buf: &mut Buffer) {
     Paragraph::new(lines).render(area, buf);
 }
 
-const BARS: [&str; 9] = [" ", "▁", "▂", "▃", "▄", "▅", "▆", "▇", "█"];
+/// Gutter width of the chart's labels (`1.0`, `tau`, `0.0`, `sg`).
+const GUTTER: u16 = 5;
 
-/// A bar chart of p_t in [0, 1] (newest on the right) with the tau threshold drawn as a dashed
-/// row; bars under tau are drawn in the warning colour.
-fn render_chart(history: &[f32], tau: f32, area: Rect, buf: &mut Buffer) {
-    if area.width < 8 || area.height < 2 {
+/// p_t of the newest steps as a braille line (two steps per column, newest on the right once
+/// the plot is full) against the tau line, `×` where the switcher ended a subgoal, and the
+/// active subgoal's band under each column. Dots under tau are drawn in the warning colour.
+fn render_chart(state: &RolloutState, area: Rect, buf: &mut Buffer) {
+    if area.width < GUTTER + 3 || area.height < 3 {
         return;
     }
-    let label_w = 5u16;
     let plot = Rect {
-        x: area.x + label_w,
-        width: area.width - label_w,
+        x: area.x + GUTTER,
+        width: area.width - GUTTER,
+        height: area.height - 1,
         ..area
     };
-    buf.set_string(area.x, area.y, "1.0", Style::default());
-    buf.set_string(area.x, area.bottom() - 1, "0.0", Style::default());
-    let h = plot.height as f32;
-    let tau = tau.clamp(0.0, 1.0);
-    // Row whose band contains tau (row 0 is the top).
-    let tau_row = ((1.0 - tau) * h).floor().min(h - 1.0) as u16;
+    let band_y = area.bottom() - 1;
+    let n = usize::from(plot.width) * 2;
+    let shown = &state.scores[state.scores.len().saturating_sub(n)..];
+    let columns: Vec<Option<DotColumn>> = shown
+        .iter()
+        .map(|s| s.p_t.and_then(|p| DotColumn::of([p])))
+        .collect();
+    let switches: Vec<u16> = shown
+        .iter()
+        .enumerate()
+        .filter(|(_, s)| s.switched)
+        .map(|(i, _)| (i / 2) as u16)
+        .collect();
+    let tau = state.tau.clamp(0.0, 1.0);
+    let chart = ScorePlot {
+        columns: &columns,
+        tau,
+        switches: &switches,
+        tau_span: plot.width,
+        line: Color::Green,
+    };
+    render_plot(&chart, plot, buf);
+    let bands: Vec<Option<usize>> = (0..usize::from(plot.width))
+        .map(|c| shown.get(2 * c).map(|s| s.subgoal))
+        .collect();
+    render_bands(&bands, plot.x, band_y, &|_| String::new(), &band_style, buf);
+    let dim = Style::default().fg(Color::DarkGray);
+    buf.set_string(area.x, plot.y, "1.0", dim);
+    buf.set_string(area.x, plot.bottom() - 1, "0.0", dim);
     buf.set_string(
         area.x,
-        plot.y + tau_row,
+        plot.y + tau_cell_row(tau, plot.height),
         "tau",
-        Style::default().fg(Color::Yellow),
+        Style::default().fg(TAU_COLOR),
     );
-    let n = plot.width as usize;
-    let shown = &history[history.len().saturating_sub(n)..];
-    for col in 0..n {
-        let x = plot.x + col as u16;
-        let value = shown.get(col).copied().filter(|v| v.is_finite());
-        let eighths = value.map_or(0, |v| (v.clamp(0.0, 1.0) * h * 8.0).round() as u32);
-        let style = match value {
-            Some(v) if v < tau => Style::default().fg(Color::Red),
-            _ => Style::default().fg(Color::Green),
-        };
-        for row in 0..plot.height {
-            let y = plot.y + row;
-            // Eighths of this cell filled, counting from the bottom of the plot.
-            let below = (plot.height - 1 - row) as u32 * 8;
-            let fill = eighths.saturating_sub(below).min(8) as usize;
-            let cell = &mut buf[(x, y)];
-            if fill > 0 {
-                cell.set_symbol(BARS[fill]).set_style(style);
-            } else if row == tau_row {
-                cell.set_symbol("┄")
-                    .set_style(Style::default().fg(Color::Yellow));
-            } else {
-                cell.set_symbol(" ");
-            }
-        }
-    }
+    buf.set_string(area.x, band_y, "sg", dim);
 }

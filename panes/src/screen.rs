@@ -8,6 +8,7 @@ use ratatui::widgets::Widget;
 
 use crate::annotation::AnnotationState;
 use crate::episodes::EpisodesState;
+use crate::perception::PerceptionState;
 use crate::plan::PlanState;
 use crate::queue::QueueState;
 use crate::rollout::RolloutState;
@@ -28,16 +29,19 @@ pub enum Screen {
     Episodes,
     Annotate,
     Queue,
+    /// The camera's clusters and the operator's pick of the target objects.
+    Perception,
 }
 
 impl Screen {
-    pub const ALL: [Screen; 6] = [
+    pub const ALL: [Screen; 7] = [
         Self::Plan,
         Self::Rollout,
         Self::Teleop,
         Self::Episodes,
         Self::Annotate,
         Self::Queue,
+        Self::Perception,
     ];
 
     /// Tab title.
@@ -49,6 +53,7 @@ impl Screen {
             Self::Episodes => "Episodes",
             Self::Annotate => "Annotate",
             Self::Queue => "Queue",
+            Self::Perception => "Perception",
         }
     }
 }
@@ -66,6 +71,7 @@ pub struct ScreenState {
     /// The open episode's timeline (bands, labels, p_t against tau), under the annotation pane.
     pub timeline: Option<TimelineState>,
     pub queue: QueueState,
+    pub perception: PerceptionState,
     pub status: StatusState,
 }
 
@@ -80,8 +86,9 @@ pub fn render(state: &ScreenState, area: Rect, buf: &mut Buffer) {
     render_tabs(state.screen, tabs, buf);
     match state.screen {
         Screen::Plan => {
+            let task_h = crate::task::height(&state.task, body.width);
             let [task, plan] =
-                Layout::vertical([Constraint::Length(8), Constraint::Min(3)]).areas(body);
+                Layout::vertical([Constraint::Length(task_h), Constraint::Min(3)]).areas(body);
             crate::task::render(&state.task, task, buf);
             crate::plan::render(&state.plan, plan, buf);
         }
@@ -108,6 +115,7 @@ pub fn render(state: &ScreenState, area: Rect, buf: &mut Buffer) {
             _ => crate::annotation::render(&state.annotation, body, buf),
         },
         Screen::Queue => crate::queue::render(&state.queue, body, buf),
+        Screen::Perception => crate::perception::render(&state.perception, body, buf),
     }
     crate::status::render(&state.status, status, buf);
 }

@@ -4,7 +4,7 @@ use ratatui::buffer::Buffer;
 use ratatui::layout::Rect;
 use ratatui::style::{Modifier, Style};
 use ratatui::text::{Line, Span};
-use ratatui::widgets::{Block, Paragraph, Widget, Wrap};
+use ratatui::widgets::{Block, Paragraph, Widget};
 
 /// What the task-entry pane shows.
 #[derive(Debug, Clone, Default, PartialEq)]
@@ -21,7 +21,36 @@ pub struct TaskState {
     pub examples: Vec<String>,
 }
 
-/// Draws the task-entry pane.
+/// Width of one column of the known-task list: the longest instruction and its bullet.
+fn column_width(state: &TaskState) -> usize {
+    state
+        .examples
+        .iter()
+        .map(|e| e.chars().count() + 4)
+        .max()
+        .unwrap_or(0)
+}
+
+/// How many columns and rows the known-task list takes at inner width `width`.
+fn example_grid(state: &TaskState, width: u16) -> (usize, usize) {
+    let n = state.examples.len();
+    if n == 0 {
+        return (0, 0);
+    }
+    let cols = (usize::from(width) / column_width(state).max(1)).clamp(1, n);
+    (cols, n.div_ceil(cols))
+}
+
+/// The height (with borders) the pane needs at `width` to list every known task.
+pub fn height(state: &TaskState, width: u16) -> u16 {
+    let (_, rows) = example_grid(state, width.saturating_sub(2));
+    // Borders, instruction, planner; a heading and the list when there are known tasks.
+    let list = if rows == 0 { 0 } else { rows + 1 };
+    (4 + list) as u16
+}
+
+/// Draws the task-entry pane: the instruction being typed, the planner, and every instruction
+/// the built-in planner knows, in as many columns as fit.
 pub fn render(state: &TaskState, area: Rect, buf: &mut Buffer) {
     let block = Block::bordered().title(" Task ");
     let inner = block.inner(area);
@@ -51,14 +80,21 @@ pub fn render(state: &TaskState, area: Rect, buf: &mut Buffer) {
             }
         )),
     ];
-    if !state.examples.is_empty() {
-        lines.push(Line::from(""));
-        lines.push(Line::from("Known tasks:"));
-        for e in &state.examples {
-            lines.push(Line::from(format!("  · {e}")));
+    let (cols, rows) = example_grid(state, inner.width);
+    if rows > 0 {
+        lines.push(Line::from(format!(
+            "Known tasks ({}; type one, or your own):",
+            state.examples.len()
+        )));
+        let w = column_width(state);
+        // Column-major: read down, then across.
+        for r in 0..rows {
+            let row: String = (0..cols)
+                .filter_map(|c| state.examples.get(c * rows + r))
+                .map(|e| format!("{:<w$}", format!("  · {e}")))
+                .collect();
+            lines.push(Line::from(row.trim_end().to_owned()));
         }
     }
-    Paragraph::new(lines)
-        .wrap(Wrap { trim: false })
-        .render(inner, buf);
+    Paragraph::new(lines).render(inner, buf);
 }

@@ -1,6 +1,7 @@
-//! Timeline: one episode's frames on the x axis with the subgoal segments as coloured bands, the
-//! continuation labels (y = 0 at each boundary, ◆ on quick-marking marks), the predicted p_t curve against tau, the cursor
-//! and the selected boundary. Keyboard-only; MimicGen-style quick marking (space marks the end of
+//! Timeline: one episode's frames on the x axis: the predicted p_t as a braille line against the
+//! tau line, `×` where p_t falls below tau (where the switcher would end the subgoal), the
+//! labelled subgoal segments as coloured bands under it, the continuation labels (y = 0 at each
+//! boundary, ◆ on quick-marking marks), the cursor and the selected boundary. Keyboard-only; MimicGen-style quick marking (space marks the end of
 //! the current subgoal while the episode plays back).
 //!
 //! [`TimelineState`] holds the [`Editor`] and the view; its methods are the operations the app
@@ -12,14 +13,10 @@ use ratatui::style::{Color, Modifier, Style};
 
 use sadp_annotate::{Edit, EditError, Editor, QuickMark};
 
-const PALETTE: [Color; 6] = [
-    Color::Blue,
-    Color::Green,
-    Color::Magenta,
-    Color::Cyan,
-    Color::Yellow,
-    Color::Red,
-];
+use crate::score_chart::{
+    DotColumn, ScorePlot, TAU_COLOR, render_bands, render_plot, tau_cell_row,
+};
+
 const GUTTER: u16 = 5;
 const RATES: [u32; 4] = [1, 2, 4, 8];
 
@@ -258,9 +255,7 @@ impl TimelineState {
 }
 
 fn band_style(state: &TimelineState, seg: usize) -> Style {
-    let style = Style::default()
-        .bg(PALETTE[seg % PALETTE.len()])
-        .fg(Color::Black);
+    let style = crate::score_chart::band_style(seg);
     if seg == state.selected || seg == state.selected + 1 {
         style.add_modifier(Modifier::BOLD)
     } else {
@@ -330,34 +325,77 @@ pub fn render(state: &TimelineState, area: Rect, buf: &mut Buffer) {
     }
     buf.set_stringn(area.x, area.y, &head, area.width as usize, Style::default());
 
-    // Segment bands with texts.
-    let y_band = area.y + 1;
-    buf.set_string(area.x, y_band, "sg", Style::default());
-    let mut starts: Vec<(u16, usize)> = Vec::new();
+    // p_t (per dot column the range of its frames' scores, so that dips show) against tau.
+    let rows = area.height.saturating_sub(5).max(1);
+    let plot = Rect::new(x0, area.y + 1, width, rows);
+    let half = |col: u16, k: u32| {
+        let r = frames_of(col);
+        match (fpc, k) {
+            (1, _) => r,
+            (_, 0) => r.start..(r.start + fpc / 2).min(r.end),
+            _ => (r.start + fpc / 2).min(r.end)..r.end,
+        }
+    };
+    let score = |f: u32| scores.get(f as usize).copied().flatten();
+    let columns: Vec<Option<DotColumn>> = (0..width)
+        .flat_map(|col| [half(col, 0), half(col, 1)])
+        .map(|r| DotColumn::of(r.filter_map(&score)))
+        .collect();
+    // Where p_t falls below tau: the frames the predicted switcher would end a subgoal on.
+    let switches: Vec<u16> = (start..(start + u32::from(width) * fpc).min(n))
+        .filter(|&f| {
+            let below = |f: u32| score(f).is_some_and(|p| p < state.tau);
+            below(f) && (f == 0 || !below(f - 1))
+        })
+        .map(|f| ((f - start) / fpc) as u16)
+        .collect();
+    let chart = ScorePlot {
+        columns: &columns,
+        tau: state.tau,
+        switches: &switches,
+        tau_span: (0..width)
+            .take_while(|&col| frames_of(col).start < n)
+            .count() as u16,
+        line: Color::White,
+    };
+    render_plot(&chart, plot, buf);
+    buf.set_string(area.x, plot.y, "p_t", Style::default());
+    buf.set_string(
+        area.x,
+        plot.y + tau_cell_row(state.tau, rows),
+        "tau",
+        Style::default().fg(TAU_COLOR),
+    );
+    // Frames without a score (no policy ran) read `?` on the bottom row.
     for col in 0..width {
-        let f = frames_of(col).start;
-        if f >= n {
-            break;
+        let r = frames_of(col);
+        if r.start < n && r.clone().all(|f| score(f).is_none()) {
+            buf[(x0 + col, plot.bottom() - 1)]
+                .set_symbol("?")
+                .set_style(Style::default().fg(Color::DarkGray));
         }
-        let seg = labels.segment_of(f).unwrap_or(0);
-        if starts.last().is_none_or(|(_, s)| *s != seg) {
-            starts.push((col, seg));
-        }
-        buf[(x0 + col, y_band)]
-            .set_symbol(" ")
-            .set_style(band_style(state, seg));
-    }
-    // Texts after the backgrounds, each clipped to its band.
-    for (i, &(col, seg)) in starts.iter().enumerate() {
-        let end = starts.get(i + 1).map_or(width, |(c, _)| *c);
-        let room = usize::from(end - col);
-        let text = format!("{} {}", seg + 1, labels.segments()[seg].text);
-        let clipped: String = text.chars().take(room).collect();
-        buf.set_stringn(x0 + col, y_band, &clipped, room, band_style(state, seg));
     }
 
+    // Segment bands with texts, under the curve.
+    let y_band = plot.bottom();
+    buf.set_string(area.x, y_band, "sg", Style::default());
+    let bands: Vec<Option<usize>> = (0..width)
+        .map(|col| {
+            let f = frames_of(col).start;
+            (f < n).then(|| labels.segment_of(f).unwrap_or(0))
+        })
+        .collect();
+    render_bands(
+        &bands,
+        x0,
+        y_band,
+        &|seg| labels.segments()[seg].text.clone(),
+        &|seg| band_style(state, seg),
+        buf,
+    );
+
     // Continuation labels: 0 on a boundary, · elsewhere; the selected boundary is marked ▼.
-    let y_lab = area.y + 2;
+    let y_lab = y_band + 1;
     buf.set_string(area.x, y_lab, "y", Style::default());
     let sel_frame = labels.segments().get(state.selected).map(|s| s.last);
     for col in 0..width {
@@ -389,51 +427,8 @@ pub fn render(state: &TimelineState, area: Rect, buf: &mut Buffer) {
         buf[(x0 + col, y_lab)].set_symbol(sym).set_style(style);
     }
 
-    // p_t curve (per column the lowest score, so that dips show) against the tau line.
-    let y_curve = area.y + 3;
-    let rows = area.height.saturating_sub(5).max(1);
-    buf.set_string(area.x, y_curve, "p_t", Style::default());
-    let tau_row = rows - 1 - ((state.tau * f32::from(rows)) as u16).min(rows - 1);
-    buf.set_string(
-        area.x,
-        y_curve + tau_row,
-        "tau",
-        Style::default().fg(Color::Red),
-    );
-    const BLOCKS: [&str; 9] = [" ", "▁", "▂", "▃", "▄", "▅", "▆", "▇", "█"];
-    for col in 0..width {
-        let r = frames_of(col);
-        if r.start >= n {
-            break;
-        }
-        let p = r
-            .filter_map(|f| scores.get(f as usize).copied().flatten())
-            .fold(None, |m: Option<f32>, p| Some(m.map_or(p, |m| m.min(p))));
-        let style = match p {
-            Some(p) if p < state.tau => Style::default().fg(Color::Red),
-            _ => Style::default().fg(Color::White),
-        };
-        let eighths = p.map_or(0, |p| {
-            (p.clamp(0.0, 1.0) * f32::from(rows) * 8.0).round() as u16
-        });
-        for row in 0..rows {
-            let from_bottom = rows - 1 - row;
-            let fill = eighths.saturating_sub(from_bottom * 8).min(8);
-            let cell = &mut buf[(x0 + col, y_curve + row)];
-            if fill > 0 {
-                cell.set_symbol(BLOCKS[fill as usize]).set_style(style);
-            } else if row == tau_row {
-                cell.set_symbol("─")
-                    .set_style(Style::default().fg(Color::Red));
-            } else if p.is_none() && row == rows - 1 {
-                cell.set_symbol("?")
-                    .set_style(Style::default().fg(Color::DarkGray));
-            }
-        }
-    }
-
     // Axis with the cursor and frame ticks.
-    let y_axis = y_curve + rows;
+    let y_axis = y_lab + 1;
     if y_axis < area.bottom() {
         let mut col = 0u16;
         while col < width {
@@ -459,7 +454,7 @@ pub fn render(state: &TimelineState, area: Rect, buf: &mut Buffer) {
         }
     }
     if let Some(c) = cursor_col {
-        for y in y_band..y_axis.min(area.bottom()) {
+        for y in plot.y..y_axis.min(area.bottom()) {
             let cell = &mut buf[(x0 + c, y)];
             let style = cell.style().add_modifier(Modifier::REVERSED);
             cell.set_style(style);

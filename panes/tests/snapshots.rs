@@ -7,9 +7,10 @@ use ratatui::layout::Rect;
 
 use sadp_panes::annotation::{AnnotationState, SegmentRow};
 use sadp_panes::episodes::{EpisodeRow, EpisodesState};
+use sadp_panes::perception::{CameraLine, ClusterRow, PerceptionState, TargetPick, TargetRow};
 use sadp_panes::plan::{PlanRow, PlanState};
 use sadp_panes::queue::{BundleRow, Progress, QueueRow, QueueState};
-use sadp_panes::rollout::{PolicyLine, RolloutState, RunMode, SwitchControl};
+use sadp_panes::rollout::{PolicyLine, RolloutState, RunMode, ScoreSample, SwitchControl};
 use sadp_panes::status::{Level, StatusState};
 use sadp_panes::task::TaskState;
 use sadp_panes::teleop::TeleopState;
@@ -46,13 +47,16 @@ fn rollout_state() -> RolloutState {
         switch: SwitchControl::Auto,
         step: 42,
         max_steps: 300,
-        p_history: (0..60)
-            .map(|i| {
-                if i % 20 == 19 {
+        // Three subgoals, each ending on a dip under tau that the switcher took.
+        scores: (0..60)
+            .map(|i| ScoreSample {
+                p_t: Some(if i % 20 == 19 {
                     0.05
                 } else {
                     0.95 - (i % 20) as f32 * 0.04
-                }
+                }),
+                subgoal: i / 20,
+                switched: i % 20 == 19,
             })
             .collect(),
         tau: 0.2,
@@ -136,7 +140,7 @@ fn rollout_pane() {
         policy: PolicyLine::Missing("no policy bundle at policies/default".into()),
         mode: RunMode::Idle,
         step: 0,
-        p_history: vec![],
+        scores: vec![],
         last_action: None,
         latency_ms: None,
         active: Some((0, "grasp the rubbish".into())),
@@ -168,25 +172,59 @@ fn rollout_pane() {
 }
 
 #[test]
-fn rollout_chart_marks_scores_below_tau() {
-    // One bar per value on the right; a value under tau is drawn red, tau is a dashed row.
+fn rollout_chart_draws_p_t_as_a_line_with_tau_and_the_switch() {
+    // 0.95, then a fall to 0.05 that ends subgoal 1, then subgoal 2 at 0.9: two steps a column.
+    let sample = |p: f32, subgoal, switched| ScoreSample {
+        p_t: Some(p),
+        subgoal,
+        switched,
+    };
     let state = RolloutState {
-        p_history: vec![1.0, 0.1],
+        scores: vec![
+            sample(0.95, 0, false),
+            sample(0.95, 0, false),
+            sample(0.05, 0, true),
+            sample(0.9, 1, false),
+            sample(0.9, 1, false),
+        ],
         tau: 0.5,
+        n_subgoals: 2,
         ..RolloutState::default()
     };
     let area = Rect::new(0, 0, 40, 12);
     let mut buf = Buffer::empty(area);
     sadp_panes::rollout::render(&state, area, &mut buf);
     let text = buffer_to_text(&buf);
-    assert!(text.contains("tau"), "{text}");
-    assert!(text.contains('┄'), "{text}");
+    insta::assert_snapshot!("rollout_chart_switch", text);
+    // Inside the border: 4 info rows, the plot (4 rows), the band row, the action line.
+    let plot_left = 1 + 5;
+    let rows: Vec<&str> = text.lines().collect();
+    let tau_row = rows.iter().position(|l| l.starts_with("│tau")).unwrap();
+    let switch_col = rows[tau_row].chars().position(|c| c == '×');
+    assert_eq!(
+        switch_col,
+        Some(plot_left + 1),
+        "the switch step's column: {text}"
+    );
+    let band = rows.iter().position(|l| l.starts_with("│sg")).unwrap();
+    assert!(
+        rows[band].contains("1 2"),
+        "subgoal 1 then 2 under the plot: {text}"
+    );
+    // Nothing fills the plot: a line, not bars.
+    assert!(!text.contains('█'), "{text}");
     let red = buf
         .content()
         .iter()
         .filter(|c| c.fg == ratatui::style::Color::Red && c.symbol() != " ")
         .count();
-    assert!(red >= 1, "the 0.1 bar is under tau and must be red");
+    assert!(red >= 1, "the dip under tau is drawn red");
+    let yellow = buf
+        .content()
+        .iter()
+        .filter(|c| c.fg == ratatui::style::Color::Yellow && c.symbol() != " ")
+        .count();
+    assert!(yellow > 20, "the tau line crosses the plot");
 }
 
 #[test]
@@ -403,12 +441,133 @@ fn whole_screen_on_each_tab() {
         },
         rollout: rollout_state(),
         episodes: episodes(),
+        perception: perception_with_picks(),
         ..ScreenState::default()
     };
+    state.task.examples = known_tasks();
     state.status.help = "s step · r run".into();
-    for screen in [Screen::Plan, Screen::Rollout, Screen::Episodes] {
+    for screen in [
+        Screen::Plan,
+        Screen::Rollout,
+        Screen::Episodes,
+        Screen::Perception,
+    ] {
         state.screen = screen;
         let text = draw(100, 24, |a, b| sadp_panes::screen::render(&state, a, b));
         insta::assert_snapshot!(format!("screen_{}", screen.title().to_lowercase()), text);
     }
+}
+
+fn known_tasks() -> Vec<String> {
+    sadp_core::TaskId::ALL
+        .iter()
+        .map(|t| t.instruction().to_owned())
+        .collect()
+}
+
+#[test]
+fn the_plan_screen_lists_all_nine_known_tasks() {
+    let mut state = ScreenState::default();
+    state.task.examples = known_tasks();
+    assert_eq!(state.task.examples.len(), 9);
+    for (w, h) in [(100, 30), (80, 30), (160, 30)] {
+        let text = draw(w, h, |a, b| sadp_panes::screen::render(&state, a, b));
+        for task in &state.task.examples {
+            assert!(
+                text.contains(task.as_str()),
+                "{w}×{h}: {task:?} missing:\n{text}"
+            );
+        }
+        assert!(text.contains("Known tasks (9"), "{text}");
+        assert!(
+            text.contains("Plan (none yet)"),
+            "the plan pane keeps its place: {text}"
+        );
+    }
+    let text = draw(100, 30, |a, b| sadp_panes::screen::render(&state, a, b));
+    insta::assert_snapshot!("plan_known_tasks", text);
+}
+
+fn cluster(index: usize, centroid: [f32; 3], size: [f32; 3], points: usize) -> ClusterRow {
+    ClusterRow {
+        index,
+        centroid,
+        size,
+        points,
+    }
+}
+
+fn perception_with_picks() -> PerceptionState {
+    PerceptionState {
+        camera: CameraLine::Camera("serial 135622070412, 640×480, frame at 12.30 s".into()),
+        clusters: vec![
+            cluster(0, [0.512, 0.183, 0.061], [0.16, 0.16, 0.12], 2841),
+            cluster(1, [0.398, -0.102, 0.021], [0.05, 0.04, 0.04], 612),
+            cluster(2, [0.655, -0.250, 0.015], [0.03, 0.03, 0.03], 95),
+        ],
+        selected: 1,
+        targets: vec![
+            TargetRow {
+                object: "rubbish".into(),
+                pick: TargetPick::Unpicked,
+            },
+            TargetRow {
+                object: "bin".into(),
+                pick: TargetPick::Cluster(0),
+            },
+        ],
+        target: 0,
+    }
+}
+
+#[test]
+fn perception_pane() {
+    let picking = perception_with_picks();
+    insta::assert_snapshot!(
+        "perception_picking",
+        draw(80, 10, |a, b| sadp_panes::perception::render(
+            &picking, a, b
+        ))
+    );
+    let lost = PerceptionState {
+        targets: vec![
+            TargetRow {
+                object: "rubbish".into(),
+                pick: TargetPick::Cluster(1),
+            },
+            TargetRow {
+                object: "bin".into(),
+                pick: TargetPick::Lost,
+            },
+        ],
+        target: 1,
+        selected: 0,
+        ..perception_with_picks()
+    };
+    let text = draw(80, 10, |a, b| sadp_panes::perception::render(&lost, a, b));
+    assert!(text.contains("bin = LOST"), "{text}");
+    insta::assert_snapshot!("perception_lost", text);
+    let failed = PerceptionState {
+        camera: CameraLine::Failed(
+            "the newest frame is 0.93 s old (limit 0.50 s): camera dropped frames or stopped"
+                .into(),
+        ),
+        clusters: vec![],
+        ..perception_with_picks()
+    };
+    insta::assert_snapshot!(
+        "perception_failed",
+        draw(80, 8, |a, b| sadp_panes::perception::render(&failed, a, b))
+    );
+    let sim = PerceptionState {
+        camera: CameraLine::NoCamera(
+            "--robot sim takes its target points from the simulator's scene; a camera pipeline \
+             runs with --robot ur5e and SADP_UR_POINTS=replay:FILE or realsense[:SERIAL]"
+                .into(),
+        ),
+        ..PerceptionState::default()
+    };
+    let text = draw(80, 6, |a, b| sadp_panes::perception::render(&sim, a, b));
+    assert!(text.contains("no camera pipeline"), "{text}");
+    insta::assert_snapshot!("perception_no_camera", text);
 }

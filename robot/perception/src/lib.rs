@@ -33,8 +33,8 @@ pub use select::{ClusterSummary, TargetSegmenter, TargetTracker};
 pub use sequence::{RecordedSequence, SequenceWriter, read_sequence};
 pub use sim_record::record_sequence;
 pub use target::{
-    CameraPose, CameraTargetPoints, PerceptionConfig, PerceptionHandle, PerceptionView,
-    Segmentation, segment_frame,
+    CameraPose, CameraTargetPoints, PerceptionConfig, PerceptionHandle, PerceptionListing,
+    PerceptionView, Segmentation, segment_frame,
 };
 
 #[cfg(test)]

@@ -86,24 +86,21 @@ impl TargetTracker {
         self.tracks.keys().map(String::as_str)
     }
 
-    /// Finds `object` among `clusters` (nearest centroid to its last position, within
-    /// `max_jump`) and moves its track there; the error says how far the nearest one was.
-    pub fn follow(&mut self, object: &str, clusters: &[Cluster]) -> Result<usize, PerceptionError> {
+    /// Where `object` is among clusters with these `centroids`: the nearest to its last position,
+    /// within `max_jump`; the track is left as it is. The error says how far the nearest one was.
+    pub fn locate(&self, object: &str, centroids: &[[f32; 3]]) -> Result<usize, PerceptionError> {
         let Some(last) = self.tracks.get(object).copied() else {
             return Err(PerceptionError::Selection(format!(
                 "no cluster picked for {object:?}"
             )));
         };
-        let best = clusters
+        let best = centroids
             .iter()
             .enumerate()
-            .map(|(i, c)| (i, dist(c.centroid, last)))
+            .map(|(i, c)| (i, dist(*c, last)))
             .min_by(|a, b| a.1.total_cmp(&b.1));
         match best {
-            Some((i, d)) if d <= self.max_jump => {
-                self.tracks.insert(object.to_owned(), clusters[i].centroid);
-                Ok(i)
-            }
+            Some((i, d)) if d <= self.max_jump => Ok(i),
             Some((_, d)) => Err(PerceptionError::Selection(format!(
                 "lost {object:?}: the nearest cluster is {:.0} mm from where it was (limit {:.0} mm); pick it again",
                 d * 1000.0,
@@ -113,5 +110,13 @@ impl TargetTracker {
                 "lost {object:?}: no clusters in the workspace"
             ))),
         }
+    }
+
+    /// Finds `object` among `clusters` ([`TargetTracker::locate`]) and moves its track there.
+    pub fn follow(&mut self, object: &str, clusters: &[Cluster]) -> Result<usize, PerceptionError> {
+        let centroids: Vec<[f32; 3]> = clusters.iter().map(|c| c.centroid).collect();
+        let i = self.locate(object, &centroids)?;
+        self.tracks.insert(object.to_owned(), clusters[i].centroid);
+        Ok(i)
     }
 }

@@ -148,6 +148,22 @@ pub struct PerceptionView {
     pub target_points: Vec<[f32; 3]>,
 }
 
+/// The latest frame's clusters and where each picked object is among them: what the operator
+/// picks from (the TUI's perception pane).
+#[derive(Debug, Clone, PartialEq)]
+pub struct PerceptionListing {
+    /// The camera's serial, if it reports one.
+    pub serial: Option<String>,
+    /// Capture time of the frame (s) and its image size (pixels).
+    pub t: f64,
+    pub image_size: (u32, u32),
+    /// The clusters, most points first (`ClusterSummary::index` is what a pick names).
+    pub clusters: Vec<ClusterSummary>,
+    /// Each picked object and its cluster in this listing (`None`: none within the tracking
+    /// limit of where it was last seen: lost).
+    pub picks: BTreeMap<String, Option<usize>>,
+}
+
 struct Inner {
     camera: Box<dyn Camera>,
     pose: CameraPose,
@@ -261,6 +277,23 @@ impl Inner {
             .map_or_else(Vec::new, |(f, s)| s.summaries(f.intrinsics.width))
     }
 
+    fn current_listing(&self) -> Option<PerceptionListing> {
+        let (frame, seg) = self.latest.as_ref()?;
+        let centroids: Vec<[f32; 3]> = seg.clusters.iter().map(|c| c.centroid).collect();
+        let picks = self
+            .tracker
+            .objects()
+            .map(|o| (o.to_owned(), self.tracker.locate(o, &centroids).ok()))
+            .collect();
+        Some(PerceptionListing {
+            serial: self.camera.serial(),
+            t: frame.t,
+            image_size: (frame.intrinsics.width, frame.intrinsics.height),
+            clusters: seg.summaries(frame.intrinsics.width),
+            picks,
+        })
+    }
+
     fn listing(&self) -> String {
         let s = self.summaries();
         if s.is_empty() {
@@ -352,6 +385,20 @@ impl PerceptionHandle {
         let mut g = lock(&self.inner);
         g.refresh()?;
         Ok(g.summaries())
+    }
+
+    /// Captures a fresh frame and lists its clusters with the picked objects among them.
+    pub fn list(&self) -> Result<PerceptionListing, PerceptionError> {
+        let mut g = lock(&self.inner);
+        g.refresh()?;
+        g.current_listing()
+            .ok_or_else(|| PerceptionError::Stale("no frame".into()))
+    }
+
+    /// The listing of the latest frame (the last observation's, or the last [`Self::list`]'s)
+    /// without capturing; `None` before the first frame or after a failed capture.
+    pub fn listing(&self) -> Option<PerceptionListing> {
+        lock(&self.inner).current_listing()
     }
 
     /// Picks cluster `index` of the latest listing (capturing one if there is none) as

@@ -589,3 +589,46 @@ fn a_segmentation_service_picks_what_the_operator_did_not() {
     // Picked once: the next observation tracks it without asking the (now gone) service.
     assert!(source.target_points(&["rubbish".to_string()]).is_ok());
 }
+
+#[test]
+fn the_listing_names_each_picked_object_s_cluster_without_moving_its_track() {
+    let (_dir, path, _robot) = record(TaskId::PutRubbishInBin, 0, 3, (320, 240));
+    let clock = Arc::new(SteppedClock::new(10.0));
+    let camera =
+        ReplayCamera::open(&path, Playback::PerCapture { looped: true }, clock.clone()).unwrap();
+    let config = PerceptionConfig::default();
+    let source =
+        CameraTargetPoints::new(Box::new(camera), CameraPose::FromFrames, clock, config).unwrap();
+    let handle = source.handle();
+    assert!(handle.listing().is_none(), "no frame captured yet");
+    let first = handle.list().unwrap();
+    assert!(first.clusters.len() >= 2, "{:?}", first.clusters);
+    assert!(first.picks.is_empty());
+    assert_eq!(
+        (first.image_size, first.serial.as_deref()),
+        ((320, 240), Some("sim"))
+    );
+    let picked = handle.pick("bin", 1).unwrap();
+    let listing = handle.listing().unwrap();
+    assert_eq!(listing.picks.get("bin"), Some(&Some(1)));
+    assert_eq!(listing.clusters[1], picked);
+    // A fresh frame of the still scene: the bin is found in the same cluster again.
+    let again = handle.list().unwrap();
+    assert_eq!(again.picks.get("bin"), Some(&Some(1)));
+
+    // `locate` reports where a track is without moving it; a far cluster is a lost target.
+    let mut t = TargetTracker::new(0.05);
+    t.pick("toy", [0.4, 0.0, 0.02]);
+    assert_eq!(
+        t.locate("toy", &[[0.9, 0.0, 0.0], [0.41, 0.0, 0.02]])
+            .unwrap(),
+        1
+    );
+    assert_eq!(t.locate("toy", &[[0.44, 0.0, 0.02]]).unwrap(), 0);
+    assert!(t.locate("toy", &[[0.7, 0.3, 0.02]]).is_err());
+    assert_eq!(
+        t.locate("toy", &[[0.44, 0.0, 0.02]]).unwrap(),
+        0,
+        "the track did not move"
+    );
+}
