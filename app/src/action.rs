@@ -23,6 +23,7 @@ pub(crate) enum Scope {
     Episodes,
     Annotate,
     Queue,
+    Perception,
 }
 
 /// The script / keymap name of a screen (`screen rollout`).
@@ -34,12 +35,21 @@ pub(crate) fn screen_name(screen: Screen) -> &'static str {
         Screen::Episodes => "episodes",
         Screen::Annotate => "annotate",
         Screen::Queue => "queue",
+        Screen::Perception => "perception",
     }
 }
 
 /// Deserializes a [`Screen`] from its snake_case name.
 fn screen_by_name<'de, D: Deserializer<'de>>(d: D) -> Result<Screen, D::Error> {
-    const NAMES: &[&str] = &["plan", "rollout", "teleop", "episodes", "annotate", "queue"];
+    const NAMES: &[&str] = &[
+        "plan",
+        "rollout",
+        "teleop",
+        "episodes",
+        "annotate",
+        "queue",
+        "perception",
+    ];
     let name = String::deserialize(d)?;
     Screen::ALL
         .into_iter()
@@ -176,6 +186,22 @@ pub(crate) enum Action {
     BundleUp,
     BundleDown,
     DeploySelected,
+
+    // ── perception (camera targets) ──
+    /// Captures a fresh camera frame and lists its clusters.
+    CaptureClusters,
+    ClusterUp,
+    ClusterDown,
+    /// Selects the next / previous target object of the plan.
+    TargetNext,
+    TargetPrev,
+    /// Picks the selected cluster for the selected object.
+    PickSelected,
+    /// `pick rubbish 0`: cluster 0 of the latest listing shows the rubbish (numbers as listed,
+    /// `#0` first, like `SADP_UR_PICK`).
+    Pick(String, usize),
+    /// Forgets every pick.
+    ClearPicks,
 }
 
 impl Action {
@@ -251,6 +277,14 @@ impl Action {
             | A::Redo
             | A::LabelsSave => Scope::Annotate,
             A::Export | A::Train | A::BundleUp | A::BundleDown | A::DeploySelected => Scope::Queue,
+            A::CaptureClusters
+            | A::ClusterUp
+            | A::ClusterDown
+            | A::TargetNext
+            | A::TargetPrev
+            | A::PickSelected
+            | A::Pick(..)
+            | A::ClearPicks => Scope::Perception,
         }
     }
 }

@@ -11,8 +11,16 @@ use crate::action::Action;
 const DEFAULTS: &str = include_str!("default_keymap.toml");
 
 /// The sections of a keymap (one per input mode).
-pub(crate) const MODES: [&str; 8] = [
-    "global", "text", "plan", "rollout", "teleop", "episodes", "annotate", "queue",
+pub(crate) const MODES: [&str; 9] = [
+    "global",
+    "text",
+    "plan",
+    "rollout",
+    "teleop",
+    "episodes",
+    "annotate",
+    "queue",
+    "perception",
 ];
 
 /// A key with modifiers, as written in the TOML (`ctrl-c`, `enter`, `K`).

@@ -59,7 +59,28 @@ pub(crate) enum Event {
     /// SIGINT / SIGTERM / SIGHUP arrived (its name): stop, save the open episode, exit.
     Signal(String),
     DeviceStatus(String),
+    /// The camera pipeline's answer to a perception command.
+    Perception(PerceptionReport),
     WorkerError(String),
+}
+
+/// What the robot worker says about the camera pipeline (docs/OPERATOR.md, "Perception").
+#[derive(Debug, Clone, PartialEq)]
+pub(crate) enum PerceptionReport {
+    /// The robot has no camera pipeline: why, and where its target points come from.
+    NoCamera(String),
+    /// The clusters of a frame and the picks among them; `note`: what the command did (a pick,
+    /// recorded as an event of the episode).
+    Listing {
+        listing: sadp_perception::PerceptionListing,
+        note: Option<String>,
+    },
+    /// Every pick was forgotten (no frame to list yet): the line recorded.
+    Cleared(String),
+    /// The capture failed (no camera, a stale frame): the pipeline's one line.
+    Failed(String),
+    /// The pick was refused (no such cluster): why; nothing changed.
+    Refused(String),
 }
 
 /// What the robot worker says about the policy.

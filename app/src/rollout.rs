@@ -124,6 +124,17 @@ impl Rollout {
         self
     }
 
+    /// The camera pipeline the robot's target points come from, if any.
+    pub(crate) fn perception(&self) -> Option<&PerceptionHandle> {
+        self.perception.as_ref()
+    }
+
+    /// Records an operator's action (a target pick) as an event of the open episode and in
+    /// Rerun.
+    pub(crate) fn operator_event(&self, text: &str) {
+        self.event(text);
+    }
+
     /// Installs (or removes) the policy used by [`Drive::Policy`]; its tau becomes the
     /// threshold. Returns a line describing it.
     pub(crate) fn set_policy(&mut self, policy: Option<PolicyRunner>) -> Option<String> {
@@ -211,6 +222,7 @@ impl Rollout {
         self.rerun.log_subgoal(0, t, 0, &plan.subgoals[0].text)?;
         self.plan = Some(plan);
         self.recorder = sink.map(Recorder::start).transpose()?;
+        self.record_targets();
         Ok(previous)
     }
 
@@ -320,6 +332,22 @@ impl Rollout {
             }
         }
         self.event(&format!("{prefix}{} at step {}", ev.message(), self.step));
+    }
+
+    /// Records the camera targets in force (the picks and their clusters in the first
+    /// observation's frame) as events at the start of the episode.
+    fn record_targets(&self) {
+        let Some(listing) = self.perception.as_ref().and_then(PerceptionHandle::listing) else {
+            return;
+        };
+        for (object, cluster) in &listing.picks {
+            match cluster.and_then(|i| listing.clusters.get(i)) {
+                Some(c) => self.event(&format!("target {object:?}: cluster {c}")),
+                None => self.event(&format!(
+                    "target {object:?}: picked, but lost in this frame"
+                )),
+            }
+        }
     }
 
     fn event(&self, text: &str) {

@@ -181,5 +181,16 @@ mod tests {
         assert!(err.contains("unclosed quote"), "{err}");
         // Internal actions cannot be scripted.
         assert!(parse_line("input_char x").is_err());
+        // Camera picks: the object, then the cluster number as listed.
+        assert_eq!(
+            parse_line("pick bin 1").unwrap(),
+            Action::Pick("bin".into(), 1)
+        );
+        assert_eq!(
+            parse_line("screen perception").unwrap(),
+            Action::Screen(sadp_panes::Screen::Perception)
+        );
+        let err = parse_line("pick bin").unwrap_err().to_string();
+        assert!(err.contains("not an action"), "{err}");
     }
 }

@@ -86,6 +86,8 @@ pub(crate) struct AppState {
     pub(crate) snapshot: Option<String>,
     /// Counts status messages (headless prints each once).
     pub(crate) message_seq: u64,
+    /// The camera pipeline's picks as last listed: object → its cluster (None: lost).
+    pub(crate) picks: std::collections::BTreeMap<String, Option<usize>>,
     /// The twist held on the gamepad (or set by a script's `twist`).
     pub(crate) stick_twist: [f32; 6],
     /// A signal asked the app to exit (its name): it quits once every worker has answered.
@@ -124,6 +126,7 @@ impl AppState {
             quit: false,
             snapshot: None,
             message_seq: 0,
+            picks: Default::default(),
             stick_twist: [0.0; 6],
             exit_on_idle: None,
         };
@@ -207,5 +210,6 @@ impl AppState {
         let subgoals = self.accepted.as_ref().map(Plan::texts).unwrap_or_default();
         self.ui.rollout.n_subgoals = subgoals.len();
         self.ui.teleop.subgoals = subgoals;
+        self.sync_targets();
     }
 }

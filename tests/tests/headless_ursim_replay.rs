@@ -1,8 +1,9 @@
 //! A replayed camera sequence drives a headless rollout against the real `sadp-ursim` binary end
 //! to end: the simulator's camera records the `put_rubbish_in_bin` table (known pose, object ids),
-//! `sadp-tui --robot ur5e` runs with `SADP_UR_POINTS=replay:FILE` and the operator's picks in
-//! `SADP_UR_PICK`, and every recorded frame's target points are points of the picked clusters of
-//! the replay (not the emulator's embedded scene). Processes are killed by a guard, pass or fail.
+//! `sadp-tui --robot ur5e` runs with `SADP_UR_POINTS=replay:FILE`, the operator's picks in
+//! `SADP_UR_PICK` (the rubbish) and in the script (`pick bin N`, on the Perception screen), and
+//! every recorded frame's target points are points of the picked clusters of the replay (not
+//! the emulator's embedded scene); the picks are recorded in the episode. Processes are killed by a guard, pass or fail.
 
 use std::collections::HashSet;
 use std::io::{BufRead, BufReader};
@@ -116,7 +117,10 @@ fn replayed_sequence_drives_a_headless_rollout_on_ursim() {
     let script = ws.dir.path().join("replay.script");
     std::fs::write(
         &script,
-        "set_task \"put the rubbish in the bin\"\nplan\nplan_accept\nstep 6\nsave_episode\nquit\n",
+        format!(
+            "set_task \"put the rubbish in the bin\"\nplan\nscreen perception\npick bin {bin}\n\
+             snapshot perception\nplan_accept\nstep 6\nsave_episode\nquit\n"
+        ),
     )
     .expect("write script");
     let out = Command::new(sadp_tui())
@@ -130,7 +134,7 @@ fn replayed_sequence_drives_a_headless_rollout_on_ursim() {
         .env("SADP_UR_HOST", "127.0.0.1")
         .env("SADP_UR_PORT_BASE", base.to_string())
         .env("SADP_UR_POINTS", format!("replay:{}", seq.display()))
-        .env("SADP_UR_PICK", format!("rubbish={rubbish},bin={bin}"))
+        .env("SADP_UR_PICK", format!("rubbish={rubbish}"))
         // A loaded 2-core CI machine leaves 100 ms gaps between packages without any fault; the
         // 100 ms default and its fault path are tested on their own in the UR5e driver's tests.
         .env("SADP_UR_LATE_MS", "1000")
@@ -139,11 +143,28 @@ fn replayed_sequence_drives_a_headless_rollout_on_ursim() {
         .expect("run sadp-tui");
     assert_ok(&out);
 
+    // The Perception screen lists the replay's clusters with both picks.
+    let pane = std::fs::read_to_string(ws.snapshots().join("perception.txt")).expect("snapshot");
+    assert!(pane.contains("camera: serial sim"), "{pane}");
+    assert!(
+        pane.contains(&format!("rubbish = #{rubbish}")) && pane.contains(&format!("bin = #{bin}")),
+        "{pane}"
+    );
+
     let files = ws.episode_files();
     assert_eq!(files.len(), 1, "{files:?}");
     let reader = EpisodeReader::open(&files[0]).expect("episode");
     assert_eq!(reader.meta().robot_kind, "ur5e");
-    let steps = reader.read_steps().expect("steps");
+    let contents = reader.read().expect("steps and events");
+    let events: Vec<&str> = contents.events.iter().map(|e| e.text.as_str()).collect();
+    for (object, index) in [("rubbish", rubbish), ("bin", bin)] {
+        let line = format!("target {object:?}: cluster #{index} at (");
+        assert!(
+            events.iter().any(|e| e.starts_with(&line)),
+            "{line} in {events:?}"
+        );
+    }
+    let steps = contents.steps;
     assert_eq!(steps.len(), 6);
     let rubbish_at = sim.object_pose("rubbish").expect("rubbish").position;
     for s in &steps {

@@ -54,7 +54,11 @@ impl AppState {
                     self.policy_error = Some(why);
                 }
             },
-            Event::Stepped(r) => self.on_step(&r),
+            Event::Stepped(r) => {
+                self.on_step(&r);
+                self.follow_perception();
+            }
+            Event::Perception(report) => self.on_perception(report),
             Event::RunStopped(reason) => {
                 if self.ui.rollout.mode != RunMode::EStopped {
                     self.ui.rollout.mode =

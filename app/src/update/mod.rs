@@ -7,6 +7,9 @@ mod annotate;
 mod episodes;
 mod events;
 mod global;
+mod perception;
+#[cfg(test)]
+mod perception_tests;
 mod plan;
 mod queue;
 mod rollout;
@@ -35,6 +38,7 @@ impl AppState {
             Scope::Episodes => self.update_episodes(action),
             Scope::Annotate => self.update_annotate(action),
             Scope::Queue => self.update_queue(action),
+            Scope::Perception => self.update_perception(action),
         };
         self.refresh_help();
         Ok(follow)
@@ -64,6 +68,7 @@ impl AppState {
                 self.io(IoCmd::ListQueue);
                 None
             }
+            Screen::Perception => Some(Action::CaptureClusters),
             _ => None,
         }
     }

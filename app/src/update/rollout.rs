@@ -2,7 +2,7 @@
 //! the switcher (force, hold, tau), saving the episode, loading a policy.
 
 use sadp_core::{EpisodeMeta, FrameSource, Plan, RECORDER_VERSION};
-use sadp_panes::rollout::{PolicyLine, RunMode, SwitchControl};
+use sadp_panes::rollout::{PolicyLine, RunMode, ScoreSample, SwitchControl};
 use sadp_robot::{Recovery, SceneSpec};
 
 use super::misrouted;
@@ -10,7 +10,7 @@ use crate::action::Action;
 use crate::state::{AppState, Recording};
 use crate::workers::robot::{RobotCmd, StepDrive};
 
-/// How many p_t values the rollout pane keeps.
+/// How many steps the rollout pane's score chart keeps.
 const P_HISTORY: usize = 512;
 
 impl AppState {
@@ -131,7 +131,7 @@ impl AppState {
             plan: plan.clone(),
         });
         self.ui.rollout.step = 0;
-        self.ui.rollout.p_history.clear();
+        self.ui.rollout.scores.clear();
         self.ui.rollout.last_action = None;
         self.ui.rollout.latency_ms = None;
         self.ui.rollout.recording = Some("episode (unsaved)".into());
@@ -213,11 +213,13 @@ impl AppState {
     pub(super) fn on_step(&mut self, r: &crate::report::StepReport) {
         let ro = &mut self.ui.rollout;
         ro.step = r.step + 1;
-        if let Some(p) = r.p_t {
-            ro.p_history.push(p);
-            if ro.p_history.len() > P_HISTORY {
-                ro.p_history.drain(..ro.p_history.len() - P_HISTORY);
-            }
+        ro.scores.push(ScoreSample {
+            p_t: r.p_t,
+            subgoal: r.subgoal,
+            switched: r.next_subgoal != Some(r.subgoal),
+        });
+        if ro.scores.len() > P_HISTORY {
+            ro.scores.drain(..ro.scores.len() - P_HISTORY);
         }
         ro.last_action = Some(r.action);
         ro.latency_ms = Some(r.latency_ms);

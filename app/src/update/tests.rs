@@ -12,7 +12,7 @@ use crate::keymap::Keymap;
 use crate::report::{Event, PolicyReport, Report};
 use crate::state::{AppState, Settings, Workers};
 
-fn app() -> (AppState, mpsc::Receiver<crate::workers::robot::RobotCmd>) {
+pub(super) fn app() -> (AppState, mpsc::Receiver<crate::workers::robot::RobotCmd>) {
     let (robot, robot_rx) = mpsc::channel();
     let (io, io_rx) = mpsc::channel();
     std::mem::forget(io_rx);
@@ -41,7 +41,7 @@ fn app() -> (AppState, mpsc::Receiver<crate::workers::robot::RobotCmd>) {
     )
 }
 
-fn run(app: &mut AppState, a: Action) {
+pub(super) fn run(app: &mut AppState, a: Action) {
     let mut next = Some(a);
     while let Some(a) = next {
         next = app.update(a).unwrap();
@@ -49,11 +49,11 @@ fn run(app: &mut AppState, a: Action) {
 }
 
 /// A worker event on the way (not ending a command, so `pending` is left alone).
-fn event(app: &mut AppState, e: Event) {
+pub(super) fn event(app: &mut AppState, e: Event) {
     app.report(Report::progress(e)).unwrap();
 }
 
-fn planned(app: &mut AppState) {
+pub(super) fn planned(app: &mut AppState) {
     let plan = sadp_planner::plan_for_task(
         sadp_core::TaskId::PutRubbishInBin,
         "put the rubbish in the bin",

@@ -1,7 +1,8 @@
 //! The workers: threads that own the slow or blocking parts of the workstation and talk to the
 //! app over channels. The app sends commands; every worker answers with [`crate::report::Report`]s.
 //!
-//! - [`robot`]: the rollout (robot, policy, recorder, Rerun log), control steps on request.
+//! - [`robot`]: the rollout (robot, policy, recorder, Rerun log), control steps on request;
+//!   [`perception`]: its camera pipeline's commands (list clusters, pick targets).
 //! - [`io`]: the file / store worker, on [`store`]'s operations.
 //! - [`planner`]: one-shot planning jobs.
 //! - [`gamepad`]: gamepad input.
@@ -12,6 +13,7 @@
 
 pub(crate) mod gamepad;
 pub(crate) mod io;
+pub(crate) mod perception;
 pub(crate) mod planner;
 pub(crate) mod robot;
 pub(crate) mod sink;

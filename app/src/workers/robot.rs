@@ -9,6 +9,7 @@ use std::time::{Duration, Instant};
 use sadp_core::{EpisodeMeta, FrameSource, Plan, TaskId};
 use sadp_robot::{Recovery, RobotError, SceneSpec};
 
+use super::perception::PerceptionCmd;
 use super::sink::SinkFactory;
 use crate::policy_choice::PolicySource;
 use crate::report::{Event, PolicyReport, Report};
@@ -62,6 +63,8 @@ pub(crate) enum RobotCmd {
         task: TaskId,
         source: PolicySource,
     },
+    /// A command for the camera pipeline (handled between the steps of a run).
+    Perception(PerceptionCmd),
 }
 
 /// Control period of the simulator and the UR5e loop (10 Hz).
@@ -138,7 +141,8 @@ fn run_steps(
                     c @ (RobotCmd::ForceSwitch
                     | RobotCmd::Hold(_)
                     | RobotCmd::Tau(_)
-                    | RobotCmd::Mark),
+                    | RobotCmd::Mark
+                    | RobotCmd::Perception(_)),
                 ) => {
                     handle(rollout, c, &send);
                 }
@@ -320,6 +324,7 @@ fn handle(rollout: &mut Rollout, cmd: RobotCmd, send: &dyn Fn(Event, bool)) {
             };
             send(Event::PolicyStatus(report), true);
         }
+        RobotCmd::Perception(cmd) => send(super::perception::handle(rollout, cmd), true),
     }
 }
 
