@@ -74,10 +74,11 @@ pub(crate) struct ScorePlot<'a> {
 /// The braille dot bit of dot (`dx` 0..2, `dy` 0..4) in a cell.
 const DOT_BITS: [[u8; 2]; 4] = [[0x01, 0x08], [0x02, 0x10], [0x04, 0x20], [0x40, 0x80]];
 
-fn braille(bits: u8) -> String {
+/// The braille character with dots `bits`, written into `out` (no allocation per cell).
+fn braille(bits: u8, out: &mut [u8; 4]) -> &str {
     char::from_u32(0x2800 + u32::from(bits))
         .unwrap_or(' ')
-        .to_string()
+        .encode_utf8(out)
 }
 
 /// The dot row (0 at the top) of score `p` on a plot `dots` dots high.
@@ -126,6 +127,7 @@ pub(crate) fn render_plot(plot: &ScorePlot, area: Rect, buf: &mut Buffer) {
         previous = Some(c);
     }
     let tau_bits = DOT_BITS[usize::from(tau_y % 4)][0] | DOT_BITS[usize::from(tau_y % 4)][1];
+    let mut utf8 = [0u8; 4];
     for row in 0..h {
         for col in 0..w {
             let i = usize::from(row) * usize::from(w) + usize::from(col);
@@ -133,11 +135,11 @@ pub(crate) fn render_plot(plot: &ScorePlot, area: Rect, buf: &mut Buffer) {
             if curve[i] != 0 {
                 let colour = if low[i] { LOW_COLOR } else { plot.line };
                 target
-                    .set_symbol(&braille(curve[i]))
+                    .set_symbol(braille(curve[i], &mut utf8))
                     .set_style(Style::default().fg(colour));
             } else if row == tau_y / 4 && col < plot.tau_span {
                 target
-                    .set_symbol(&braille(tau_bits))
+                    .set_symbol(braille(tau_bits, &mut utf8))
                     .set_style(Style::default().fg(TAU_COLOR));
             } else {
                 target.set_symbol(" ").set_style(Style::default());
