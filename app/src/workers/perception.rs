@@ -32,7 +32,14 @@ fn no_camera(kind: &str) -> String {
 /// Runs `cmd` on the rollout's camera pipeline; the event answers it.
 pub(crate) fn handle(rollout: &Rollout, cmd: PerceptionCmd) -> Event {
     let Some(handle) = rollout.perception().cloned() else {
-        return Event::Perception(PerceptionReport::NoCamera(no_camera(&rollout.robot_kind())));
+        let why = no_camera(&rollout.robot_kind());
+        // Listing shows the pane's state; a pick without a camera is the operator's error.
+        return Event::Perception(match cmd {
+            PerceptionCmd::List | PerceptionCmd::Latest => PerceptionReport::NoCamera(why),
+            PerceptionCmd::Pick { .. } | PerceptionCmd::ClearPicks => {
+                PerceptionReport::Refused(format!("nothing to pick: {why}"))
+            }
+        });
     };
     let report = match cmd {
         PerceptionCmd::List => match handle.list() {
@@ -237,6 +244,16 @@ mod tests {
                     "{why}"
                 );
                 assert!(why.contains("SADP_UR_POINTS=replay:FILE"), "{why}");
+            }
+            other => panic!("{other:?}"),
+        }
+        let pick = PerceptionCmd::Pick {
+            object: "rubbish".into(),
+            index: 0,
+        };
+        match handle(&rollout, pick) {
+            Event::Perception(PerceptionReport::Refused(e)) => {
+                assert!(e.starts_with("nothing to pick: --robot sim"), "{e}");
             }
             other => panic!("{other:?}"),
         }
