@@ -2,6 +2,7 @@
 #   make setup   idempotent: Debian packages, the Python venv, the exported text encoder
 #   make run     sadp-tui on its embedded defaults (simulator, built-in planner, shipped policy)
 #   make test    the whole suite, Rust and Python
+#   make install the binaries into $(PREFIX)/bin, the assets into $(PREFIX)/share/sadp
 
 SHELL := /bin/bash
 VENV := .venv
@@ -15,7 +16,7 @@ export HF_HUB_OFFLINE := 1
 export TRANSFORMERS_OFFLINE := 1
 TEXT_ENCODER := models/text-encoder
 
-.PHONY: default-policy task-policies experiments setup apt venv text-encoder run test test-rust test-python bench bench-policy fmt clippy
+.PHONY: default-policy task-policies experiments setup apt venv text-encoder run test test-rust test-python bench bench-policy fmt clippy install
 
 setup: apt venv text-encoder
 
@@ -43,6 +44,15 @@ run: setup
 	cargo run --release -p sadp-tui --
 
 test: setup test-rust test-python
+
+# sadp-tui and sadp-ursim into $(PREFIX)/bin (cargo install), then the shipped assets into
+# $(PREFIX)/share/sadp, where the installed sadp-tui looks beside itself: policies/ and
+# models/text-encoder copied, .venv linked to this checkout's (sidecars, trainer, libonnxruntime).
+PREFIX ?= $(HOME)/.local
+install: setup
+	cargo install --locked --path app --root $(PREFIX)
+	cargo install --locked --path robot/ursim --root $(PREFIX)
+	$(PREFIX)/bin/sadp-tui setup --from $(CURDIR) --to $(PREFIX)/share/sadp --force
 
 test-rust:
 	cargo test --workspace --no-fail-fast

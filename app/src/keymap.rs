@@ -100,6 +100,12 @@ impl Key {
     }
 }
 
+/// The user's keymap file the defaults promise: `$XDG_CONFIG_HOME/sadp/keymap.toml` (else
+/// `~/.config/sadp/keymap.toml`).
+pub(crate) fn user_file() -> std::path::PathBuf {
+    crate::config::config_dir().join("keymap.toml")
+}
+
 /// Bindings per mode, in file order (so the help line reads like the file).
 #[derive(Debug, Clone)]
 pub(crate) struct Keymap {
@@ -112,23 +118,34 @@ impl Keymap {
         Self::from_toml(DEFAULTS).context("the compiled-in keymap")
     }
 
-    /// Defaults overridden by the user file at `path` (a missing file is an error only when the
-    /// user named it).
+    /// Defaults overridden by the user file: `path` (`--keymap`, which must exist), else
+    /// [`user_file`] when it exists. A malformed file is an error naming it.
     pub(crate) fn load(path: Option<&Path>) -> Result<Self> {
+        Self::load_from(path, &user_file())
+    }
+
+    fn load_from(explicit: Option<&Path>, user_default: &Path) -> Result<Self> {
         let mut map = Self::defaults()?;
-        if let Some(path) = path {
-            let text = std::fs::read_to_string(path)
-                .with_context(|| format!("reading keymap {}", path.display()))?;
-            let user =
-                Self::from_toml(&text).with_context(|| format!("keymap {}", path.display()))?;
-            map.merge(user);
-        }
+        let path = match explicit {
+            Some(path) => path,
+            None if user_default.is_file() => user_default,
+            None => return Ok(map),
+        };
+        let text = std::fs::read_to_string(path)
+            .with_context(|| format!("reading keymap {}", path.display()))?;
+        let user = Self::from_toml(&text).with_context(|| format!("keymap {}", path.display()))?;
+        map.merge(user);
         Ok(map)
     }
 
     /// Parses a keymap TOML.
     pub(crate) fn from_toml(text: &str) -> Result<Self> {
-        let table: toml::Table = toml::from_str(text).context("not valid TOML")?;
+        let table: toml::Table = toml::from_str(text).map_err(|e| {
+            let line = e.span().map_or(1, |span| {
+                text[..span.start.min(text.len())].lines().count().max(1)
+            });
+            anyhow::anyhow!("not valid TOML at line {line}: {}", e.message().trim())
+        })?;
         let mut modes = Vec::new();
         for (mode, bindings) in table {
             if !MODES.contains(&mode.as_str()) {
@@ -278,6 +295,44 @@ mod tests {
         assert!(help.contains("⏎ step 10"), "{help}");
         assert!(help.contains("s pause"), "{help}");
         assert!(!help.contains("step_once"), "{help}");
+    }
+
+    #[test]
+    fn the_xdg_keymap_is_read_when_present_and_a_malformed_one_is_named() {
+        let t = tempfile::tempdir().unwrap();
+        let user = t.path().join("sadp/keymap.toml");
+        let none = KeyModifiers::NONE;
+        // Absent: the defaults.
+        let map = Keymap::load_from(None, &user).unwrap();
+        assert_eq!(
+            map.lookup("rollout", ev(KeyCode::Char('s'), none)),
+            Some(Action::StepOnce)
+        );
+        std::fs::create_dir_all(user.parent().unwrap()).unwrap();
+        std::fs::write(&user, "[rollout]\n\"s\" = \"pause\"\n").unwrap();
+        let map = Keymap::load_from(None, &user).unwrap();
+        assert_eq!(
+            map.lookup("rollout", ev(KeyCode::Char('s'), none)),
+            Some(Action::Pause)
+        );
+        // --keymap wins over it.
+        let flag = t.path().join("mine.toml");
+        std::fs::write(&flag, "[rollout]\n\"s\" = \"run\"\n").unwrap();
+        let map = Keymap::load_from(Some(&flag), &user).unwrap();
+        assert_eq!(
+            map.lookup("rollout", ev(KeyCode::Char('s'), none)),
+            Some(Action::Run)
+        );
+        // Malformed: one error naming the file and the problem.
+        std::fs::write(&user, "[rollout\n").unwrap();
+        let err = format!("{:#}", Keymap::load_from(None, &user).unwrap_err());
+        assert!(
+            err.contains(&user.display().to_string()) && err.contains("not valid TOML at line"),
+            "{err}"
+        );
+        assert!(!err.contains('\n'), "one line: {err}");
+        // The promised path.
+        assert!(user_file().ends_with("sadp/keymap.toml"));
     }
 
     #[test]

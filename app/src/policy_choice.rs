@@ -10,11 +10,6 @@ use std::path::{Path, PathBuf};
 use anyhow::{Result, bail};
 use sadp_core::TaskId;
 
-/// The folder of the shipped bundles (relative to the workspace root): one per task
-/// (`policies/<task>`), plus the multi-task `policies/default`, the fallback for a task without
-/// a bundle of its own.
-pub(crate) const POLICIES_DIR: &str = "policies";
-
 /// Where bundles come from: the command line, the store and the shipped folder.
 #[derive(Debug, Clone, PartialEq)]
 pub(crate) struct PolicySource {
@@ -22,7 +17,9 @@ pub(crate) struct PolicySource {
     pub(crate) explicit: Option<PathBuf>,
     /// The data folder whose store may have a deployed bundle.
     pub(crate) data_dir: PathBuf,
-    /// The shipped bundles' folder ([`POLICIES_DIR`]).
+    /// The shipped bundles' folder (the assets' `policies/`, [`crate::assets`]): one per task
+    /// (`policies/<task>`), plus the multi-task `policies/default`, the fallback for a task
+    /// without a bundle of its own.
     pub(crate) root: PathBuf,
 }
 
@@ -48,13 +45,14 @@ pub(crate) struct Choice {
 
 impl Choice {
     /// A short label for the rollout pane and reports: where the bundle came from.
+    /// A shipped bundle is named inside its asset root (`policies/<name>`), wherever that is.
     pub(crate) fn label(&self) -> String {
         let dir = self.dir.display();
         match &self.origin {
             Origin::Explicit => format!("{dir} (--policy)"),
             Origin::Deployed { id, .. } => format!("deployed {id}"),
-            Origin::Shipped => dir.to_string(),
-            Origin::Fallback => format!("{dir} (multi-task fallback)"),
+            Origin::Shipped => shipped_name(&self.dir),
+            Origin::Fallback => format!("{} (multi-task fallback)", shipped_name(&self.dir)),
         }
     }
 
@@ -62,7 +60,8 @@ impl Choice {
     pub(crate) fn note(&self, task: TaskId) -> Option<String> {
         match &self.origin {
             Origin::Fallback => Some(format!(
-                "no bundle for {task} ({POLICIES_DIR}/{task}): running the multi-task fallback {}",
+                "no bundle for {task} ({}): running the multi-task fallback {}",
+                self.dir.with_file_name(task.name()).display(),
                 self.dir.display()
             )),
             Origin::Deployed {
@@ -95,6 +94,12 @@ fn deployed(data_dir: &Path) -> Option<(String, PathBuf, Option<Vec<String>>)> {
     Some((b.id, b.path, tasks))
 }
 
+/// A shipped bundle's name inside its asset root: `policies/<folder>`.
+fn shipped_name(dir: &Path) -> String {
+    let name = dir.file_name().unwrap_or_default().to_string_lossy();
+    format!("{}/{name}", crate::assets::POLICIES)
+}
+
 fn is_bundle(dir: &Path) -> bool {
     dir.join("policy.json").is_file()
 }
@@ -116,7 +121,7 @@ pub(crate) fn shipped_bundles(root: &Path) -> Vec<PathBuf> {
 pub(crate) fn bundles_line(source: &PolicySource) -> String {
     let mut names: Vec<String> = shipped_bundles(&source.root)
         .iter()
-        .map(|p| p.display().to_string())
+        .map(|p| shipped_name(p))
         .collect();
     if let Some((id, _, tasks)) = deployed(&source.data_dir) {
         names.push(match tasks {
@@ -171,9 +176,11 @@ pub(crate) fn choose(source: &PolicySource, task: TaskId) -> Result<Choice> {
         });
     }
     bail!(
-        "no policy bundle for {task}: none deployed for it, no {}, no {}; bundles: {} (pass --policy DIR)",
-        own.display(),
-        fallback.display(),
+        "no policy bundle for {task}: none deployed for it, no {}, no {} (in {}); bundles: {} \
+         (pass --policy DIR)",
+        shipped_name(&own),
+        shipped_name(&fallback),
+        source.root.display(),
         bundles_line(source)
     )
 }
@@ -232,8 +239,12 @@ mod tests {
             (c.dir.clone(), c.origin.clone()),
             (t.join("policies/default"), Origin::Fallback)
         );
-        assert!(c.note(drawer).unwrap().contains("multi-task fallback"));
-        assert!(c.label().contains("multi-task fallback"));
+        let note = c.note(drawer).unwrap();
+        assert!(note.contains("multi-task fallback"), "{note}");
+        // The note names the missing bundle's full path; the label is root-relative.
+        let own = t.join("policies/open_drawer").display().to_string();
+        assert!(note.contains(&own), "{note}");
+        assert_eq!(c.label(), "policies/default (multi-task fallback)");
         // The task's own shipped bundle beats the fallback.
         bundle(&t.join("policies/open_drawer"));
         let c = choose(&src, drawer).unwrap();
@@ -242,6 +253,7 @@ mod tests {
             (t.join("policies/open_drawer"), Origin::Shipped)
         );
         assert_eq!(c.note(drawer), None);
+        assert_eq!(c.label(), "policies/open_drawer");
         // A deployed bundle trained on the task beats the shipped one; for another task it
         // does not apply.
         let b1 = deploy(t, "b1", Some(&["open_drawer"]));

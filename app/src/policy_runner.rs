@@ -9,9 +9,6 @@ use anyhow::{Context, Result, bail};
 use sadp_core::{Action as RobotAction, Observation, Plan, PolicyRef, TextEncoder};
 use sadp_policy::{LoadOptions, OnnxPolicy, OnnxTextEncoder, Policy, RobotSpec, SwitchMode};
 
-/// Where the text encoder lives (made by `make setup`).
-pub(crate) const TEXT_ENCODER_DIR: &str = "models/text-encoder";
-
 /// The smallest position clamp the step report mentions (0.5 mm).
 const REPORTED_CLAMP_M: f64 = 5e-4;
 /// The smallest rotation clamp the step report mentions (0.1°).
@@ -135,8 +132,14 @@ pub(crate) fn load(dir: &Path, robot_kind: &str) -> Result<PolicyRunner> {
             dir.display()
         );
     }
-    let encoder = OnnxTextEncoder::load(Path::new(TEXT_ENCODER_DIR), None).with_context(|| {
-        format!("loading the text encoder from {TEXT_ENCODER_DIR} (make setup exports it)")
+    let assets = crate::assets::current();
+    let encoder_dir = assets.text_encoder()?;
+    let ort = assets.ort_dylib();
+    let encoder = OnnxTextEncoder::load(&encoder_dir, ort.as_deref()).with_context(|| {
+        format!(
+            "loading the text encoder from {} (make setup exports it)",
+            encoder_dir.display()
+        )
     })?;
     let encoder: Arc<dyn TextEncoder> = Arc::new(encoder);
     // The kinematic stand-in has the UR5e's layout and kinematics.
@@ -145,12 +148,11 @@ pub(crate) fn load(dir: &Path, robot_kind: &str) -> Result<PolicyRunner> {
     } else {
         robot_kind
     };
-    let policy = OnnxPolicy::load(
-        dir,
-        &RobotSpec::new(kind),
-        Some(encoder),
-        &LoadOptions::default(),
-    )
-    .with_context(|| format!("policy bundle {} refused", dir.display()))?;
+    let mut options = LoadOptions::default();
+    if let Some(ort) = ort {
+        options = options.with_ort_dylib(ort);
+    }
+    let policy = OnnxPolicy::load(dir, &RobotSpec::new(kind), Some(encoder), &options)
+        .with_context(|| format!("policy bundle {} refused", dir.display()))?;
     Ok(PolicyRunner::new(Box::new(policy)))
 }

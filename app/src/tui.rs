@@ -1,18 +1,14 @@
-//! The interactive terminal: crossterm raw mode + alternate screen, a frame every 33 ms, keys
-//! through the keymap, worker reports drained each frame. A panic hook restores the terminal.
+//! The interactive terminal: `ratatui::init` (raw mode, alternate screen, a panic hook that
+//! restores the terminal) and `ratatui::restore`, a frame every 33 ms, keys through the keymap,
+//! worker reports drained each frame.
 
-use std::io::Stdout;
 use std::sync::mpsc::Receiver;
 use std::time::{Duration, Instant};
 
 use anyhow::{Context, Result};
 use crossterm::event::{self, Event, KeyCode, KeyEventKind};
-use crossterm::execute;
-use crossterm::terminal::{
-    EnterAlternateScreen, LeaveAlternateScreen, disable_raw_mode, enable_raw_mode,
-};
-use ratatui::Terminal;
-use ratatui::backend::CrosstermBackend;
+use ratatui::DefaultTerminal;
+use sadp_panes::status::Level;
 
 use crate::action::Action;
 use crate::keymap::Key;
@@ -25,41 +21,29 @@ const TELEOP_PERIOD: Duration = Duration::from_millis(100);
 
 /// Leaves raw mode and the alternate screen (also before an exit on a second signal).
 pub(crate) fn restore() {
-    let _ = disable_raw_mode();
-    let _ = execute!(
-        std::io::stdout(),
-        LeaveAlternateScreen,
-        crossterm::cursor::Show
-    );
-}
-
-/// Installs a panic hook that restores the terminal before printing the panic.
-fn install_panic_hook() {
-    let previous = std::panic::take_hook();
-    std::panic::set_hook(Box::new(move |info| {
-        restore();
-        previous(info);
-    }));
+    ratatui::restore();
 }
 
 /// Runs the interactive loop until `quit`.
 pub(crate) fn run(app: &mut AppState, reports: &Receiver<Report>) -> Result<()> {
-    install_panic_hook();
-    enable_raw_mode().context("switching the terminal to raw mode (is this a terminal?)")?;
-    execute!(std::io::stdout(), EnterAlternateScreen).context("entering the alternate screen")?;
-    let mut terminal =
-        Terminal::new(CrosstermBackend::new(std::io::stdout())).context("opening the terminal")?;
+    let mut terminal = ratatui::try_init()
+        .context("opening the terminal (raw mode, alternate screen: is this a terminal?)")?;
+    tracing::info!("TUI started");
     let result = event_loop(app, reports, &mut terminal);
-    restore();
+    ratatui::restore();
+    if let Err(e) = &result {
+        tracing::error!("TUI stopped: {e:#}");
+    }
     result
 }
 
 fn event_loop(
     app: &mut AppState,
     reports: &Receiver<Report>,
-    terminal: &mut Terminal<CrosstermBackend<Stdout>>,
+    terminal: &mut DefaultTerminal,
 ) -> Result<()> {
     let mut last_teleop = Instant::now();
+    let mut logged = 0;
     while !app.quit {
         terminal
             .draw(|f| crate::view::draw(app, f.area(), f.buffer_mut()))
@@ -89,6 +73,7 @@ fn event_loop(
         while let Ok(report) = reports.try_recv() {
             app.report(report)?;
         }
+        log_status(app, &mut logged);
         let stick_held = app.stick_twist.iter().any(|v| *v != 0.0);
         if app.ui.screen == sadp_panes::Screen::Teleop
             && app.ui.teleop.recording
@@ -101,6 +86,21 @@ fn event_loop(
         }
     }
     Ok(())
+}
+
+/// Writes a new status-line message to the log (the TUI's log file), once.
+fn log_status(app: &AppState, logged: &mut u64) {
+    if app.message_seq == *logged {
+        return;
+    }
+    *logged = app.message_seq;
+    if let Some((level, text)) = &app.ui.status.message {
+        match level {
+            Level::Info => tracing::info!("{text}"),
+            Level::Warn => tracing::warn!("{text}"),
+            Level::Error => tracing::error!("{text}"),
+        }
+    }
 }
 
 fn dispatch(app: &mut AppState, action: Action) {

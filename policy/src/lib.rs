@@ -35,7 +35,7 @@ pub use noise::GaussianNoise;
 pub use normaliser::MinMax;
 pub use onnx_policy::{LoadOptions, OnnxPolicy, RawInputs};
 pub use policy::{Policy, PolicyInfo, PolicyOutput, StepTimings};
-pub use runtime::{ORT_DYLIB_ENV, SessionOptions, environment, resolve_dylib};
+pub use runtime::{ORT_DYLIB_ENV, SessionOptions, environment, resolve_dylib, venv_dylib};
 pub use switcher::{SubgoalSwitcher, SwitchEvent, SwitchMode, SwitchReason};
 pub use text_encoder::OnnxTextEncoder;
 pub use variant::{SubgoalInput, Variant};

@@ -1,8 +1,8 @@
 //! The process-wide ONNX Runtime environment, loaded dynamically from `libonnxruntime.so`.
 //!
 //! `ort` allows one environment per process, so it is created once and shared by every session
-//! (text encoder, bundle graphs). The library path comes from the caller (config) or from
-//! `ORT_DYLIB_PATH`.
+//! (text encoder, bundle graphs). The library path comes from the caller (configured or
+//! install-relative), from `ORT_DYLIB_PATH`, or from the build tree's `.venv` ([`resolve_dylib`]).
 
 use std::path::{Path, PathBuf};
 use std::sync::{Mutex, OnceLock};
@@ -57,19 +57,20 @@ impl SessionOptions {
     }
 }
 
-/// Resolves the library path: `explicit` (from config) first, then `ORT_DYLIB_PATH`, then the
-/// wheel that `make setup` installs in a `.venv` of the working directory or of a folder above
-/// the executable (so `target/release/sadp-tui` finds the workspace's venv).
+/// Resolves the library path: `explicit` (the caller's configured or install-relative path)
+/// first, then `ORT_DYLIB_PATH`, then the wheel that `make setup` installs in the `.venv` of the
+/// workspace this crate was built in. Never the working directory, never a search upward.
 pub fn resolve_dylib(explicit: Option<&Path>) -> Result<PathBuf, PolicyError> {
     let from_env = || {
         std::env::var_os(ORT_DYLIB_ENV)
             .filter(|p| !p.is_empty())
             .map(PathBuf::from)
     };
+    let built_in = || venv_dylib(&Path::new(env!("CARGO_MANIFEST_DIR")).join(".."));
     let Some(path) = explicit
         .map(Path::to_path_buf)
         .or_else(from_env)
-        .or_else(venv_dylib)
+        .or_else(built_in)
     else {
         return Err(PolicyError::Runtime(format!(
             "libonnxruntime not found: set {ORT_DYLIB_ENV} (e.g. .venv/lib/python3.11/site-packages/onnxruntime/capi/libonnxruntime.so.1.31.1, installed by `make setup`)"
@@ -84,30 +85,24 @@ pub fn resolve_dylib(explicit: Option<&Path>) -> Result<PathBuf, PolicyError> {
     Ok(path)
 }
 
-/// `libonnxruntime.so*` of the onnxruntime wheel in a nearby `.venv`, if there is one.
-fn venv_dylib() -> Option<PathBuf> {
-    let mut roots: Vec<PathBuf> = std::env::current_dir().into_iter().collect();
-    if let Ok(exe) = std::env::current_exe() {
-        roots.extend(exe.ancestors().skip(1).map(Path::to_path_buf));
-    }
-    roots.iter().find_map(|root| {
-        let lib = root.join(".venv/lib");
-        let pythons = std::fs::read_dir(&lib).ok()?;
-        pythons.flatten().find_map(|py| {
-            let capi = py.path().join("site-packages/onnxruntime/capi");
-            let mut libs: Vec<PathBuf> = std::fs::read_dir(&capi)
-                .ok()?
-                .flatten()
-                .map(|e| e.path())
-                .filter(|p| {
-                    p.file_name()
-                        .and_then(|n| n.to_str())
-                        .is_some_and(|n| n.starts_with("libonnxruntime.so"))
-                })
-                .collect();
-            libs.sort();
-            libs.pop()
-        })
+/// `libonnxruntime.so*` of the onnxruntime wheel in `root/.venv` (the newest name when there
+/// are several), if there is one.
+pub fn venv_dylib(root: &Path) -> Option<PathBuf> {
+    let pythons = std::fs::read_dir(root.join(".venv/lib")).ok()?;
+    pythons.flatten().find_map(|py| {
+        let capi = py.path().join("site-packages/onnxruntime/capi");
+        let mut libs: Vec<PathBuf> = std::fs::read_dir(&capi)
+            .ok()?
+            .flatten()
+            .map(|e| e.path())
+            .filter(|p| {
+                p.file_name()
+                    .and_then(|n| n.to_str())
+                    .is_some_and(|n| n.starts_with("libonnxruntime.so"))
+            })
+            .collect();
+        libs.sort();
+        libs.pop()
     })
 }
 

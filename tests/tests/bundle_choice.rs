@@ -27,7 +27,7 @@ fn shipped() -> Option<PathBuf> {
     dir.join("policy.json").is_file().then_some(dir)
 }
 
-/// A folder to run sadp-tui in: `models/` linked to the workspace's (the text encoder) and an
+/// An asset folder (`--assets`): `models/` linked to the workspace's (the text encoder) and an
 /// empty `policies/` for the test's bundles.
 fn site(ws: &Workspace) -> PathBuf {
     let dir = ws.dir.path().join("site");
@@ -44,11 +44,14 @@ fn copy_bundle(src: &Path, dst: &Path) {
     }
 }
 
-/// `sadp-tui --store DATA ARGS…` in `cwd`, nothing taken from the environment's SADP_*.
+/// `sadp-tui --store DATA --assets SITE ARGS…` (in SITE), nothing taken from the
+/// environment's SADP_*.
 fn tui(ws: &Workspace, cwd: &Path, args: &[&str]) -> Output {
     Command::new(sadp_tui())
         .arg("--store")
         .arg(ws.data())
+        .arg("--assets")
+        .arg(cwd)
         .args(args)
         .env_remove("SADP_POLICY")
         .env_remove("SADP_STORE")

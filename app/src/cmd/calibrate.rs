@@ -24,13 +24,23 @@ use sadp_robot::kinematics::{Transform, Ur5eKinematics};
 use crate::config::GlobalArgs;
 use crate::robots::RobotKind;
 
+/// Which camera images the board.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub(crate) enum CameraArg {
+    /// The simulator's for --robot sim, the RealSense otherwise.
+    Auto,
+    /// The simulator camera rendering the board at the robot's measured TCP.
+    Sim,
+    /// The attached RealSense D435.
+    Realsense,
+}
+
 /// Options of `sadp-tui calibrate` (the robot is the global `--robot`: `sim` or `ur5e`).
 #[derive(Debug, clap::Args)]
 pub(crate) struct CalibrateArgs {
-    /// Camera: `auto` (the simulator's for --robot sim, the RealSense otherwise), `sim` (the
-    /// simulator camera rendering the board at the robot's measured TCP) or `realsense`.
-    #[arg(long, default_value = "auto")]
-    pub(crate) camera: String,
+    /// Camera of the board images.
+    #[arg(long, value_enum, default_value_t = CameraArg::Auto)]
+    pub(crate) camera: CameraArg,
     /// Where to save the extrinsic [default: <data dir>/calibration/<camera serial>.json].
     #[arg(long)]
     pub(crate) out: Option<PathBuf>,
@@ -120,13 +130,13 @@ pub(crate) fn run(global: &GlobalArgs, args: CalibrateArgs) -> Result<()> {
         args.camera_look_at,
     );
     // The camera first: without one the arm must not move.
-    let camera_kind = match (args.camera.as_str(), global.robot) {
-        ("auto", RobotKind::Sim) => "sim",
-        ("auto", _) => "realsense",
+    let camera_kind = match (args.camera, global.robot) {
+        (CameraArg::Auto, RobotKind::Sim) => CameraArg::Sim,
+        (CameraArg::Auto, _) => CameraArg::Realsense,
         (other, _) => other,
     };
     let (mut camera, truth): (Box<dyn BoardCamera>, Option<Transform>) = match camera_kind {
-        "sim" => {
+        CameraArg::Sim | CameraArg::Auto => {
             let cam = SimBoardCamera {
                 camera: nominal,
                 board,
@@ -135,8 +145,7 @@ pub(crate) fn run(global: &GlobalArgs, args: CalibrateArgs) -> Result<()> {
             let truth = cam.camera.extrinsics;
             (Box::new(cam), Some(truth))
         }
-        "realsense" => (open_realsense()?, None),
-        other => bail!("unknown --camera {other:?} (expected auto, sim or realsense)"),
+        CameraArg::Realsense => (open_realsense()?, None),
     };
     let (backend, unavailable) = crate::robots::open(global.robot);
     let mut robot = backend.robot;
@@ -201,7 +210,7 @@ pub(crate) fn run(global: &GlobalArgs, args: CalibrateArgs) -> Result<()> {
     bar.finish_and_clear();
     let _ = robot.stop();
     let captured = captured?;
-    let sidecar = Sidecar::locate();
+    let sidecar = Sidecar::new(crate::assets::current().python());
     let t0 = Instant::now();
     let samples = detect(&sidecar, &board, &captured, settings.max_reprojection_px)?;
     let detect_s = t0.elapsed().as_secs_f64();
@@ -260,6 +269,7 @@ fn open_realsense() -> Result<Box<dyn BoardCamera>> {
     use sadp_perception::{RealSenseCamera, RealSenseConfig};
     use sadp_robot::camera::Camera;
     let config = RealSenseConfig {
+        python: crate::assets::current().python(),
         width: 1280,
         height: 720,
         ..RealSenseConfig::default()
@@ -413,9 +423,15 @@ mod tests {
         let (global, args) = parse(&["--corners", "8x6"]);
         let err = format!("{:#}", run(&global, args).unwrap_err());
         assert!(err.contains("one count must be odd"), "{err}");
-        let (global, args) = parse(&["--camera", "webcam"]);
-        let err = format!("{:#}", run(&global, args).unwrap_err());
-        assert!(err.contains("unknown --camera \"webcam\""), "{err}");
+        // --camera is a closed set: clap refuses others and lists the values.
+        let err = Cli::try_parse_from(["sadp-tui", "calibrate", "--camera", "webcam"])
+            .err()
+            .map(|e| e.to_string())
+            .unwrap_or_default();
+        assert!(
+            err.contains("webcam") && err.contains("auto, sim, realsense"),
+            "{err}"
+        );
         assert_eq!(
             parse_xyz("1,2").unwrap_err(),
             "\"1,2\": expected three finite numbers X,Y,Z"

@@ -64,9 +64,9 @@ pub(crate) struct EvalArgs {
     /// Model name in the Table I row.
     #[arg(long, default_value = "SADP")]
     pub(crate) model: String,
-    /// Folder for the Markdown report.
-    #[arg(long, value_name = "DIR", default_value = "reports/eval")]
-    pub(crate) out: PathBuf,
+    /// Folder for the Markdown report [default: <data folder>/reports/eval].
+    #[arg(long, value_name = "DIR")]
+    pub(crate) out: Option<PathBuf>,
     /// Also write the results as JSON to this file (bundle, switching, per-task per-seed
     /// successes, mean and std), for scripts such as scripts/experiments.py.
     #[arg(long, value_name = "FILE")]
@@ -199,7 +199,7 @@ pub(crate) fn run(global: &GlobalArgs, args: EvalArgs) -> Result<()> {
     for &task in &tasks {
         let choice = choose(&source, task)?;
         if let Some(note) = choice.note(task) {
-            eprintln!("{note}");
+            tracing::warn!("{note}");
         }
         if !pool.contains_key(&choice.dir) {
             let runner = crate::policy_runner::load(&choice.dir, &kind)?;
@@ -271,9 +271,8 @@ pub(crate) fn run(global: &GlobalArgs, args: EvalArgs) -> Result<()> {
                             return Err(err);
                         }
                         refused += 1;
-                        // `println` on a hidden bar (stderr not a terminal) prints nothing.
                         bar.suspend(|| {
-                            eprintln!(
+                            tracing::warn!(
                                 "{} seed {seed} episode {e}: ended as a failure at step {}: {err:#}",
                                 task.name(),
                                 rollout.step_count()
@@ -314,9 +313,10 @@ pub(crate) fn run(global: &GlobalArgs, args: EvalArgs) -> Result<()> {
             ),
         ],
     };
-    std::fs::create_dir_all(&args.out)
-        .with_context(|| format!("creating the report folder {}", args.out.display()))?;
-    let path = args.out.join("eval.md");
+    let out = super::report_dir(global, args.out.as_deref(), "eval");
+    std::fs::create_dir_all(&out)
+        .with_context(|| format!("creating the report folder {}", out.display()))?;
+    let path = out.join("eval.md");
     std::fs::write(&path, eval_report(&prov, &args.model, &results))
         .with_context(|| format!("writing {}", path.display()))?;
     println!("report: {}", path.display());

@@ -2,10 +2,10 @@
 //! entry's latest label revision, texts embedded by the ONNX text encoder, written to
 //! `--out DIR` as `dataset.safetensors` + `manifest.json`; the entries move to `exported`.
 
-use std::io::Write;
 use std::path::PathBuf;
 
 use anyhow::{Context, Result, bail};
+use indicatif::{ProgressBar, ProgressStyle};
 use sadp_core::{HashTestEncoder, TextEncoder};
 use sadp_sessions::{ExportProgress, Store, export_training_set};
 
@@ -17,13 +17,10 @@ pub(crate) struct ExportArgs {
     /// Output folder for dataset.safetensors + manifest.json (must not hold a training set yet).
     #[arg(long)]
     pub(crate) out: PathBuf,
-    /// Text-encoder folder (model.onnx, tokenizer.json, encoder.json), made by `make setup`.
-    #[arg(
-        long,
-        default_value = "models/text-encoder",
-        conflicts_with = "test_encoder"
-    )]
-    pub(crate) encoder: PathBuf,
+    /// Text-encoder folder (model.onnx, tokenizer.json, encoder.json), made by `make setup`
+    /// [default: the assets' models/text-encoder].
+    #[arg(long, value_name = "DIR", conflicts_with = "test_encoder")]
+    pub(crate) encoder: Option<PathBuf>,
     /// Embed texts with the deterministic hashing TEST encoder of dimension N instead of a
     /// language model. For tests only: a policy trained on it understands no text.
     #[arg(long, value_name = "N")]
@@ -37,34 +34,42 @@ pub(crate) fn run(global: &GlobalArgs, args: ExportArgs) -> Result<()> {
     let encoder: Box<dyn TextEncoder> = match args.test_encoder {
         Some(0) => bail!("--test-encoder needs a dimension of at least 1"),
         Some(dim) => {
-            eprintln!(
-                "warning: embedding texts with {} (dim {dim}), not a language model",
+            tracing::warn!(
+                "embedding texts with {} (dim {dim}), not a language model",
                 HashTestEncoder::ID
             );
             Box::new(HashTestEncoder::new(dim))
         }
-        None => Box::new(
-            sadp_policy::OnnxTextEncoder::load(&args.encoder, None)
-                .map_err(|e| anyhow::anyhow!("{e}"))
-                .with_context(|| {
-                    format!(
-                        "text encoder {} (run `make setup`, or pass --test-encoder N for tests)",
-                        args.encoder.display()
-                    )
-                })?,
-        ),
+        None => {
+            let assets = global.assets();
+            let dir = match args.encoder {
+                Some(dir) => dir,
+                None => assets.text_encoder()?,
+            };
+            Box::new(
+                sadp_policy::OnnxTextEncoder::load(&dir, assets.ort_dylib().as_deref())
+                    .map_err(|e| anyhow::anyhow!("{e}"))
+                    .with_context(|| {
+                        format!(
+                            "text encoder {} (run `make setup`, or pass --test-encoder N for tests)",
+                            dir.display()
+                        )
+                    })?,
+            )
+        }
     };
-    let mut stderr = std::io::stderr();
+    let bar = ProgressBar::new(0).with_style(
+        ProgressStyle::with_template("export {bar:30} {pos}/{len} frames · {msg} {eta}")
+            .unwrap_or_else(|_| ProgressStyle::default_bar()),
+    );
     let mut progress = |p: ExportProgress| {
-        let _ = write!(
-            stderr,
-            "\rexport: episode {}/{} · {}/{} frames",
-            p.episodes_done, p.n_episodes, p.frames_done, p.n_frames
-        );
-        let _ = stderr.flush();
+        bar.set_length(p.n_frames);
+        bar.set_position(p.frames_done);
+        bar.set_message(format!("episode {}/{}", p.episodes_done, p.n_episodes));
     };
-    let report = export_training_set(&store, &args.out, encoder.as_ref(), &mut progress)?;
-    eprintln!();
+    let report = export_training_set(&store, &args.out, encoder.as_ref(), &mut progress);
+    bar.finish_and_clear();
+    let report = report?;
     println!(
         "exported {} episodes, {} frames, {} texts ({} dim {}) to {} (sha256 {}), export {}",
         report.manifest.episodes.len(),

@@ -34,9 +34,9 @@ pub(crate) struct MetricsArgs {
     /// Continuation threshold.
     #[arg(long, default_value_t = 0.2)]
     pub(crate) tau: f32,
-    /// Folder for the report and the PNGs.
-    #[arg(long, value_name = "DIR", default_value = "reports/metrics")]
-    pub(crate) out: PathBuf,
+    /// Folder for the report and the PNGs [default: <data folder>/reports/metrics].
+    #[arg(long, value_name = "DIR")]
+    pub(crate) out: Option<PathBuf>,
     /// Re-score every episode along its labels (teacher forcing) with this policy bundle;
     /// `--predict` alone: with each episode's task's bundle (the global --policy, else the
     /// bundle deployed for the task, else policies/<task>, else policies/default).
@@ -104,8 +104,9 @@ pub(crate) fn run(global: &GlobalArgs, args: MetricsArgs) -> Result<()> {
         );
     }
 
-    std::fs::create_dir_all(&args.out)
-        .with_context(|| format!("creating the report folder {}", args.out.display()))?;
+    let out = super::report_dir(global, args.out.as_deref(), "metrics");
+    std::fs::create_dir_all(&out)
+        .with_context(|| format!("creating the report folder {}", out.display()))?;
     let mut seeds: Vec<u64> = scored.iter().map(|(e, _)| e.meta.seed).collect();
     seeds.sort_unstable();
     seeds.dedup();
@@ -148,7 +149,7 @@ pub(crate) fn run(global: &GlobalArgs, args: MetricsArgs) -> Result<()> {
         })
         .collect::<Result<Vec<_>>>()?;
     let mut figures = Vec::new();
-    let sweep_png = args.out.join("tau_sweep.png");
+    let sweep_png = out.join("tau_sweep.png");
     plot_tau_sweep(
         &sweep_png,
         &format!("Threshold sensitivity · bundle {bundle}"),
@@ -177,16 +178,16 @@ pub(crate) fn run(global: &GlobalArgs, args: MetricsArgs) -> Result<()> {
             boundaries: ep.labels.segments().iter().map(|s| s.last).collect(),
             tau: args.tau,
         };
-        plot_score_timeline(&args.out.join(&file), &plot)?;
+        plot_score_timeline(&out.join(&file), &plot)?;
         figures.push((format!("Scores of {}", ep.name), file));
     }
     let report = metrics_report(&prov, &rows, &figures);
-    let report_path = args.out.join("metrics.md");
+    let report_path = out.join("metrics.md");
     std::fs::write(&report_path, report)
         .with_context(|| format!("writing {}", report_path.display()))?;
     println!("report: {}", report_path.display());
     for (_, f) in &figures {
-        println!("figure: {}", args.out.join(f).display());
+        println!("figure: {}", out.join(f).display());
     }
     if let Some(path) = &args.json {
         let tasks: serde_json::Map<String, serde_json::Value> = rows
@@ -396,7 +397,7 @@ mod tests {
             episodes: Some(episodes.to_path_buf()),
             task: None,
             tau: 0.2,
-            out: out.to_path_buf(),
+            out: Some(out.to_path_buf()),
             predict: None,
             timelines: 1,
             json: Some(out.join("metrics.json")),

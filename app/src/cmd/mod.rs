@@ -7,6 +7,18 @@ pub(crate) mod generate;
 pub(crate) mod metrics;
 pub(crate) mod predict;
 pub(crate) mod review;
+pub(crate) mod setup;
 pub(crate) mod train;
 pub(crate) mod warm_start;
 pub(crate) mod workstation;
+
+/// The folder a report goes to: `--out DIR`, else `<data folder>/reports/<kind>` (never the
+/// working directory).
+pub(crate) fn report_dir(
+    global: &crate::config::GlobalArgs,
+    out: Option<&std::path::Path>,
+    kind: &str,
+) -> std::path::PathBuf {
+    out.map(std::path::Path::to_path_buf)
+        .unwrap_or_else(|| global.data_dir().join("reports").join(kind))
+}

@@ -83,7 +83,7 @@ fn bundle_dirs(
             })?;
             let choice = crate::policy_choice::choose(&source, task)?;
             if let Some(note) = choice.note(task) {
-                eprintln!("{note}");
+                tracing::warn!("{note}");
             }
             Ok((choice.dir.clone(), choice.label()))
         })

@@ -7,11 +7,12 @@
 //! registered bundle records the tasks it was trained on (provenance `tasks`), so the store can
 //! tell which task a deployed bundle serves.
 
-use std::io::{BufRead, BufReader, Write};
+use std::io::{BufRead, BufReader};
 use std::path::{Path, PathBuf};
 use std::process::{Command, Stdio};
 
 use anyhow::{Context, Result, anyhow, bail};
+use indicatif::{ProgressBar, ProgressStyle};
 use sadp_sessions::{QueueEntryId, Store, StoreError};
 
 use super::warm_start::{manifest_episodes, manifest_tasks, warm_start};
@@ -46,7 +47,7 @@ pub(crate) struct TrainArgs {
     /// Train from random weights even when the task has a bundle to warm-start from.
     #[arg(long)]
     pub(crate) from_scratch: bool,
-    /// The sadp-train executable [default: <workspace>/.venv/bin/sadp-train, else PATH].
+    /// The sadp-train executable [default: the assets' .venv/bin/sadp-train, else PATH].
     #[arg(long, env = "SADP_TRAIN")]
     pub(crate) sadp_train: Option<PathBuf>,
     /// Further arguments for `sadp-train fit` (after `--`, e.g. `-- --lambda-max 0.2 --tiny`).
@@ -66,11 +67,11 @@ pub(crate) fn run(global: &GlobalArgs, args: TrainArgs) -> Result<()> {
         Err,
     ) {
         Ok(dir) => {
-            eprintln!("warm start from {}", dir.display());
+            tracing::info!("warm start from {}", dir.display());
             Some(dir)
         }
         Err(why) => {
-            eprintln!("training from scratch: {why}");
+            tracing::info!("training from scratch: {why}");
             None
         }
     };
@@ -98,7 +99,11 @@ pub(crate) fn run(global: &GlobalArgs, args: TrainArgs) -> Result<()> {
             other => other.into(),
         })?;
 
-    if let Err(err) = run_trainer(&args, &dataset, &out, init.as_deref()) {
+    let exe = args
+        .sadp_train
+        .clone()
+        .unwrap_or_else(|| global.assets().sadp_train());
+    if let Err(err) = run_trainer(&exe, &args, &dataset, &out, init.as_deref()) {
         store.fail_training(&entries, &format!("training failed: {err:#}"))?;
         return Err(err);
     }
@@ -171,27 +176,6 @@ fn default_bundle_id(dataset: &Path, args: &TrainArgs) -> String {
     format!("{name}-{}-s{}", args.variant, args.seed)
 }
 
-/// `--sadp-train`, else `.venv/bin/sadp-train` beside the workspace (from the current folder,
-/// the executable's folders, or the source tree), else `sadp-train` on PATH.
-fn find_sadp_train(explicit: Option<&Path>) -> PathBuf {
-    if let Some(p) = explicit {
-        return p.to_path_buf();
-    }
-    let mut roots: Vec<PathBuf> = Vec::new();
-    if let Ok(cwd) = std::env::current_dir() {
-        roots.push(cwd);
-    }
-    if let Ok(exe) = std::env::current_exe() {
-        roots.extend(exe.ancestors().skip(1).map(Path::to_path_buf));
-    }
-    roots.push(Path::new(env!("CARGO_MANIFEST_DIR")).join(".."));
-    roots
-        .into_iter()
-        .map(|r| r.join(".venv/bin/sadp-train"))
-        .find(|p| p.is_file())
-        .unwrap_or_else(|| PathBuf::from("sadp-train"))
-}
-
 /// The `sadp-train fit` command line (`init`: the bundle to warm-start from).
 fn fit_command(
     exe: &Path,
@@ -226,19 +210,29 @@ fn fit_command(
     cmd
 }
 
-fn run_trainer(args: &TrainArgs, dataset: &Path, out: &Path, init: Option<&Path>) -> Result<()> {
-    let exe = find_sadp_train(args.sadp_train.as_deref());
-    let mut cmd = fit_command(&exe, args, dataset, out, init);
+fn run_trainer(
+    exe: &Path,
+    args: &TrainArgs,
+    dataset: &Path,
+    out: &Path,
+    init: Option<&Path>,
+) -> Result<()> {
+    let mut cmd = fit_command(exe, args, dataset, out, init);
     cmd.stdout(Stdio::piped()).stderr(Stdio::piped());
     let mut child = cmd
         .spawn()
         .with_context(|| format!("cannot start {} (run `make setup`)", exe.display()))?;
     let stderr = child.stderr.take().context("no stderr pipe")?;
+    let bar = ProgressBar::new(0).with_style(
+        ProgressStyle::with_template("train {bar:30} step {pos}/{len} {msg} {eta}")
+            .unwrap_or_else(|_| ProgressStyle::default_bar()),
+    );
     // The trainer's stderr goes through; its last lines name the failure.
+    let err_bar = bar.clone();
     let tail = std::thread::spawn(move || {
         let mut last: Vec<String> = Vec::new();
         for line in BufReader::new(stderr).lines().map_while(Result::ok) {
-            eprintln!("{line}");
+            err_bar.suspend(|| eprintln!("{line}"));
             last.push(line);
             if last.len() > 8 {
                 last.remove(0);
@@ -248,12 +242,24 @@ fn run_trainer(args: &TrainArgs, dataset: &Path, out: &Path, init: Option<&Path>
     });
     if let Some(stdout) = child.stdout.take() {
         for line in BufReader::new(stdout).lines().map_while(Result::ok) {
-            show_progress(&line);
+            match progress_event(&line) {
+                Some(TrainEvent::Step {
+                    step,
+                    total,
+                    message,
+                }) => {
+                    bar.set_length(total);
+                    bar.set_position(step);
+                    bar.set_message(message);
+                }
+                Some(TrainEvent::Line(text)) => bar.suspend(|| eprintln!("{text}")),
+                None => bar.suspend(|| println!("{line}")),
+            }
         }
     }
     let status = child.wait().context("waiting for sadp-train")?;
+    bar.finish_and_clear();
     let last = tail.join().unwrap_or_default();
-    eprintln!();
     if !status.success() {
         let why = last
             .iter()
@@ -267,46 +273,47 @@ fn run_trainer(args: &TrainArgs, dataset: &Path, out: &Path, init: Option<&Path>
     Ok(())
 }
 
-/// One line of the trainer's JSON-lines progress, shown as a status line.
-fn show_progress(line: &str) {
-    let Some(msg) = progress_text(line) else {
-        println!("{line}");
-        return;
-    };
-    let mut err = std::io::stderr();
-    let _ = if msg.starts_with('\r') {
-        write!(err, "{msg}")
-    } else {
-        writeln!(err, "{msg}")
-    };
-    let _ = err.flush();
+/// One line of the trainer's JSON-lines progress.
+#[derive(Debug, Clone, PartialEq)]
+enum TrainEvent {
+    /// A training step: the bar's position, length and message.
+    Step {
+        step: u64,
+        total: u64,
+        message: String,
+    },
+    /// A line printed above the bar (start, gate, checkpoint, bundle).
+    Line(String),
 }
 
-fn progress_text(line: &str) -> Option<String> {
+fn progress_event(line: &str) -> Option<TrainEvent> {
     let v: serde_json::Value = serde_json::from_str(line).ok()?;
     let num = |k: &str| v.get(k).and_then(serde_json::Value::as_f64).unwrap_or(0.0);
+    let count = |k: &str| num(k).max(0.0) as u64;
     Some(match v.get("event")?.as_str()? {
-        "step" => format!(
-            "\rstep {}/{} epoch {}  action {:.4}  continuation {:.4}  {:.0} samples/s   ",
-            num("step"),
-            num("total"),
-            num("epoch"),
-            num("loss_action"),
-            num("loss_cont"),
-            num("samples_per_s")
-        ),
-        "start" => format!(
+        "step" => TrainEvent::Step {
+            step: count("step"),
+            total: count("total"),
+            message: format!(
+                "epoch {}  action {:.4}  continuation {:.4}  {:.0} samples/s",
+                num("epoch"),
+                num("loss_action"),
+                num("loss_cont"),
+                num("samples_per_s")
+            ),
+        },
+        "start" => TrainEvent::Line(format!(
             "training {} on {} samples ({} episodes), {} steps, {} process(es)",
             v.get("variant").and_then(|s| s.as_str()).unwrap_or("?"),
             num("samples"),
             num("episodes"),
             num("steps"),
             num("world_size")
-        ),
+        )),
         // The trainer's open-loop gate on held-out demonstrations (first action, continuation).
         "gate" => {
             let mut line = format!(
-                "\ngate at step {}: first action {:.1} mm median, {:.1} mm p90, {:.0} % over 30 mm, gripper {:.0} %",
+                "gate at step {}: first action {:.1} mm median, {:.1} mm p90, {:.0} % over 30 mm, gripper {:.0} %",
                 num("step"),
                 num("pos_err_mm_median"),
                 num("pos_err_mm_p90"),
@@ -320,12 +327,12 @@ fn progress_text(line: &str) -> Option<String> {
                     num("tau")
                 );
             }
-            line
+            TrainEvent::Line(line)
         }
-        other => format!(
-            "\n{other}: {}",
+        other => TrainEvent::Line(format!(
+            "{other}: {}",
             v.get("path").and_then(|s| s.as_str()).unwrap_or("")
-        ),
+        )),
     })
 }
 
@@ -355,26 +362,30 @@ mod tests {
 
     #[test]
     fn progress_lines_are_parsed() {
-        let t = progress_text(
+        let t = progress_event(
             r#"{"event":"step","step":5,"total":10,"epoch":1,"loss_action":0.5,"loss_cont":0.01,"samples_per_s":100}"#,
         );
         assert_eq!(
-            t.as_deref(),
-            Some("\rstep 5/10 epoch 1  action 0.5000  continuation 0.0100  100 samples/s   ")
+            t,
+            Some(TrainEvent::Step {
+                step: 5,
+                total: 10,
+                message: "epoch 1  action 0.5000  continuation 0.0100  100 samples/s".into()
+            })
         );
-        assert!(progress_text("not json").is_none());
-        assert!(
-            progress_text(r#"{"event":"bundle","path":"/x/bundle"}"#)
-                .is_some_and(|s| s.contains("/x/bundle"))
+        assert!(progress_event("not json").is_none());
+        assert_eq!(
+            progress_event(r#"{"event":"bundle","path":"/x/bundle"}"#),
+            Some(TrainEvent::Line("bundle: /x/bundle".into()))
         );
-        let g = progress_text(
+        let g = progress_event(
             r#"{"event":"gate","step":40,"pos_err_mm_median":4.25,"pos_err_mm_p90":12.0,"over_30mm":0.02,"gripper_agreement":0.97,"tau":0.2,"bacc":0.81,"f1_switch":0.7}"#,
         );
         assert_eq!(
-            g.as_deref(),
-            Some(
-                "\ngate at step 40: first action 4.2 mm median, 12.0 mm p90, 2 % over 30 mm, gripper 97 %; continuation BAcc 0.81, F1 0.70 at tau 0.20"
-            )
+            g,
+            Some(TrainEvent::Line(
+                "gate at step 40: first action 4.2 mm median, 12.0 mm p90, 2 % over 30 mm, gripper 97 %; continuation BAcc 0.81, F1 0.70 at tau 0.20".into()
+            ))
         );
     }
 

@@ -29,7 +29,7 @@ fn app() -> (AppState, mpsc::Receiver<crate::workers::robot::RobotCmd>) {
         policy: Some(crate::policy_choice::PolicySource {
             explicit: None,
             data_dir: std::env::temp_dir(),
-            root: crate::policy_choice::POLICIES_DIR.into(),
+            root: crate::assets::POLICIES.into(),
         }),
         seed: 0,
         paced: false,

@@ -69,6 +69,7 @@ pub(crate) fn source_from_env(
             let serial = spec.strip_prefix("realsense:").map(str::to_owned);
             let cam = RealSenseCamera::open(
                 RealSenseConfig {
+                    python: crate::assets::current().python(),
                     serial,
                     ..RealSenseConfig::default()
                 },

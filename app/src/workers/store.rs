@@ -181,9 +181,11 @@ impl StoreOps {
 
     /// Exports the queue as a training set; `progress` gets the done ratio. Its folder.
     pub(crate) fn export(&mut self, progress: &dyn Fn(f64)) -> Result<PathBuf> {
-        let encoder_dir = PathBuf::from("models/text-encoder");
-        let encoder =
-            sadp_policy::OnnxTextEncoder::load(&encoder_dir, None).with_context(|| {
+        let assets = crate::assets::current();
+        let encoder_dir = assets.text_encoder()?;
+        let ort = assets.ort_dylib();
+        let encoder = sadp_policy::OnnxTextEncoder::load(&encoder_dir, ort.as_deref())
+            .with_context(|| {
                 format!(
                     "loading the text encoder from {} (make setup exports it)",
                     encoder_dir.display()

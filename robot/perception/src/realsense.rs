@@ -24,7 +24,7 @@ const SIDECAR: &str = include_str!("../sidecar/realsense_stream.py");
 /// How to start the sidecar and what to ask of the camera.
 #[derive(Debug, Clone, PartialEq)]
 pub struct RealSenseConfig {
-    /// Python with `pyrealsense2` (default: the workspace's `.venv/bin/python`, else `python3`).
+    /// Python with `pyrealsense2` (default: [`default_python`]).
     pub python: PathBuf,
     pub width: u32,
     pub height: u32,
@@ -57,20 +57,20 @@ impl Default for RealSenseConfig {
     }
 }
 
-/// `.venv/bin/python` in the current directory or above the executable, else `python3`.
+/// The sidecars' interpreter when the caller configures none: `$SADP_PYTHON`, else the
+/// `.venv/bin/python` of the workspace this crate was built in (`make setup`), else `python3` on
+/// PATH. Never the working directory, never a search upward; an installed `sadp-tui` passes its
+/// own install-relative interpreter instead.
 pub fn default_python() -> PathBuf {
-    let mut bases: Vec<PathBuf> = Vec::new();
-    if let Ok(d) = std::env::current_dir() {
-        bases.extend(d.ancestors().map(PathBuf::from));
+    if let Some(p) = std::env::var_os(crate::calibration::PYTHON_ENV).filter(|v| !v.is_empty()) {
+        return PathBuf::from(p);
     }
-    if let Ok(e) = std::env::current_exe() {
-        bases.extend(e.ancestors().map(PathBuf::from));
+    let built = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../.venv/bin/python");
+    if built.is_file() {
+        built
+    } else {
+        PathBuf::from("python3")
     }
-    bases
-        .into_iter()
-        .map(|b| b.join(".venv/bin/python"))
-        .find(|p| p.exists())
-        .unwrap_or_else(|| PathBuf::from("python3"))
 }
 
 #[derive(Debug, Clone, serde::Deserialize)]

@@ -27,6 +27,44 @@ fn help_and_bad_arguments() {
 }
 
 #[test]
+fn version_and_environment_variables() {
+    let out = Command::new(BIN).arg("--version").output().unwrap();
+    assert!(out.status.success());
+    assert_eq!(
+        String::from_utf8_lossy(&out.stdout).trim(),
+        format!("sadp-ursim {}", env!("CARGO_PKG_VERSION"))
+    );
+    // Every option's variable is in --help, and a variable is read like its option.
+    let out = Command::new(BIN).arg("--help").output().unwrap();
+    let help = String::from_utf8_lossy(&out.stdout);
+    for var in [
+        "SADP_URSIM_BIND",
+        "SADP_URSIM_PORT_BASE",
+        "SADP_URSIM_POWERED",
+        "SADP_URSIM_SCENE",
+        "SADP_URSIM_SEED",
+    ] {
+        assert!(help.contains(var), "{var} not in --help:\n{help}");
+    }
+    let out = Command::new(BIN)
+        .env("SADP_URSIM_PORT_BASE", "seventy")
+        .output()
+        .unwrap();
+    assert_eq!(out.status.code(), Some(2));
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(err.lines().count(), 1, "{err}");
+    assert!(err.contains("\"seventy\""), "{err}");
+    // Negative joint values are values, not options.
+    let out = Command::new(BIN)
+        .args(["--initial-q", "-1,2,3,4,5"])
+        .output()
+        .unwrap();
+    assert_eq!(out.status.code(), Some(2));
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(err.contains("is not 6 comma-separated numbers"), "{err}");
+}
+
+#[test]
 fn serves_on_free_ports_and_takes_faults_on_the_control_channel() {
     let mut child = Command::new(BIN)
         .args(["--port-base", "0", "--powered"])

@@ -15,7 +15,7 @@ use sadp_robot::kinematics::Transform;
 /// The sidecar's source, compiled in so an installed binary needs no source tree.
 const SCRIPT: &str = include_str!("../../sidecar/calibrate.py");
 
-/// Environment variable naming the Python interpreter (overrides the `.venv` search).
+/// Environment variable naming the Python interpreter of the sidecars.
 pub const PYTHON_ENV: &str = "SADP_PYTHON";
 
 /// A greyscale image, row-major.
@@ -86,26 +86,10 @@ impl Sidecar {
         }
     }
 
-    /// `$SADP_PYTHON`, else `.venv/bin/python` in the current folder or one above it, else
-    /// beside the executable's folders, else the workspace this crate was built in.
+    /// The interpreter of [`crate::default_python`]: `$SADP_PYTHON`, else the build tree's
+    /// `.venv`, else `python3` (an installed `sadp-tui` uses [`Sidecar::new`] with its own).
     pub fn locate() -> Self {
-        if let Some(p) = std::env::var_os(PYTHON_ENV).filter(|v| !v.is_empty()) {
-            return Self::new(p);
-        }
-        let mut roots: Vec<PathBuf> = Vec::new();
-        if let Ok(cwd) = std::env::current_dir() {
-            roots.extend(cwd.ancestors().map(Path::to_path_buf));
-        }
-        if let Ok(exe) = std::env::current_exe() {
-            roots.extend(exe.ancestors().skip(1).map(Path::to_path_buf));
-        }
-        roots.push(Path::new(env!("CARGO_MANIFEST_DIR")).join("../.."));
-        let python = roots
-            .iter()
-            .map(|r| r.join(".venv/bin/python"))
-            .find(|p| p.is_file())
-            .unwrap_or_else(|| PathBuf::from(".venv/bin/python"));
-        Self::new(python)
+        Self::new(crate::default_python())
     }
 
     /// The interpreter this sidecar runs.

@@ -2,36 +2,109 @@
 //!
 //! Prints one `sadp-ursim listening …` line once every port is bound, then serves until killed.
 //! Faults are injected over the control port (`echo protective_stop | nc 127.0.0.1 30005`).
+//! Every option has an environment variable (`SADP_URSIM_*`, listed by `--help`).
 
 use std::io::Write;
 use std::net::IpAddr;
 use std::process::ExitCode;
 
+use clap::Parser;
+
 use sadp_robot::SceneSpec;
 use sadp_ursim::{RobotScene, UrSim, UrSimConfig};
 
-const HELP: &str = "sadp-ursim: UR5e controller emulator (RTDE, dashboard, script ports)
-
-USAGE: sadp-ursim [OPTIONS]
-
-OPTIONS:
-  --bind ADDR            address to listen on (default 127.0.0.1)
-  --port-base N          dashboard N, primary N+2, secondary N+3, real-time N+4, RTDE N+5,
-                         control N+6 (default 29999: the real UR ports; 0 = free ports)
-  --powered              start powered on with brakes released (a real arm boots powered off)
-  --unlock-delay S       seconds a protective stop refuses unlocking (default 5)
-  --initial-q Q1,..,Q6   joint positions at start, radians (default home pose)
-  --tcp-offset X,Y,Z     TCP relative to the flange, metres (default 0,0,0 = flange; with
-                         --scene the simulator's gripper, 0,0,0.15)
-  --scene TASK           embed the simulator world of TASK (e.g. put_rubbish_in_bin): its
-                         objects follow the arm and gripper, observations take its target
-                         points; the arm starts at the simulator's start joints
-  --seed N               the scene's seed (default 0)
-  -h, --help             this text
-
-CONTROL PORT (one command per line): protective_stop | estop | release_estop | drop |
+/// What the control port takes, shown under `--help`.
+const CONTROL_HELP: &str =
+    "Control port (one command per line): protective_stop | estop | release_estop | drop |
   late <ms> | malformed size|type | dashboard_down | dashboard_up | status | points a,b |
   reset TASK SEED | success";
+
+/// The UR5e controller emulator: RTDE, dashboard and script ports, injected faults, and
+/// optionally the simulator's world of a task.
+#[derive(Debug, Parser)]
+#[command(name = "sadp-ursim", version, about, after_help = CONTROL_HELP)]
+struct Cli {
+    /// Address to listen on.
+    #[arg(long, value_name = "ADDR", default_value = "127.0.0.1", env = "SADP_URSIM_BIND",
+          value_parser = parse_bind)]
+    bind: IpAddr,
+    /// Dashboard N, primary N+2, secondary N+3, real-time N+4, RTDE N+5, control N+6 (29999:
+    /// the real UR ports; 0 = free ports).
+    #[arg(long, value_name = "N", default_value_t = 29999, env = "SADP_URSIM_PORT_BASE",
+          value_parser = parse_port_base)]
+    port_base: u16,
+    /// Start powered on with brakes released (a real arm boots powered off).
+    #[arg(long, env = "SADP_URSIM_POWERED")]
+    powered: bool,
+    /// Seconds a protective stop refuses unlocking.
+    #[arg(long, value_name = "S", default_value_t = 5.0, env = "SADP_URSIM_UNLOCK_DELAY",
+          value_parser = parse_unlock_delay)]
+    unlock_delay: f64,
+    /// Joint positions at start, radians [default: the home pose; with --scene the
+    /// simulator's start joints].
+    #[arg(long, value_name = "Q1,..,Q6", allow_hyphen_values = true,
+          env = "SADP_URSIM_INITIAL_Q", value_parser = parse_initial_q)]
+    initial_q: Option<[f64; 6]>,
+    /// TCP relative to the flange, metres [default: 0,0,0 = the flange; with --scene the
+    /// simulator's gripper, 0,0,0.15].
+    #[arg(long, value_name = "X,Y,Z", allow_hyphen_values = true,
+          env = "SADP_URSIM_TCP_OFFSET", value_parser = parse_tcp_offset)]
+    tcp_offset: Option<[f64; 3]>,
+    /// Embed the simulator world of TASK: its objects follow the arm and gripper, observations
+    /// take its target points; the arm starts at the simulator's start joints.
+    #[arg(long, value_name = "TASK", env = "SADP_URSIM_SCENE", value_parser = parse_scene)]
+    scene: Option<sadp_core::TaskId>,
+    /// The scene's seed.
+    #[arg(long, value_name = "N", default_value_t = 0, env = "SADP_URSIM_SEED")]
+    seed: u64,
+}
+
+fn parse_bind(v: &str) -> Result<IpAddr, String> {
+    v.parse::<IpAddr>()
+        .map_err(|_| format!("{v:?} is not an IP address"))
+}
+
+fn parse_port_base(v: &str) -> Result<u16, String> {
+    v.parse().map_err(|_| format!("{v:?} is not a port number"))
+}
+
+fn parse_unlock_delay(v: &str) -> Result<f64, String> {
+    v.parse::<f64>()
+        .ok()
+        .filter(|s| s.is_finite() && *s >= 0.0)
+        .ok_or_else(|| format!("{v:?} is not a number of seconds"))
+}
+
+/// `N` comma-separated finite numbers.
+fn numbers<const N: usize>(v: &str) -> Result<[f64; N], String> {
+    let bad = || format!("{v:?} is not {N} comma-separated numbers");
+    let xs: Vec<f64> = v
+        .split(',')
+        .map(|s| s.trim().parse::<f64>())
+        .collect::<Result<_, _>>()
+        .map_err(|_| bad())?;
+    let xs: [f64; N] = xs.try_into().map_err(|_| bad())?;
+    if xs.iter().any(|x| !x.is_finite()) {
+        return Err(format!("{v:?} has a non-finite value"));
+    }
+    Ok(xs)
+}
+
+fn parse_initial_q(v: &str) -> Result<[f64; 6], String> {
+    numbers::<6>(v)
+}
+
+fn parse_tcp_offset(v: &str) -> Result<[f64; 3], String> {
+    let t = numbers::<3>(v)?;
+    if t.iter().any(|x| x.abs() > 1.0) {
+        return Err(format!("{v:?} must be within 1 m"));
+    }
+    Ok(t)
+}
+
+fn parse_scene(v: &str) -> Result<sadp_core::TaskId, String> {
+    v.parse::<sadp_core::TaskId>().map_err(|e| e.to_string())
+}
 
 /// What the command line asks for.
 struct Args {
@@ -41,97 +114,43 @@ struct Args {
     initial_q_given: bool,
 }
 
-fn parse(args: &[String]) -> Result<Args, String> {
-    let mut cfg = UrSimConfig {
-        port_base: Some(29999),
-        ..UrSimConfig::default()
-    };
-    let (mut task, mut seed) = (None, 0u64);
-    let (mut tcp_offset_given, mut initial_q_given) = (false, false);
-    let mut it = args.iter();
-    while let Some(a) = it.next() {
-        let mut value = |name: &str| {
-            it.next()
-                .cloned()
-                .ok_or_else(|| format!("{name} needs a value"))
+impl From<Cli> for Args {
+    fn from(cli: Cli) -> Self {
+        let defaults = UrSimConfig::default();
+        let config = UrSimConfig {
+            bind: cli.bind,
+            port_base: (cli.port_base != 0).then_some(cli.port_base),
+            powered: cli.powered,
+            unlock_delay_s: cli.unlock_delay,
+            initial_q: cli.initial_q.unwrap_or(defaults.initial_q),
+            tcp_offset: cli.tcp_offset.unwrap_or(defaults.tcp_offset),
+            ..defaults
         };
-        match a.as_str() {
-            "--bind" => {
-                let v = value("--bind")?;
-                cfg.bind = v
-                    .parse::<IpAddr>()
-                    .map_err(|_| format!("--bind: {v:?} is not an IP address"))?;
-            }
-            "--port-base" => {
-                let v = value("--port-base")?;
-                let n: u16 = v
-                    .parse()
-                    .map_err(|_| format!("--port-base: {v:?} is not a port number"))?;
-                cfg.port_base = (n != 0).then_some(n);
-            }
-            "--powered" => cfg.powered = true,
-            "--unlock-delay" => {
-                let v = value("--unlock-delay")?;
-                cfg.unlock_delay_s = v
-                    .parse::<f64>()
-                    .ok()
-                    .filter(|s| s.is_finite() && *s >= 0.0)
-                    .ok_or_else(|| format!("--unlock-delay: {v:?} is not a number of seconds"))?;
-            }
-            "--initial-q" => {
-                let v = value("--initial-q")?;
-                let q: Vec<f64> = v
-                    .split(',')
-                    .map(|s| s.trim().parse::<f64>())
-                    .collect::<Result<_, _>>()
-                    .map_err(|_| format!("--initial-q: {v:?} is not 6 comma-separated numbers"))?;
-                let q: [f64; 6] = q
-                    .try_into()
-                    .map_err(|_| format!("--initial-q: {v:?} is not 6 comma-separated numbers"))?;
-                if q.iter().any(|x| !x.is_finite()) {
-                    return Err(format!("--initial-q: {v:?} has a non-finite value"));
-                }
-                cfg.initial_q = q;
-                initial_q_given = true;
-            }
-            "--tcp-offset" => {
-                let v = value("--tcp-offset")?;
-                let t: Vec<f64> = v
-                    .split(',')
-                    .map(|s| s.trim().parse::<f64>())
-                    .collect::<Result<_, _>>()
-                    .map_err(|_| format!("--tcp-offset: {v:?} is not 3 comma-separated numbers"))?;
-                let t: [f64; 3] = t
-                    .try_into()
-                    .map_err(|_| format!("--tcp-offset: {v:?} is not 3 comma-separated numbers"))?;
-                if t.iter().any(|x| !x.is_finite() || x.abs() > 1.0) {
-                    return Err(format!("--tcp-offset: {v:?} must be finite and within 1 m"));
-                }
-                cfg.tcp_offset = t;
-                tcp_offset_given = true;
-            }
-            "--scene" => {
-                let v = value("--scene")?;
-                task = Some(
-                    v.parse::<sadp_core::TaskId>()
-                        .map_err(|e| format!("--scene: {e}"))?,
-                );
-            }
-            "--seed" => {
-                let v = value("--seed")?;
-                seed = v
-                    .parse()
-                    .map_err(|_| format!("--seed: {v:?} is not an unsigned integer"))?;
-            }
-            other => return Err(format!("unknown argument {other:?} (try --help)")),
+        Args {
+            config,
+            scene: cli.scene.map(|task| SceneSpec {
+                task,
+                seed: cli.seed,
+            }),
+            tcp_offset_given: cli.tcp_offset.is_some(),
+            initial_q_given: cli.initial_q.is_some(),
         }
     }
-    Ok(Args {
-        config: cfg,
-        scene: task.map(|task| SceneSpec { task, seed }),
-        tcp_offset_given,
-        initial_q_given,
-    })
+}
+
+/// The command line; a bad argument is one line naming it (exit 2), `--help` and `--version`
+/// print and exit 0.
+fn parse() -> Args {
+    match Cli::try_parse() {
+        Ok(cli) => cli.into(),
+        Err(e) if !e.use_stderr() => e.exit(),
+        Err(e) => {
+            let text = e.to_string();
+            let first = text.lines().next().unwrap_or_default();
+            eprintln!("sadp-ursim: {}", first.trim_start_matches("error: "));
+            std::process::exit(2);
+        }
+    }
 }
 
 /// Builds the embedded simulator scene and fits the emulator to it: the arm starts at the
@@ -159,18 +178,7 @@ fn embed(args: &mut Args) -> Result<Option<RobotScene<sadp_sim::SimRobot>>, Stri
 }
 
 fn main() -> ExitCode {
-    let args: Vec<String> = std::env::args().skip(1).collect();
-    if args.iter().any(|a| a == "-h" || a == "--help") {
-        println!("{HELP}");
-        return ExitCode::SUCCESS;
-    }
-    let mut args = match parse(&args) {
-        Ok(c) => c,
-        Err(e) => {
-            eprintln!("sadp-ursim: {e}");
-            return ExitCode::from(2);
-        }
-    };
+    let mut args = parse();
     let scene = match embed(&mut args) {
         Ok(s) => s,
         Err(e) => {

@@ -1,0 +1,200 @@
+//! The binaries run from any folder (issue 18 items 4 and 5): from an empty working directory a
+//! headless rollout finds the shipped policy and the text encoder through the asset roots (the
+//! source tree this build came from), never the working directory; `eval` leaves that directory
+//! empty (its report goes under the store); `RUST_LOG=debug` prints log lines on stderr; and
+//! `sadp-ursim --version` answers.
+
+use std::path::Path;
+use std::process::{Command, Output};
+
+use sadp_core::FrameSource;
+use sadp_e2e::{Workspace, assert_ok, sadp_tui, sadp_ursim, workspace_root};
+use sadp_sessions::EpisodeReader;
+
+const ROLLOUT: &str = r#"
+set_task "put the rubbish in the bin"
+plan
+plan_accept
+step 3
+save_episode
+quit
+"#;
+
+/// An empty folder to run in.
+fn empty_cwd(ws: &Workspace) -> std::path::PathBuf {
+    let dir = ws.dir.path().join("cwd");
+    std::fs::create_dir_all(&dir).expect("cwd");
+    dir
+}
+
+/// The names in `dir`.
+fn entries(dir: &Path) -> Vec<String> {
+    std::fs::read_dir(dir)
+        .expect("read cwd")
+        .flatten()
+        .map(|e| e.file_name().to_string_lossy().into_owned())
+        .collect()
+}
+
+/// `sadp-tui --store DATA ARGS…` in `cwd`, with no asset, store or log setting inherited.
+fn tui(ws: &Workspace, cwd: &Path, args: &[&str], rust_log: Option<&str>) -> Output {
+    let mut cmd = Command::new(sadp_tui());
+    cmd.arg("--store")
+        .arg(ws.data())
+        .args(args)
+        .current_dir(cwd);
+    for var in [
+        "SADP_ASSETS",
+        "SADP_POLICY",
+        "SADP_STORE",
+        "SADP_ROBOT",
+        "SADP_RERUN",
+        "RUST_LOG",
+    ] {
+        cmd.env_remove(var);
+    }
+    if let Some(filter) = rust_log {
+        cmd.env("RUST_LOG", filter);
+    }
+    cmd.output().expect("run sadp-tui")
+}
+
+fn shipped_policy() -> bool {
+    workspace_root()
+        .join("policies/put_rubbish_in_bin/policy.json")
+        .is_file()
+        && workspace_root()
+            .join("models/text-encoder/encoder.json")
+            .is_file()
+}
+
+#[test]
+fn a_headless_rollout_from_an_empty_folder_runs_the_shipped_policy() {
+    if !shipped_policy() {
+        eprintln!("skipped: no shipped policy or text encoder (make setup)");
+        return;
+    }
+    let ws = Workspace::new();
+    let cwd = empty_cwd(&ws);
+    let script = ws.dir.path().join("rollout.script");
+    std::fs::write(&script, ROLLOUT).expect("script");
+    let script = script.display().to_string();
+    let out = tui(
+        &ws,
+        &cwd,
+        &["--headless", "--script", &script, "--robot", "sim"],
+        None,
+    );
+    assert_ok(&out);
+    let files = ws.episode_files();
+    assert_eq!(files.len(), 1, "{files:?}");
+    let reader = EpisodeReader::open(&files[0]).expect("episode");
+    assert!(
+        reader.meta().policy.is_some(),
+        "the episode names the bundle that ran"
+    );
+    let steps = reader.read_steps().expect("steps");
+    assert_eq!(steps.len(), 3);
+    assert!(
+        steps.iter().all(|s| s.frame.source == FrameSource::Policy),
+        "policy frames, not scripted holds: {:?}",
+        steps.iter().map(|s| s.frame.source).collect::<Vec<_>>()
+    );
+    assert_eq!(
+        entries(&cwd),
+        Vec::<String>::new(),
+        "the folder stays empty"
+    );
+}
+
+#[test]
+fn eval_leaves_the_folder_empty_and_rust_log_prints_log_lines() {
+    if !shipped_policy() {
+        eprintln!("skipped: no shipped policy or text encoder (make setup)");
+        return;
+    }
+    let ws = Workspace::new();
+    let cwd = empty_cwd(&ws);
+    let eval = [
+        "eval",
+        "--task",
+        "open_drawer",
+        "--episodes",
+        "1",
+        "--seeds",
+        "0",
+        "--max-steps",
+        "2",
+    ];
+    let out = tui(&ws, &cwd, &eval, Some("debug"));
+    assert_ok(&out);
+    assert_eq!(
+        entries(&cwd),
+        Vec::<String>::new(),
+        "eval wrote into the cwd"
+    );
+    let report = ws.data().join("reports/eval/eval.md");
+    assert!(report.is_file(), "the report goes under the store");
+    let log = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        log.lines()
+            .any(|l| l.contains("DEBUG") && l.contains("asset roots")),
+        "RUST_LOG=debug prints debug lines:\n{log}"
+    );
+    // Without RUST_LOG, no debug lines.
+    let out = tui(&ws, &cwd, &eval, None);
+    assert_ok(&out);
+    let log = String::from_utf8_lossy(&out.stderr);
+    assert!(!log.contains("DEBUG"), "{log}");
+    assert_eq!(entries(&cwd), Vec::<String>::new());
+}
+
+#[test]
+fn an_empty_asset_folder_and_no_shipped_bundle_is_one_line() {
+    // A bundle choice with nothing shipped in the --assets folder names where it looked.
+    let ws = Workspace::new();
+    let assets = ws.dir.path().join("assets");
+    std::fs::create_dir_all(assets.join("policies")).expect("policies/");
+    let cwd = empty_cwd(&ws);
+    let assets_s = assets.display().to_string();
+    let out = tui(
+        &ws,
+        &cwd,
+        &[
+            "--assets",
+            &assets_s,
+            "eval",
+            "--task",
+            "open_drawer",
+            "--episodes",
+            "1",
+        ],
+        None,
+    );
+    assert_eq!(out.status.code(), Some(1));
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(err.trim().lines().count(), 1, "{err}");
+    assert!(
+        err.contains("no policy bundle for open_drawer") && err.contains(&assets_s),
+        "{err}"
+    );
+    assert_eq!(entries(&cwd), Vec::<String>::new());
+}
+
+#[test]
+fn sadp_ursim_and_sadp_tui_answer_version() {
+    for bin in [sadp_ursim(), sadp_tui()] {
+        let out = Command::new(&bin)
+            .arg("--version")
+            .output()
+            .expect("run --version");
+        assert!(out.status.success(), "{}", bin.display());
+        let text = String::from_utf8_lossy(&out.stdout);
+        let name = bin.file_name().unwrap_or_default().to_string_lossy();
+        assert_eq!(
+            text.trim(),
+            format!("{name} {}", env!("CARGO_PKG_VERSION")),
+            "{text}"
+        );
+    }
+}
