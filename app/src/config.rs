@@ -46,7 +46,13 @@ pub(crate) struct GlobalArgs {
     pub(crate) planner: PlannerKind,
     /// Rerun sink: `off`, `spawn`, `connect` (the local viewer), `connect=URL`, `save=FILE`, or a
     /// bare `FILE.rrd`.
-    #[arg(long, default_value = "off", env = "SADP_RERUN", value_parser = parse_rerun)]
+    #[arg(
+        long,
+        default_value = "off",
+        env = "SADP_RERUN",
+        value_name = "off|spawn|connect[=URL]|save=FILE",
+        value_parser = parse_rerun
+    )]
     pub(crate) rerun: RerunSink,
     /// Keymap TOML overriding the defaults [default: $XDG_CONFIG_HOME/sadp/keymap.toml when it
     /// exists] (see docs/OPERATOR.md).

@@ -41,6 +41,7 @@ pub(crate) fn init(sink: &Sink) -> Result<()> {
     let installed = match sink {
         Sink::Stderr => builder
             .with_writer(std::io::stderr)
+            .with_ansi(std::io::IsTerminal::is_terminal(&std::io::stderr()))
             .without_time()
             .with_target(true)
             .finish()

@@ -24,7 +24,7 @@ const SIDECAR: &str = include_str!("../sidecar/realsense_stream.py");
 /// How to start the sidecar and what to ask of the camera.
 #[derive(Debug, Clone, PartialEq)]
 pub struct RealSenseConfig {
-    /// Python with `pyrealsense2` (default: [`default_python`]).
+    /// Python with `pyrealsense2` (default: [`crate::default_python`]).
     pub python: PathBuf,
     pub width: u32,
     pub height: u32,
@@ -44,7 +44,7 @@ pub struct RealSenseConfig {
 impl Default for RealSenseConfig {
     fn default() -> Self {
         Self {
-            python: default_python(),
+            python: crate::default_python(),
             width: 640,
             height: 480,
             fps: 30,
@@ -54,22 +54,6 @@ impl Default for RealSenseConfig {
             frame_timeout: Duration::from_millis(500),
             max_restarts: 3,
         }
-    }
-}
-
-/// The sidecars' interpreter when the caller configures none: `$SADP_PYTHON`, else the
-/// `.venv/bin/python` of the workspace this crate was built in (`make setup`), else `python3` on
-/// PATH. Never the working directory, never a search upward; an installed `sadp-tui` passes its
-/// own install-relative interpreter instead.
-pub fn default_python() -> PathBuf {
-    if let Some(p) = std::env::var_os(crate::calibration::PYTHON_ENV).filter(|v| !v.is_empty()) {
-        return PathBuf::from(p);
-    }
-    let built = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../.venv/bin/python");
-    if built.is_file() {
-        built
-    } else {
-        PathBuf::from("python3")
     }
 }
 

@@ -15,8 +15,7 @@ use sadp_robot::kinematics::Transform;
 /// The sidecar's source, compiled in so an installed binary needs no source tree.
 const SCRIPT: &str = include_str!("../../sidecar/calibrate.py");
 
-/// Environment variable naming the Python interpreter of the sidecars.
-pub const PYTHON_ENV: &str = "SADP_PYTHON";
+pub use crate::python::PYTHON_ENV;
 
 /// A greyscale image, row-major.
 #[derive(Debug, Clone, PartialEq)]
