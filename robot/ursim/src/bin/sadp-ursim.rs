@@ -22,7 +22,7 @@ const CONTROL_HELP: &str =
 /// The UR5e controller emulator: RTDE, dashboard and script ports, injected faults, and
 /// optionally the simulator's world of a task.
 #[derive(Debug, Parser)]
-#[command(name = "sadp-ursim", version, about, after_help = CONTROL_HELP)]
+#[command(name = "sadp-ursim", version, after_help = CONTROL_HELP)]
 struct Cli {
     /// Address to listen on.
     #[arg(long, value_name = "ADDR", default_value = "127.0.0.1", env = "SADP_URSIM_BIND",
