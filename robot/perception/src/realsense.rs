@@ -24,7 +24,7 @@ const SIDECAR: &str = include_str!("../sidecar/realsense_stream.py");
 /// How to start the sidecar and what to ask of the camera.
 #[derive(Debug, Clone, PartialEq)]
 pub struct RealSenseConfig {
-    /// Python with `pyrealsense2` (default: the workspace's `.venv/bin/python`, else `python3`).
+    /// Python with `pyrealsense2` (default: [`crate::default_python`]).
     pub python: PathBuf,
     pub width: u32,
     pub height: u32,
@@ -44,7 +44,7 @@ pub struct RealSenseConfig {
 impl Default for RealSenseConfig {
     fn default() -> Self {
         Self {
-            python: default_python(),
+            python: crate::default_python(),
             width: 640,
             height: 480,
             fps: 30,
@@ -55,22 +55,6 @@ impl Default for RealSenseConfig {
             max_restarts: 3,
         }
     }
-}
-
-/// `.venv/bin/python` in the current directory or above the executable, else `python3`.
-pub fn default_python() -> PathBuf {
-    let mut bases: Vec<PathBuf> = Vec::new();
-    if let Ok(d) = std::env::current_dir() {
-        bases.extend(d.ancestors().map(PathBuf::from));
-    }
-    if let Ok(e) = std::env::current_exe() {
-        bases.extend(e.ancestors().map(PathBuf::from));
-    }
-    bases
-        .into_iter()
-        .map(|b| b.join(".venv/bin/python"))
-        .find(|p| p.exists())
-        .unwrap_or_else(|| PathBuf::from("python3"))
 }
 
 #[derive(Debug, Clone, serde::Deserialize)]
