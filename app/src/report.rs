@@ -41,7 +41,16 @@ pub(crate) enum Event {
     Recovered(String),
     /// A subgoal end was marked at this frame; the next active subgoal.
     Marked(u32, Option<usize>),
-    EpisodeClosed(PathBuf, u32, FrameSource),
+    /// The robot's judge's verdict on the task when a run of steps ended (true: achieved).
+    Judged(bool),
+    /// The episode file was closed: its frames, who drove it, and the success it records (the
+    /// operator's, else the judge's; None: nobody judged it).
+    EpisodeClosed {
+        path: PathBuf,
+        frames: u32,
+        source: FrameSource,
+        success: Option<bool>,
+    },
     /// The store id of the registered episode.
     EpisodeSaved(String),
     EpisodesListed(Listing),

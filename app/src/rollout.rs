@@ -18,7 +18,9 @@
 //!   [`Rollout::set_tau`] — operator overrides of the policy crate's `SubgoalSwitcher` (recorded
 //!   as events); [`Rollout::mark_subgoal_end`] — teleop: the last frame ends the subgoal now.
 //! - [`Rollout::estop`] — stops the robot now; [`Rollout::finish`]`(success)` — closes the episode
-//!   file and returns its path; [`Rollout::is_done`], [`Rollout::step_count`], [`Rollout::tcp`].
+//!   file (success: the operator's, else the robot's judge's) and returns its path;
+//!   [`Rollout::judge_task`] — the judge's verdict now; [`Rollout::is_done`],
+//!   [`Rollout::step_count`], [`Rollout::tcp`].
 
 use std::collections::VecDeque;
 use std::path::PathBuf;
@@ -188,7 +190,7 @@ impl Rollout {
         scene: SceneSpec,
         sink: Option<Box<dyn EpisodeSink>>,
     ) -> Result<Option<PathBuf>> {
-        let previous = self.finish(None)?;
+        let previous = self.finish(None)?.map(|(path, _)| path);
         self.robot.reset(scene).with_context(|| {
             format!("resetting the robot to {} seed {}", scene.task, scene.seed)
         })?;
@@ -206,8 +208,8 @@ impl Rollout {
         self.history.push_back(obs);
         self.switcher = SubgoalSwitcher::new(plan.subgoals.len(), self.switch_mode());
         self.step = 0;
-        self.rerun.new_episode();
         let t = self.ticker.now();
+        self.rerun.new_episode(t)?;
         self.rerun.log_subgoal(0, t, 0, &plan.subgoals[0].text)?;
         self.plan = Some(plan);
         self.recorder = sink.map(Recorder::start).transpose()?;
@@ -222,6 +224,8 @@ impl Rollout {
         let started = Instant::now();
         let mut obs = self.robot.observe().context("observing the robot")?;
         obs.validate().context("observation")?;
+        // The scene as observed (before the action moves it), for the operator's 3D view.
+        let scene = self.rerun.is_on().then(|| self.robot.scene_view()).flatten();
         if obs.t == 0.0 {
             obs.t = self.ticker.now();
         }
@@ -262,7 +266,8 @@ impl Rollout {
         let switched = self.switcher.update(p_t, false);
         let report = self.robot.apply(&action).context("applying the action")?;
         let t = current.t;
-        self.rerun.log_observation(step, &current)?;
+        self.rerun
+            .log_observation(step, &current, scene.as_ref())?;
         if let Some(view) = self.perception.as_ref().and_then(PerceptionHandle::view) {
             self.rerun.log_perception(step, t, &view)?;
         }
@@ -408,13 +413,46 @@ impl Rollout {
         Ok(())
     }
 
-    /// Closes the episode being recorded; returns its path (None when nothing was recording).
-    pub(crate) fn finish(&mut self, success: Option<bool>) -> Result<Option<PathBuf>> {
+    /// The robot's judge's verdict on the task now (the simulator's predicate): `None` without
+    /// an episode, without a judge, or where the judge cannot tell.
+    pub(crate) fn judge_task(&mut self) -> Result<Option<bool>> {
+        if self.plan.is_none() {
+            return Ok(None);
+        }
+        match self.robot.success_judge() {
+            Some(judge) => judge.task_success().context("judging the task's success"),
+            None => Ok(None),
+        }
+    }
+
+    /// Closes the episode being recorded with `success`, or, when the operator gave none, the
+    /// judge's verdict (recorded as an event); returns its path and the success it was closed
+    /// with (None when nothing was recording).
+    pub(crate) fn finish(
+        &mut self,
+        success: Option<bool>,
+    ) -> Result<Option<(PathBuf, Option<bool>)>> {
+        if self.recorder.is_none() {
+            return Ok(None);
+        }
+        let success = match success {
+            Some(s) => Some(s),
+            None => {
+                let judged = self.judge_task();
+                self.event(&match &judged {
+                    Ok(Some(true)) => "judged: task achieved".to_owned(),
+                    Ok(Some(false)) => "judged: task not achieved".to_owned(),
+                    Ok(None) => "not judged: no judge sees this robot's scene".to_owned(),
+                    Err(e) => format!("not judged: {e:#}"),
+                });
+                judged.ok().flatten()
+            }
+        };
         let Some(rec) = self.recorder.take() else {
             return Ok(None);
         };
         self.rerun.flush();
-        rec.finish(success).map(Some)
+        rec.finish(success).map(|path| Some((path, success)))
     }
 
     /// Frames recorded in this episode.

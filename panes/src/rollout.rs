@@ -82,6 +82,9 @@ pub struct RolloutState {
     pub latency_ms: Option<f64>,
     /// Episode being recorded (file name), if any.
     pub recording: Option<String>,
+    /// The robot's judge's verdict on the task when the last run ended (true: achieved; None:
+    /// no judge, or nothing ran yet).
+    pub judged: Option<bool>,
 }
 
 /// Draws the rollout pane.
@@ -116,7 +119,15 @@ fn render_info(state: &RolloutState, area: Rect, buf: &mut Buffer) {
     let subgoal = match &state.active {
         Some((i, text)) => format!("subgoal {}/{}: {text}", i + 1, state.n_subgoals),
         None if state.n_subgoals == 0 => "subgoal: no plan accepted".to_owned(),
-        None => format!("subgoal: all {} done", state.n_subgoals),
+        None => format!(
+            "subgoal: all {} done · {}",
+            state.n_subgoals,
+            match state.judged {
+                Some(true) => "judged: task achieved",
+                Some(false) => "judged: task NOT achieved",
+                None => "not judged",
+            }
+        ),
     };
     let p_now = state
         .p_history

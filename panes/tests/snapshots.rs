@@ -159,6 +159,7 @@ fn rollout_pane() {
     let done = RolloutState {
         mode: RunMode::Done,
         active: None,
+        judged: Some(false),
         ..rollout_state()
     };
     insta::assert_snapshot!(

@@ -111,3 +111,76 @@ def test_rrd_has_the_entities_and_the_recorded_scores(tmp_path):
     )
     tau = logged_series(rrd, "/scores/tau")
     assert len(tau) == 30 and all(abs(v - 0.2) < 1e-6 for v in tau.values())
+
+
+def chunk_columns(rrd: Path, entity: str) -> dict[str, list]:
+    """Every non-static column of `entity` (archetype:field → rows, one row per logged step)."""
+    cols: dict[str, list] = {}
+    for chunk in rr.experimental.RrdReader(str(rrd)).stream().to_chunks():
+        if chunk.entity_path != entity or chunk.is_static:
+            continue
+        rb = chunk.to_record_batch()
+        for name in rb.schema.names:
+            cols.setdefault(name, []).extend(rb.column(name).to_pylist())
+    return cols
+
+
+def run_sim(tmp: Path, rrd_arg: str, steps: int = 10) -> subprocess.CompletedProcess:
+    script = tmp / "sim.script"
+    script.write_text(f'set_task "put the rubbish in the bin"\nplan\nplan_accept\nstep {steps}\nquit\n')
+    env = dict(os.environ)
+    env.setdefault(
+        "ORT_DYLIB_PATH",
+        str(ROOT / ".venv/lib/python3.11/site-packages/onnxruntime/capi/libonnxruntime.so.1.31.1"),
+    )
+    return subprocess.run(
+        [str(BIN), "--robot", "sim", "--no-policy", "--store", str(tmp / "data"), "--headless",
+         "--script", str(script), "--rerun", rrd_arg],
+        cwd=ROOT, env=env, capture_output=True, text=True, timeout=600,
+    )
+
+
+@pytest.mark.skipif(not BIN.exists(), reason="build sadp-tui first (cargo build -p sadp-tui)")
+def test_rrd_of_a_sim_rollout_has_the_arm_and_the_scene_objects(tmp_path):
+    # The folder does not exist yet: the workstation makes it (`mkdir -p`).
+    rrd = tmp_path / "new-folder" / "sim.rrd"
+    out = run_sim(tmp_path, f"save={rrd}")
+    assert out.returncode == 0, out.stderr
+    assert rrd.exists()
+
+    # The arm: six links (base → flange, UR5e DH) plus the tool, each step, from the base up.
+    arm = chunk_columns(rrd, "/world/robot/arm")
+    lengths = arm["Capsules3D:lengths"]
+    assert len(lengths) == 10, "one arm per step"
+    assert all(len(row) == 6 for row in lengths)
+    # Link lengths are the DH distances whatever the joints: d1, a2, a3, d4, d5, d6.
+    np.testing.assert_allclose(lengths[0], [0.1625, 0.425, 0.3922, 0.1333, 0.0997, 0.0996], atol=1e-4)
+    np.testing.assert_allclose(arm["Capsules3D:translations"][0][0], [0, 0, 0], atol=1e-6)
+    tool = chunk_columns(rrd, "/world/robot/arm/tool")
+    np.testing.assert_allclose(tool["Capsules3D:lengths"][0], [0.15], atol=1e-4)
+    fingers = chunk_columns(rrd, "/world/robot/fingers")
+    assert all(len(row) == 3 for row in fingers["Capsules3D:lengths"])
+
+    # The scene: the rubbish (one 4 cm cube on the table) and the bin (floor and walls).
+    rubbish = chunk_columns(rrd, "/world/objects/rubbish")
+    assert len(rubbish["Boxes3D:half_sizes"]) == 10
+    np.testing.assert_allclose(rubbish["Boxes3D:half_sizes"][0], [[0.02, 0.02, 0.02]], atol=1e-6)
+    x, y, z = rubbish["Boxes3D:centers"][0][0]
+    assert 0.3 < x < 0.6 and -0.3 < y < 0.0 and abs(z - 0.02) < 0.005, (x, y, z)
+    bin_ = chunk_columns(rrd, "/world/objects/bin")
+    assert len(bin_["Boxes3D:half_sizes"][0]) >= 5, "floor and four walls"
+
+    schema = str(rr.experimental.RrdReader(str(rrd)).stream().collect().schema())
+    for column in ["ViewCoordinates:xyz", "TransformAxes3D:axis_length"]:
+        assert column in schema, f"{column} missing:\n{schema}"
+
+
+@pytest.mark.skipif(not BIN.exists(), reason="build sadp-tui first (cargo build -p sadp-tui)")
+def test_an_unwritable_save_path_is_a_one_line_error_at_start(tmp_path):
+    blocker = tmp_path / "a-file"
+    blocker.write_text("not a folder")
+    out = run_sim(tmp_path, f"save={blocker}/run.rrd", steps=1)
+    assert out.returncode != 0
+    lines = [line for line in out.stderr.splitlines() if line.strip()]
+    assert len(lines) == 1 and "--rerun save=" in lines[0] and str(blocker) in lines[0], out.stderr
+    assert not (tmp_path / "data" / "episodes").exists() or not any((tmp_path / "data" / "episodes").iterdir())

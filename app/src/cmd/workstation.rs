@@ -16,7 +16,7 @@ use crate::action::Action;
 use crate::config::GlobalArgs;
 use crate::keymap::Keymap;
 use crate::report::{Event, Report};
-use crate::rerun_log::RerunLog;
+use crate::rerun_log::{RerunLog, RerunSink};
 use crate::rollout::{Rollout, Ticker};
 use crate::state::{AppState, Settings, Workers};
 use crate::workers::robot::{self as robot_worker, RobotCmd};
@@ -172,6 +172,8 @@ fn build(global: &GlobalArgs, headless: bool) -> Result<Built> {
     };
     let (rerun, rerun_note) = match RerunLog::open(&global.rerun) {
         Ok(r) => (r, None),
+        // A file the operator named is written or the start fails, never silently skipped.
+        Err(e) if matches!(global.rerun, RerunSink::Save(_)) => return Err(e),
         Err(e) => (RerunLog::off(), Some(format!("Rerun off: {e:#}"))),
     };
     let (backend, robot_note) = crate::robots::open(global.robot);

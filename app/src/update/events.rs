@@ -64,7 +64,13 @@ impl AppState {
                             RunMode::Paused
                         };
                 }
-                self.info(reason);
+                match self.ui.rollout.judged {
+                    Some(achieved) if self.ui.rollout.mode == RunMode::Done => self.info(format!(
+                        "{reason}; judged: task {}",
+                        if achieved { "achieved" } else { "NOT achieved" }
+                    )),
+                    _ => self.info(reason),
+                }
             }
             Event::Recovered(msg) => {
                 if self.ui.rollout.mode == RunMode::EStopped {
@@ -86,7 +92,19 @@ impl AppState {
                 self.set_active(next);
                 self.info(format!("subgoal end marked at frame {frame}"));
             }
-            Event::EpisodeClosed(path, frames, source) => {
+            Event::Judged(achieved) => self.ui.rollout.judged = Some(achieved),
+            Event::EpisodeClosed {
+                path,
+                frames,
+                source,
+                success,
+            } => {
+                if let Some(s) = success {
+                    self.info(format!(
+                        "episode recorded as a {}",
+                        if s { "success" } else { "failure" }
+                    ));
+                }
                 self.on_episode_closed(path, frames, source);
             }
             Event::EpisodeSaved(id) => {

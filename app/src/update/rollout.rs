@@ -134,6 +134,7 @@ impl AppState {
         self.ui.rollout.p_history.clear();
         self.ui.rollout.last_action = None;
         self.ui.rollout.latency_ms = None;
+        self.ui.rollout.judged = None;
         self.ui.rollout.recording = Some("episode (unsaved)".into());
         self.ui.teleop.recording = teleop;
         self.ui.teleop.marks.clear();

@@ -55,7 +55,8 @@ impl AppState {
                 }
                 None
             }
-            Action::TeleopFinish => self.finish_episode(Some(true)),
+            // Success is the robot's judge's verdict (None where no judge sees the scene).
+            Action::TeleopFinish => self.finish_episode(None),
             other => misrouted(&other),
         }
     }

@@ -99,6 +99,12 @@ pub(crate) fn run(mut rollout: Rollout, rx: Receiver<RobotCmd>, tx: Sender<Repor
                     until_done,
                     paced,
                 );
+                // The run ended: what the robot's judge (the simulator) says of the task now.
+                match rollout.judge_task() {
+                    Ok(Some(achieved)) => send(Event::Judged(achieved), false),
+                    Ok(None) => {}
+                    Err(e) => send(Event::WorkerError(format!("{e:#}")), false),
+                }
                 send(Event::RunStopped(reason), true);
             }
             other => handle(&mut rollout, other, &send),
@@ -296,7 +302,15 @@ fn handle(rollout: &mut Rollout, cmd: RobotCmd, send: &dyn Fn(Event, bool)) {
         RobotCmd::Finish { success, source } => {
             let frames = rollout.step_count();
             match rollout.finish(success) {
-                Ok(Some(path)) => send(Event::EpisodeClosed(path, frames, source), true),
+                Ok(Some((path, success))) => send(
+                    Event::EpisodeClosed {
+                        path,
+                        frames,
+                        source,
+                        success,
+                    },
+                    true,
+                ),
                 Ok(None) => send(Event::WorkerError("nothing is being recorded".into()), true),
                 Err(e) => send(
                     Event::WorkerError(format!("saving the episode failed: {e:#}")),

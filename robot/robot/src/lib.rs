@@ -9,11 +9,13 @@ mod demo;
 pub mod kinematics;
 mod limits;
 mod robot;
+mod scene;
 pub mod shape;
 mod target;
 
 pub use demo::DemoScene;
 pub use limits::{Limited, Limits};
 pub use robot::{ApplyReport, Recovery, Robot, RobotError, RobotStatus, SceneSpec, StopHandle};
+pub use scene::{ScenePart, SceneView};
 pub use shape::Shape;
 pub use target::{SuccessJudge, TargetPointSource};

@@ -7,7 +7,10 @@
 
 use sadp_core::{Action, Observation};
 
-use crate::{ApplyReport, Recovery, Robot, RobotError, RobotStatus, SceneSpec, StopHandle};
+use crate::{
+    ApplyReport, Recovery, Robot, RobotError, RobotStatus, SceneSpec, SceneView, StopHandle,
+    SuccessJudge,
+};
 
 /// Workspace box and speed limit.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -149,5 +152,13 @@ impl<R: Robot> Robot for Limited<R> {
 
     fn recover(&mut self, recovery: Recovery) -> Result<(), RobotError> {
         self.inner.recover(recovery)
+    }
+
+    fn scene_view(&self) -> Option<SceneView> {
+        self.inner.scene_view()
+    }
+
+    fn success_judge(&mut self) -> Option<&mut dyn SuccessJudge> {
+        self.inner.success_judge()
     }
 }

@@ -5,6 +5,8 @@ use std::sync::Arc;
 
 use sadp_core::{Action, Observation, TaskId};
 
+use crate::{SceneView, SuccessJudge};
+
 /// Which scene to reset to: a task family and the seed of its randomised initial placement.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct SceneSpec {
@@ -105,5 +107,15 @@ pub trait Robot: Send {
     fn recover(&mut self, recovery: Recovery) -> Result<(), RobotError> {
         let _ = recovery;
         Ok(())
+    }
+    /// The scene's objects and camera as this backend knows them now, for the operator's 3D
+    /// view; `None` (the default) where it knows none (a real arm: perception sees for it).
+    fn scene_view(&self) -> Option<SceneView> {
+        None
+    }
+    /// The judge of the task's success that sees this robot's world (the simulator's predicate,
+    /// `sadp-ursim --scene`'s over its control channel); `None` (the default) where none does.
+    fn success_judge(&mut self) -> Option<&mut dyn SuccessJudge> {
+        None
     }
 }

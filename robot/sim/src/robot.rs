@@ -7,10 +7,14 @@
 use sadp_core::{Action, Observation, Pose, Proprio, Subgoal, TaskId, check_finite};
 
 use super::judge;
+use super::object::Part;
 use super::world::{SUBSTEP_DT, World};
 use sadp_robot::camera::{Camera, CameraFrame, PinholeCamera, RenderItem};
 use sadp_robot::kinematics::{Transform, Ur5eKinematics};
-use sadp_robot::{ApplyReport, DemoScene, Robot, RobotError, RobotStatus, SceneSpec, SuccessJudge};
+use sadp_robot::{
+    ApplyReport, DemoScene, Robot, RobotError, RobotStatus, ScenePart, SceneSpec, SceneView,
+    SuccessJudge,
+};
 
 /// Simulator settings.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -183,20 +187,42 @@ impl SimRobot {
         self.config.substeps as f64 * SUBSTEP_DT
     }
 
-    fn render_items(&self) -> Vec<RenderItem> {
-        let mut items = Vec::new();
-        for (i, o) in self.world.objects.iter().enumerate() {
-            for p in &o.parts {
-                let pose = o.pose.mul(&p.local);
-                items.push(RenderItem {
+    /// Every part of every object, posed in the world: (object index, name, pose, part).
+    fn posed_parts(&self) -> impl Iterator<Item = (usize, &'static str, Transform, &Part)> {
+        self.world.objects.iter().enumerate().flat_map(|(i, o)| {
+            o.parts
+                .iter()
+                .map(move |p| (i, o.name, o.pose.mul(&p.local), p))
+        })
+    }
+
+    /// The objects' parts as they are now and, when observations carry its image, the camera.
+    pub fn scene_view(&self) -> SceneView {
+        SceneView {
+            parts: self
+                .posed_parts()
+                .map(|(_, name, pose, p)| ScenePart {
+                    object: name.to_owned(),
                     pose,
-                    inverse: pose.inverse(),
                     shape: p.shape,
                     colour: p.colour,
-                    id: 3 + i as u16,
-                });
-            }
+                })
+                .collect(),
+            camera: self.config.render.then_some(self.camera),
         }
+    }
+
+    fn render_items(&self) -> Vec<RenderItem> {
+        let mut items: Vec<RenderItem> = self
+            .posed_parts()
+            .map(|(i, _, pose, p)| RenderItem {
+                pose,
+                inverse: pose.inverse(),
+                shape: p.shape,
+                colour: p.colour,
+                id: 3 + i as u16,
+            })
+            .collect();
         let tcp = self.world.tcp();
         let half_gap = self.world.gap() / 2.0 + 0.006;
         let parts = [
@@ -379,6 +405,14 @@ impl Robot for SimRobot {
 
     fn status(&self) -> RobotStatus {
         self.status.clone()
+    }
+
+    fn scene_view(&self) -> Option<SceneView> {
+        Some(SimRobot::scene_view(self))
+    }
+
+    fn success_judge(&mut self) -> Option<&mut dyn SuccessJudge> {
+        Some(self)
     }
 }
 

@@ -12,7 +12,8 @@ use sadp_core::{Action, Observation, Pose, Proprio};
 
 use sadp_robot::kinematics::{axis_angle_to_quaternion, quaternion_to_axis_angle};
 use sadp_robot::{
-    ApplyReport, Recovery, Robot, RobotError, RobotStatus, SceneSpec, StopHandle, TargetPointSource,
+    ApplyReport, Recovery, Robot, RobotError, RobotStatus, SceneSpec, StopHandle, SuccessJudge,
+    TargetPointSource,
 };
 
 use super::dashboard::{DashboardClient, DashboardError};
@@ -735,6 +736,11 @@ impl Robot for Ur5eRobot {
 
     fn recover(&mut self, recovery: Recovery) -> Result<(), RobotError> {
         self.recover_now(recovery)
+    }
+
+    /// The judge of the target-point source, when it has one (`sadp-ursim --scene`'s world).
+    fn success_judge(&mut self) -> Option<&mut dyn SuccessJudge> {
+        self.points.as_mut()?.judge()
     }
 }
 

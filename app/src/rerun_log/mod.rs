@@ -1,11 +1,20 @@
-//! Live logging to Rerun (DESIGN.md §4.9). Only the app talks to Rerun.
+//! Live logging to Rerun (DESIGN.md §4.9): the operator's view of the rollout. Only the app
+//! talks to Rerun.
 //!
-//! Entities: `world/robot/tcp` (Transform3D), `world/robot/gripper` (Scalars), `world/robot/trail`
-//! (LineStrips3D of the TCP path), `world/objects/<name>` (reserved for object poses when the
-//! robot reports them), `world/target_points` (Points3D), `world/camera` (Pinhole + Image),
-//! `scores/continuation` and `scores/tau` (Scalars), `subgoal` (StateChange phase bands + TextLog),
-//! `events` (TextLog), `world/perception/*` (camera image, clusters, selected target; real camera
-//! or replay only). Timelines: `step` (sequence) and `sim_time` (seconds of the injected clock).
+//! Entities (`world` is the robot base frame, Z up): `world/robot/arm` (Capsules3D: the UR5e's
+//! links from forward kinematics of the observed joints; `arm/tool` the flange → TCP),
+//! `world/robot/fingers` (Capsules3D at the observed opening), `world/robot/tcp` (Transform3D
+//! with axes), `world/robot/gripper` (Scalars), `world/robot/trail` (LineStrips3D of the TCP
+//! path), `world/objects/<name>` (Boxes3D / Cylinders3D of each scene object, posed each step,
+//! where the robot knows its scene: the simulator), `world/target_points` (Points3D),
+//! `world/camera` (pose, Pinhole and Image when observations carry an image),
+//! `scores/continuation` and `scores/tau` (Scalars), `subgoal` (StateChange phase bands +
+//! TextLog), `events` (TextLog), `world/perception/*` (camera image, clusters, selected target;
+//! real camera or replay only). Timelines: `step` (sequence) and `sim_time` (seconds of the
+//! injected clock). The default blueprint puts the 3D view left, and right the score plot with
+//! the phase bands under it on the same time axis, then the log.
+
+mod world;
 
 use std::path::PathBuf;
 
@@ -14,8 +23,6 @@ use rerun::blueprint::{
     Blueprint, BlueprintActivation, ContainerLike, Horizontal, Spatial3DView, StateTimelineView,
     TextLogView, TimeSeriesView, Vertical,
 };
-
-use sadp_core::Observation;
 
 /// Where the Rerun stream goes (`--rerun spawn | connect[=URL] | save=FILE | off`).
 #[derive(Debug, Clone, PartialEq)]
@@ -51,8 +58,6 @@ pub(crate) struct RerunLog {
     trail: Vec<[f32; 3]>,
 }
 
-const TRAIL_MAX: usize = 2000;
-
 impl RerunLog {
     /// A logger that logs nothing.
     pub(crate) fn off() -> Self {
@@ -73,29 +78,43 @@ impl RerunLog {
             RerunSink::Connect(url) => builder
                 .connect_grpc_opts(url.clone())
                 .with_context(|| format!("connecting to the Rerun viewer at {url}"))?,
-            RerunSink::Save(path) => builder
-                .save(path)
-                .with_context(|| format!("opening {} for the Rerun recording", path.display()))?,
+            RerunSink::Save(path) => {
+                // The folder is made as `mkdir -p` would: naming a new folder is not an error.
+                if let Some(dir) = path.parent().filter(|d| !d.as_os_str().is_empty()) {
+                    std::fs::create_dir_all(dir).with_context(|| {
+                        format!("--rerun save={}: cannot create {}", path.display(), dir.display())
+                    })?;
+                }
+                builder
+                    .save(path)
+                    .with_context(|| format!("--rerun save={}: cannot write it", path.display()))?
+            }
         };
-        let side: Vec<ContainerLike> = vec![
+        // The score plot and, under it on the same time axis, the subgoal phase bands.
+        let scores: Vec<ContainerLike> = vec![
             TimeSeriesView::new("continuation p_t vs tau")
                 .with_origin("scores")
                 .into(),
             StateTimelineView::new("subgoal phases")
                 .with_origin("subgoal")
                 .into(),
+        ];
+        let side: Vec<ContainerLike> = vec![
+            Vertical::new(scores).with_row_shares(vec![3.0, 1.0]).into(),
             TextLogView::new("events")
                 .with_contents(["events/**", "subgoal/**"])
                 .into(),
         ];
         let root: Vec<ContainerLike> = vec![
             Spatial3DView::new("world").with_origin("world").into(),
-            Vertical::new(side).into(),
+            Vertical::new(side).with_row_shares(vec![2.0, 1.0]).into(),
         ];
-        let blueprint = Blueprint::new(Horizontal::new(root));
+        let blueprint = Blueprint::new(Horizontal::new(root).with_column_shares(vec![3.0, 2.0]));
         blueprint
             .send(&rec, BlueprintActivation::default())
             .context("sending the default Rerun blueprint")?;
+        rec.log_static("world", &rerun::ViewCoordinates::RIGHT_HAND_Z_UP())?;
+        rec.log_static("world/robot/tcp", &rerun::TransformAxes3D::new(0.08))?;
         rec.log_static("scores/tau", &rerun::SeriesLines::new().with_names(["tau"]))?;
         rec.log_static(
             "scores/continuation",
@@ -107,58 +126,16 @@ impl RerunLog {
         })
     }
 
+    /// Whether anything is logged (the sink is not off).
+    pub(crate) fn is_on(&self) -> bool {
+        self.rec.is_some()
+    }
+
     fn at(&self, step: u32, t: f64) -> Option<&rerun::RecordingStream> {
         let rec = self.rec.as_ref()?;
         rec.set_time_sequence("step", i64::from(step));
         rec.set_duration_secs("sim_time", t);
         Some(rec)
-    }
-
-    /// Logs the world as observed at `step`: TCP, gripper, trail, target points, camera.
-    pub(crate) fn log_observation(&mut self, step: u32, obs: &Observation) -> Result<()> {
-        if self.rec.is_none() {
-            return Ok(());
-        }
-        let tcp = obs.proprio.tcp;
-        let p = tcp.position.map(|v| v as f32);
-        let q = tcp.orientation.map(|v| v as f32);
-        self.trail.push(p);
-        if self.trail.len() > TRAIL_MAX {
-            self.trail.drain(..self.trail.len() - TRAIL_MAX);
-        }
-        let Some(rec) = self.at(step, obs.t) else {
-            return Ok(());
-        };
-        rec.log(
-            "world/robot/tcp",
-            &rerun::Transform3D::from_translation_rotation(p, rerun::Quaternion::from_xyzw(q)),
-        )?;
-        rec.log(
-            "world/robot/gripper",
-            &rerun::Scalars::single(obs.proprio.gripper),
-        )?;
-        rec.log(
-            "world/robot/trail",
-            &rerun::LineStrips3D::new([self.trail.clone()]),
-        )?;
-        rec.log(
-            "world/target_points",
-            &rerun::Points3D::new(obs.target_points.iter().copied()).with_radii([0.004]),
-        )?;
-        if let Some(img) = &obs.rgb {
-            rec.log(
-                "world/camera",
-                &rerun::Pinhole::from_focal_length_and_resolution(
-                    [img.width as f32, img.width as f32],
-                    [img.width as f32, img.height as f32],
-                ),
-            )?;
-            rec.log(
-                "world/camera",
-                &rerun::Image::from_rgb24(img.data.clone(), [img.width, img.height]),
-            )?;
-        }
-        Ok(())
     }
 
     /// Logs the scores of a step: p_t (when the policy gave one) and tau.
@@ -300,9 +277,14 @@ impl RerunLog {
         Ok(())
     }
 
-    /// Clears the trail (a new episode starts).
-    pub(crate) fn new_episode(&mut self) {
+    /// A new episode starts at `t` (its step 0): clears the trail and the last scene's objects
+    /// (another task has other objects).
+    pub(crate) fn new_episode(&mut self, t: f64) -> Result<()> {
         self.trail.clear();
+        if let Some(rec) = self.at(0, t) {
+            rec.log("world/objects", &rerun::Clear::recursive())?;
+        }
+        Ok(())
     }
 
     /// Flushes buffered data to the sink (before closing a saved file).
