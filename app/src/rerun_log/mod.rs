@@ -100,21 +100,21 @@ impl RerunLog {
                 .into(),
         ];
         let side: Vec<ContainerLike> = vec![
-            Vertical::new(scores).with_row_shares(vec![3.0, 1.0]).into(),
+            Vertical::new(scores).with_row_shares(vec![3.0_f32, 1.0]).into(),
             TextLogView::new("events")
                 .with_contents(["events/**", "subgoal/**"])
                 .into(),
         ];
         let root: Vec<ContainerLike> = vec![
             Spatial3DView::new("world").with_origin("world").into(),
-            Vertical::new(side).with_row_shares(vec![2.0, 1.0]).into(),
+            Vertical::new(side).with_row_shares(vec![2.0_f32, 1.0]).into(),
         ];
-        let blueprint = Blueprint::new(Horizontal::new(root).with_column_shares(vec![3.0, 2.0]));
+        let blueprint = Blueprint::new(Horizontal::new(root).with_column_shares(vec![3.0_f32, 2.0]));
         blueprint
             .send(&rec, BlueprintActivation::default())
             .context("sending the default Rerun blueprint")?;
         rec.log_static("world", &rerun::ViewCoordinates::RIGHT_HAND_Z_UP())?;
-        rec.log_static("world/robot/tcp", &rerun::TransformAxes3D::new(0.08))?;
+        rec.log_static("world/robot/tcp", &rerun::TransformAxes3D::new(0.08_f32))?;
         rec.log_static("scores/tau", &rerun::SeriesLines::new().with_names(["tau"]))?;
         rec.log_static(
             "scores/continuation",

@@ -7,7 +7,7 @@ use anyhow::Result;
 
 use sadp_core::{Observation, Pose};
 use sadp_robot::kinematics::{Transform, Ur5eKinematics};
-use sadp_robot::{SceneView, Shape};
+use sadp_robot::{ScenePart, SceneView, Shape};
 
 use super::RerunLog;
 
@@ -94,6 +94,11 @@ fn norm(v: [f64; 3]) -> f64 {
 
 fn rgb(c: [u8; 3]) -> rerun::Color {
     rerun::Color::from_rgb(c[0], c[1], c[2])
+}
+
+/// Where a part is centred (its pose's origin).
+fn centre(p: &ScenePart) -> [f32; 3] {
+    p.pose.translation.map(|v| v as f32)
 }
 
 /// The rotation of `t` as a Rerun quaternion.
@@ -217,7 +222,6 @@ fn log_objects(rec: &rerun::RecordingStream, scene: &SceneView) -> Result<()> {
             }
         }
         let entity = format!("world/objects/{name}");
-        let centre = |p: &sadp_robot::ScenePart| p.pose.translation.map(|v| v as f32);
         if !boxes.is_empty() {
             rec.log(
                 entity.as_str(),

@@ -309,3 +309,25 @@ fn estop_calls_the_stop_handle_from_the_ui_thread_and_says_stopped_only_when_con
         assert_eq!(app.ui.rollout.mode, sadp_panes::rollout::RunMode::Paused);
     }
 }
+
+/// When a run ends after the last subgoal, the status line and the rollout pane say what the
+/// robot's judge decided; a new episode forgets it.
+#[test]
+fn the_judges_verdict_is_shown_when_the_run_ends() {
+    let (mut app, _rx) = app();
+    planned(&mut app);
+    run(&mut app, Action::PlanAccept);
+    app.ui.rollout.n_subgoals = 4;
+    app.set_active(None);
+    event(&mut app, Event::Judged(false));
+    event(&mut app, Event::RunStopped("all subgoals done after 9 steps".into()));
+    assert_eq!(app.ui.rollout.mode, sadp_panes::rollout::RunMode::Done);
+    assert_eq!(app.ui.rollout.judged, Some(false));
+    let (_, text) = app.ui.status.message.clone().unwrap();
+    assert_eq!(
+        text,
+        "all subgoals done after 9 steps; judged: task NOT achieved"
+    );
+    run(&mut app, Action::Reset);
+    assert_eq!(app.ui.rollout.judged, None);
+}

@@ -223,3 +223,39 @@ fn primitive_predicates_follow_a_pick() {
     s.grip(1.0);
     assert!(s.sim.primitive_complete(&sg(Primitive::Release, "bin")));
 }
+
+/// The operator's 3D view: every object's parts, posed where the physics has them, through the
+/// limits decorator too; the camera only when observations carry its image; the judge.
+#[test]
+fn scene_view_poses_every_object_part_and_the_judge_sees_the_task() {
+    let mut sim = Limited::new(SimRobot::new(SimConfig::default()), Limits::default());
+    sim.reset(SceneSpec {
+        task: TaskId::PutRubbishInBin,
+        seed: 4,
+    })
+    .unwrap();
+    let view = sim.scene_view().expect("the simulator knows its scene");
+    assert_eq!(view.objects(), ["rubbish", "bin"]);
+    assert!(view.camera.is_none(), "no image is rendered by default");
+    let rubbish: Vec<_> = view.parts.iter().filter(|p| p.object == "rubbish").collect();
+    assert_eq!(rubbish.len(), 1);
+    let at = sim.inner().object_pose("rubbish").unwrap().position;
+    assert_eq!(rubbish[0].pose.translation, at);
+    assert_eq!(
+        rubbish[0].shape,
+        sadp_robot::Shape::Cuboid { half: [0.02; 3] }
+    );
+    assert_eq!(view.parts.iter().filter(|p| p.object == "bin").count(), 5);
+    let judge = sim.success_judge().expect("the simulator judges");
+    assert_eq!(judge.task_success().unwrap(), Some(false));
+
+    let mut rendering = SimRobot::new(SimConfig {
+        render: true,
+        image_size: (32, 24),
+        ..SimConfig::default()
+    });
+    let camera = Robot::scene_view(&rendering).unwrap().camera.expect("camera");
+    let frame = rendering.capture().unwrap();
+    assert_eq!(camera.intrinsics, frame.intrinsics);
+    assert_eq!(camera.extrinsics, frame.extrinsics);
+}
