@@ -61,6 +61,7 @@ fn rollout_state() -> RolloutState {
         last_action: Some([0.412, -0.105, 0.300, 0.0, 1.0, 0.0, 0.0, 0.0]),
         latency_ms: Some(23.4),
         recording: Some("20261213T034000Z-put_rubbish_in_bin-s0.mcap".into()),
+        judged: None,
     }
 }
 

@@ -70,9 +70,14 @@ fn a_demonstration_that_puts_the_rubbish_in_the_bin_is_judged_a_success() {
         stderr.contains("episode recorded as a success"),
         "the status line says it: {stderr}"
     );
+    // plan_accept opened a rollout episode that teleop_start closed unsaved: the demonstration
+    // is the teleop file.
     let files = ws.episode_files();
-    assert_eq!(files.len(), 1, "{files:?}");
-    let reader = EpisodeReader::open(&files[0]).expect("episode");
+    let demo = files
+        .iter()
+        .find(|f| f.to_string_lossy().ends_with("-teleop.mcap"))
+        .unwrap_or_else(|| panic!("a teleop episode among {files:?}"));
+    let reader = EpisodeReader::open(demo).expect("episode");
     assert_eq!(reader.meta().success, Some(true), "the file's metadata");
     assert_eq!(store_successes(&ws), [Some(true)], "the store's record");
 }
