@@ -114,14 +114,15 @@ def test_rrd_has_the_entities_and_the_recorded_scores(tmp_path):
 
 
 def chunk_columns(rrd: Path, entity: str) -> dict[str, list]:
-    """Every non-static column of `entity` (archetype:field → rows, one row per logged step)."""
+    """Every non-static component column of `entity` (archetype:field → rows, one per step)."""
     cols: dict[str, list] = {}
     for chunk in rr.experimental.RrdReader(str(rrd)).stream().to_chunks():
         if chunk.entity_path != entity or chunk.is_static:
             continue
         rb = chunk.to_record_batch()
         for name in rb.schema.names:
-            cols.setdefault(name, []).extend(rb.column(name).to_pylist())
+            if ":" in name:  # components, not the row ids and time columns
+                cols.setdefault(name, []).extend(rb.column(name).to_pylist())
     return cols
 
 
