@@ -225,7 +225,11 @@ impl Rollout {
         let mut obs = self.robot.observe().context("observing the robot")?;
         obs.validate().context("observation")?;
         // The scene as observed (before the action moves it), for the operator's 3D view.
-        let scene = self.rerun.is_on().then(|| self.robot.scene_view()).flatten();
+        let scene = self
+            .rerun
+            .is_on()
+            .then(|| self.robot.scene_view())
+            .flatten();
         if obs.t == 0.0 {
             obs.t = self.ticker.now();
         }
@@ -266,8 +270,7 @@ impl Rollout {
         let switched = self.switcher.update(p_t, false);
         let report = self.robot.apply(&action).context("applying the action")?;
         let t = current.t;
-        self.rerun
-            .log_observation(step, &current, scene.as_ref())?;
+        self.rerun.log_observation(step, &current, scene.as_ref())?;
         if let Some(view) = self.perception.as_ref().and_then(PerceptionHandle::view) {
             self.rerun.log_perception(step, t, &view)?;
         }

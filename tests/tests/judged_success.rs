@@ -40,9 +40,8 @@ fn put_rubbish_in_bin_by_teleop() -> String {
     let rubbish = sim.object_pose("rubbish").expect("rubbish").position;
     let bin = sim.drop_point("bin").expect("bin");
     let above = |p: [f64; 3], z: f64| [p[0], p[1], z];
-    let mut s = String::from(
-        "set_task \"put the rubbish in the bin\"\nplan\nplan_accept\nteleop_start\n",
-    );
+    let mut s =
+        String::from("set_task \"put the rubbish in the bin\"\nplan\nplan_accept\nteleop_start\n");
     s += &move_lines(home, above(rubbish, home[2]), 0.2);
     s += &move_lines(above(rubbish, home[2]), rubbish, 0.1);
     // Close (one step), and hold still while the fingers close on it.
@@ -105,9 +104,12 @@ fn a_rollout_that_leaves_the_rubbish_is_judged_a_failure_and_the_screen_says_so(
 #[test]
 fn save_episode_failed_overrides_a_successful_verdict() {
     let ws = Workspace::new();
-    let script =
-        put_rubbish_in_bin_by_teleop().replace("teleop_finish\n", "save_episode_failed\n");
+    let script = put_rubbish_in_bin_by_teleop().replace("teleop_finish\n", "save_episode_failed\n");
     let out = ws.run_script("override", &script, &[]);
     assert_ok(&out);
-    assert_eq!(store_successes(&ws), [Some(false)], "the operator's word wins");
+    assert_eq!(
+        store_successes(&ws),
+        [Some(false)],
+        "the operator's word wins"
+    );
 }

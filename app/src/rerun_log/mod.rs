@@ -82,7 +82,11 @@ impl RerunLog {
                 // The folder is made as `mkdir -p` would: naming a new folder is not an error.
                 if let Some(dir) = path.parent().filter(|d| !d.as_os_str().is_empty()) {
                     std::fs::create_dir_all(dir).with_context(|| {
-                        format!("--rerun save={}: cannot create {}", path.display(), dir.display())
+                        format!(
+                            "--rerun save={}: cannot create {}",
+                            path.display(),
+                            dir.display()
+                        )
                     })?;
                 }
                 builder
@@ -100,16 +104,21 @@ impl RerunLog {
                 .into(),
         ];
         let side: Vec<ContainerLike> = vec![
-            Vertical::new(scores).with_row_shares(vec![3.0_f32, 1.0]).into(),
+            Vertical::new(scores)
+                .with_row_shares(vec![3.0_f32, 1.0])
+                .into(),
             TextLogView::new("events")
                 .with_contents(["events/**", "subgoal/**"])
                 .into(),
         ];
         let root: Vec<ContainerLike> = vec![
             Spatial3DView::new("world").with_origin("world").into(),
-            Vertical::new(side).with_row_shares(vec![2.0_f32, 1.0]).into(),
+            Vertical::new(side)
+                .with_row_shares(vec![2.0_f32, 1.0])
+                .into(),
         ];
-        let blueprint = Blueprint::new(Horizontal::new(root).with_column_shares(vec![3.0_f32, 2.0]));
+        let blueprint =
+            Blueprint::new(Horizontal::new(root).with_column_shares(vec![3.0_f32, 2.0]));
         blueprint
             .send(&rec, BlueprintActivation::default())
             .context("sending the default Rerun blueprint")?;

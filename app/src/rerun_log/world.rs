@@ -280,8 +280,7 @@ mod tests {
 
     #[test]
     fn the_arm_runs_from_the_base_through_the_flange_to_the_tcp() {
-        let kin = Ur5eKinematics::new()
-            .with_tool(Transform::from_translation([0.0, 0.0, 0.15]));
+        let kin = Ur5eKinematics::new().with_tool(Transform::from_translation([0.0, 0.0, 0.15]));
         let q = sadp_robot::kinematics::HOME_Q;
         let tcp = kin.forward(&q).to_pose();
         let arm = arm_segments(&q, &tcp);

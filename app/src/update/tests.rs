@@ -320,7 +320,10 @@ fn the_judges_verdict_is_shown_when_the_run_ends() {
     app.ui.rollout.n_subgoals = 4;
     app.set_active(None);
     event(&mut app, Event::Judged(false));
-    event(&mut app, Event::RunStopped("all subgoals done after 9 steps".into()));
+    event(
+        &mut app,
+        Event::RunStopped("all subgoals done after 9 steps".into()),
+    );
     assert_eq!(app.ui.rollout.mode, sadp_panes::rollout::RunMode::Done);
     assert_eq!(app.ui.rollout.judged, Some(false));
     let (_, text) = app.ui.status.message.clone().unwrap();

@@ -6,6 +6,8 @@
 
 pub mod camera;
 mod demo;
+mod error;
+mod judge;
 pub mod kinematics;
 mod limits;
 mod robot;
@@ -14,8 +16,10 @@ pub mod shape;
 mod target;
 
 pub use demo::DemoScene;
+pub use error::RobotError;
+pub use judge::SuccessJudge;
 pub use limits::{Limited, Limits};
-pub use robot::{ApplyReport, Recovery, Robot, RobotError, RobotStatus, SceneSpec, StopHandle};
+pub use robot::{ApplyReport, Recovery, Robot, RobotStatus, SceneSpec, StopHandle};
 pub use scene::{ScenePart, SceneView};
 pub use shape::Shape;
-pub use target::{SuccessJudge, TargetPointSource};
+pub use target::TargetPointSource;

@@ -1,14 +1,6 @@
-//! Where the target points of an observation come from, and who can judge a task's success.
+//! Where the target points of an observation come from.
 
-use crate::{RobotError, SceneSpec};
-
-/// Whether the whole task has succeeded, as something that sees the world judges it: the
-/// simulator's predicate, or the emulator's embedded simulator over its control channel. The one
-/// judge of generation, eval and the emulator.
-pub trait SuccessJudge: Send {
-    /// `Ok(Some(success))` now; `Ok(None)` where this judge cannot tell.
-    fn task_success(&mut self) -> Result<Option<bool>, RobotError>;
-}
+use crate::{RobotError, SceneSpec, SuccessJudge};
 
 /// Where the target points of an observation come from (a camera through perception, or the
 /// simulator world embedded for `sadp-ursim` rollouts). Points are in the controller's base frame

@@ -237,7 +237,11 @@ fn scene_view_poses_every_object_part_and_the_judge_sees_the_task() {
     let view = sim.scene_view().expect("the simulator knows its scene");
     assert_eq!(view.objects(), ["rubbish", "bin"]);
     assert!(view.camera.is_none(), "no image is rendered by default");
-    let rubbish: Vec<_> = view.parts.iter().filter(|p| p.object == "rubbish").collect();
+    let rubbish: Vec<_> = view
+        .parts
+        .iter()
+        .filter(|p| p.object == "rubbish")
+        .collect();
     assert_eq!(rubbish.len(), 1);
     let at = sim.inner().object_pose("rubbish").unwrap().position;
     assert_eq!(rubbish[0].pose.translation, at);
@@ -254,7 +258,10 @@ fn scene_view_poses_every_object_part_and_the_judge_sees_the_task() {
         image_size: (32, 24),
         ..SimConfig::default()
     });
-    let camera = Robot::scene_view(&rendering).unwrap().camera.expect("camera");
+    let camera = Robot::scene_view(&rendering)
+        .unwrap()
+        .camera
+        .expect("camera");
     let frame = rendering.capture().unwrap();
     assert_eq!(camera.intrinsics, frame.intrinsics);
     assert_eq!(camera.extrinsics, frame.extrinsics);
