@@ -99,11 +99,11 @@ pub(crate) fn run(mut rollout: Rollout, rx: Receiver<RobotCmd>, tx: Sender<Repor
                     until_done,
                     paced,
                 );
-                // The run ended: what the robot's judge (the simulator) says of the task now.
-                match rollout.judge_task() {
-                    Ok(Some(achieved)) => send(Event::Judged(achieved), false),
-                    Ok(None) => {}
-                    Err(e) => send(Event::WorkerError(format!("{e:#}")), false),
+                // The run ended: what the robot's judge (the simulator) says of the task now. A
+                // judge that cannot answer (a lost controller, already reported by the run) says
+                // nothing here; saving records why it was not judged.
+                if let Ok(Some(achieved)) = rollout.judge_task() {
+                    send(Event::Judged(achieved), false);
                 }
                 send(Event::RunStopped(reason), true);
             }
