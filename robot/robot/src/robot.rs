@@ -5,6 +5,8 @@ use std::sync::Arc;
 
 use sadp_core::{Action, Observation, TaskId};
 
+use crate::{RobotError, SceneView, SuccessJudge};
+
 /// Which scene to reset to: a task family and the seed of its randomised initial placement.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct SceneSpec {
@@ -29,34 +31,6 @@ pub enum RobotStatus {
 pub struct ApplyReport {
     /// Human-readable notes on every clamp or limit applied to the commanded action.
     pub clamped: Vec<String>,
-}
-
-/// Why a robot call failed. Messages name the value or connection at fault.
-#[derive(Debug, thiserror::Error)]
-#[non_exhaustive]
-pub enum RobotError {
-    #[error("invalid action: {0}")]
-    InvalidAction(String),
-    #[error("target unreachable: {0}")]
-    Unreachable(String),
-    #[error("robot not ready: {0}")]
-    NotReady(String),
-    #[error("connection to {endpoint} lost: {reason}")]
-    Connection { endpoint: String, reason: String },
-    #[error("robot fault: {0}")]
-    Fault(String),
-    /// A stop is in force (the operator's e-stop or a signal): nothing moves until the operator
-    /// recovers ([`Robot::recover`]).
-    #[error("robot stopped: {0}")]
-    Stopped(String),
-    #[error("unknown target object {0:?} in this scene")]
-    UnknownObject(String),
-    /// Perception cannot give current target points (no camera, stale or dropped frame, wrong
-    /// calibration, target lost): the rollout pauses with this message.
-    #[error("perception: {0}")]
-    Perception(String),
-    #[error("{0}")]
-    Other(String),
 }
 
 /// Stops a robot from any thread, at once: it does not wait for the call the robot is in (a
@@ -105,5 +79,15 @@ pub trait Robot: Send {
     fn recover(&mut self, recovery: Recovery) -> Result<(), RobotError> {
         let _ = recovery;
         Ok(())
+    }
+    /// The scene's objects and camera as this backend knows them now, for the operator's 3D
+    /// view; `None` (the default) where it knows none (a real arm: perception sees for it).
+    fn scene_view(&self) -> Option<SceneView> {
+        None
+    }
+    /// The judge of the task's success that sees this robot's world (the simulator's predicate,
+    /// `sadp-ursim --scene`'s over its control channel); `None` (the default) where none does.
+    fn success_judge(&mut self) -> Option<&mut dyn SuccessJudge> {
+        None
     }
 }
