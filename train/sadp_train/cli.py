@@ -90,8 +90,9 @@ def _parser() -> argparse.ArgumentParser:
         "every training frame (EMA weights) and fit the head alone with the focal loss; write the "
         "checkpoint to --out (then `sadp-train export`).",
     )
-    fh.add_argument("checkpoint", type=Path, help="a checkpoint.pt written by fit")
-    fh.add_argument("--out", type=Path, required=True, help="checkpoint to write")
+    fh.add_argument("checkpoint", type=Path, help="a checkpoint.pt written by fit, or a bundle folder (with --dataset)")
+    fh.add_argument("--out", type=Path, required=True, help="checkpoint to write (a bundle folder for a bundle)")
+    fh.add_argument("--dataset", type=Path, default=None, help="the bundle's training set (a bundle holds no data)")
     fh.add_argument("--epochs", type=int, default=3000, help="full-batch optimiser steps (3000)")
     fh.add_argument("--lr", type=float, default=1e-2)
     fh.add_argument("--threads", type=int, default=None)
@@ -116,9 +117,17 @@ def main(argv: list[str] | None = None) -> int:
 
             fit_from_args(args)
         elif args.command == "fit-head":
-            from sadp_train.fit_head import fit_head
+            from sadp_train.fit_head import fit_head, fit_head_bundle
 
-            r = fit_head(args.checkpoint, args.out, epochs=args.epochs, lr=args.lr, threads=args.threads, progress=not args.no_progress)
+            if args.checkpoint.is_dir():
+                if args.dataset is None:
+                    from sadp_train.errors import SadpTrainError
+
+                    raise SadpTrainError(f"{args.checkpoint}: a bundle folder needs --dataset (the set it was trained on)")
+                r = fit_head_bundle(args.checkpoint, args.dataset, args.out, epochs=args.epochs, lr=args.lr, threads=args.threads,
+                                    progress=not args.no_progress)
+            else:
+                r = fit_head(args.checkpoint, args.out, epochs=args.epochs, lr=args.lr, threads=args.threads, progress=not args.no_progress)
             print(f"head fitted on {r['frames']} frames: focal loss {r['loss_before']:.4f} -> {r['loss_after']:.4f}; "
                   f"mean p_t at boundaries {r['p_boundary_mean']:.3f}, elsewhere {r['p_continue_mean']:.3f}; written to {args.out}")
         elif args.command == "export":

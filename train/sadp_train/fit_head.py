@@ -130,3 +130,51 @@ def fit_head(checkpoint: Path, out: Path, epochs: int = DEFAULT_HEAD_EPOCHS, lr:
     torch.save(state, tmp)
     tmp.replace(out)
     return record
+
+
+def fit_head_bundle(bundle: Path, dataset: Path, out: Path, epochs: int = DEFAULT_HEAD_EPOCHS, lr: float = DEFAULT_HEAD_LR,
+                    threads: int | None = None, progress: bool = True) -> dict:
+    """The head-only stage on a shipped bundle (its weights.safetensors) and the training set it was
+    trained on (`dataset`, regenerated if need be: its normaliser must be the bundle's, checked to
+    1e-6); the bundle is written again to `out` with the new head, its provenance kept and extended
+    by `head_stage`, `gate` (the held-out gate after the stage) and `gate_fit` (the bundle's)."""
+    import json
+
+    import numpy as np
+
+    from sadp_train.export import write_bundle
+    from sadp_train.fit import apply_init, load_init_weights
+    from sadp_train.gate import DEFAULT_TAU, Gate
+
+    if threads:
+        torch.set_num_threads(threads)
+    bundle, out = Path(bundle), Path(out)
+    if out.resolve() == bundle.resolve():
+        raise SadpTrainError(f"{out}: write the new bundle to another folder than {bundle}")
+    weights, net = load_init_weights(bundle)
+    meta = json.loads((bundle / "policy.json").read_text())
+    cfg = ModelConfig(**net)
+    if not cfg.has_head:
+        raise SadpTrainError(f"{bundle}: variant {cfg.variant} has no continuation head")
+    prov = dict(meta.get("provenance") or {})
+    holdout = len((prov.get("data_report") or {}).get("holdout_episodes") or []) or None
+    data = TrainingSet(Path(dataset), actions=prov.get("actions") or "relative", points=cfg.n_points, holdout=holdout)
+    for part in ("proprio", "action", "points"):
+        want = meta["normaliser"][part]
+        got = data.normaliser[part].to_json()
+        for key in ("min", "max"):
+            if not np.allclose(np.asarray(want[key]), np.asarray(got[key]), atol=1e-6, rtol=0):
+                raise SadpTrainError(f"{dataset}: its {part} normaliser ({key}) differs from {bundle}'s: not the set the bundle was trained on")
+    policy = SADPPolicy(cfg)
+    apply_init(policy, weights, bundle)
+    policy.eval()
+    record = fit_head_on(policy, data, epochs=epochs, lr=lr, progress=progress)
+    prov["head_stage"] = {**record, "bundle": str(bundle.resolve()), "dataset": str(Path(dataset).resolve())}
+    if len(data.val_rows):
+        gate = Gate([(data, data.val_rows)], data.action_space, tau=(prov.get("gate") or {}).get("tau", DEFAULT_TAU))
+        prov["gate_fit"] = prov.get("gate")
+        prov["gate"] = {"step": (prov.get("gate") or {}).get("step"), "after": "head_stage", **gate.evaluate(policy, data.normaliser)}
+    for k in ("tau_choice", "git_revision", "sadp_train_version", "created"):
+        prov.pop(k, None)  # written again by write_bundle
+    write_bundle(policy, data, out, prov, seed=int(prov.get("seed", 0)))
+    return record

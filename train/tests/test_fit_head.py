@@ -56,6 +56,34 @@ def test_fit_ends_with_the_head_stage_and_the_bundle_is_gated_after_it(small_set
     assert prov["head_stage"] == stage
     assert prov["gate"]["after"] == "head_stage" and prov["gate_fit"].get("after") is None
 
+    # The same stage on the shipped bundle (weights.safetensors) and its training set.
+    from safetensors.numpy import load_file
+
+    from sadp_train.fit_head import fit_head_bundle
+
+    rec = fit_head_bundle(res.bundle, small_set, tmp_path / "again", epochs=100, lr=5e-2, progress=False)
+    again = json.loads((tmp_path / "again" / "policy.json").read_text())["provenance"]
+    assert again["head_stage"]["epochs"] == 100 and again["head_stage"]["loss_after"] == rec["loss_after"]
+    assert again["gate"]["after"] == "head_stage" and again["gate_fit"] == prov["gate"]
+    assert again["epochs"] == prov["epochs"] and again["dataset"] == prov["dataset"]  # the fit's provenance is kept
+    wa, wb = load_file(str(res.bundle / "weights.safetensors")), load_file(str(tmp_path / "again" / "weights.safetensors"))
+    assert set(wa) == set(wb)
+    for k in wa:
+        assert (k.startswith("encoder.head.")) != bool((wa[k] == wb[k]).all()), k
+
+
+def test_the_bundle_stage_refuses_another_training_set(small_set, tmp_path):
+    from sadp_train.fit_head import fit_head_bundle
+    from sadp_train.synthetic import write_synthetic
+
+    cfg = TrainConfig(epochs=1, seed=3, batch_size=32, lr=3e-3, checkpoint_every=1000, head_epochs=0)
+    res = fit(small_set, tmp_path / "run", cfg, ModelConfig.tiny(), progress="none", export=True, threads=1)
+    other = write_synthetic(tmp_path / "other", episodes=12, points=64, seed=9)
+    with pytest.raises(SadpTrainError, match="normaliser .* differs"):
+        fit_head_bundle(res.bundle, other, tmp_path / "again", epochs=5, progress=False)
+    with pytest.raises(SadpTrainError, match="another folder"):
+        fit_head_bundle(res.bundle, small_set, res.bundle, epochs=5, progress=False)
+
 
 def test_head_epochs_zero_skips_the_stage(small_set, tmp_path):
     cfg = TrainConfig(epochs=1, seed=3, batch_size=32, lr=3e-3, checkpoint_every=1000, head_epochs=0)
