@@ -1,6 +1,7 @@
 //! Loading a policy bundle folder: `policy.json` validated against the robot and the text
-//! encoder, both graphs loaded and their inputs / outputs checked against the variant, and the
-//! bundle hash for the episode metadata.
+//! encoder, the graphs loaded and their inputs / outputs checked against the variant and the
+//! format (format 3: `film_step.onnx` and a denoiser on FiLM inputs), and the bundle hash for
+//! the episode metadata.
 
 use std::io::Read;
 use std::path::Path;
@@ -15,16 +16,25 @@ use crate::{EncoderSpec, Manifest, PolicyError, RobotSpec, SubgoalInput};
 pub(crate) struct LoadedBundle {
     pub(crate) manifest: Manifest,
     pub(crate) encoder: Session,
+    /// Format 3: timestep → the timestep's part of every FiLM.
+    pub(crate) film_step: Option<Session>,
     pub(crate) denoiser: Session,
     pub(crate) hash: String,
 }
 
-/// SHA-256 (hex) over the bundle's files, each as `name\0bytes`.
+/// The graph file of format 3 that maps timesteps to their FiLM part.
+pub(crate) const FILM_STEP_GRAPH: &str = "film_step.onnx";
+
+/// SHA-256 (hex) over the bundle's files, each as `name\0bytes` (`film_step.onnx` only where
+/// there is one, so the hash of a format 1–2 bundle is what it always was).
 pub fn bundle_hash(dir: &Path) -> Result<String, PolicyError> {
     let mut h = Sha256::new();
     let mut buf = vec![0u8; 1 << 16];
-    for name in ["policy.json", "encoder.onnx", "denoiser.onnx"] {
+    for name in ["policy.json", "encoder.onnx", FILM_STEP_GRAPH, "denoiser.onnx"] {
         let path = dir.join(name);
+        if name == FILM_STEP_GRAPH && !path.is_file() {
+            continue;
+        }
         let mut f = std::fs::File::open(&path).map_err(|e| PolicyError::File {
             path: path.clone(),
             reason: e.to_string(),
@@ -83,6 +93,27 @@ pub(crate) fn encoder_inputs(m: &Manifest) -> Vec<&'static str> {
     v
 }
 
+/// The encoder graph's outputs: `cond`, format 3's `film_cond`, and p_t for a head.
+pub(crate) fn encoder_outputs(m: &Manifest) -> Vec<&'static str> {
+    let mut v = vec!["cond"];
+    if m.hoisted_film() {
+        v.push("film_cond");
+    }
+    if m.variant.has_head() {
+        v.push("continuation");
+    }
+    v
+}
+
+/// The denoiser graph's inputs: `(sample, film)` in format 3, `(sample, timestep, cond)` before.
+pub(crate) fn denoiser_inputs(m: &Manifest) -> &'static [&'static str] {
+    if m.hoisted_film() {
+        &["sample", "film"]
+    } else {
+        &["sample", "timestep", "cond"]
+    }
+}
+
 pub(crate) fn load_bundle(
     dir: &Path,
     robot: &RobotSpec,
@@ -116,22 +147,22 @@ pub(crate) fn load_bundle(
     let enc_path = dir.join("encoder.onnx");
     let den_path = dir.join("denoiser.onnx");
     let encoder = load_session(env, &enc_path, options)?;
-    let mut outputs = vec!["cond"];
-    if manifest.variant.has_head() {
-        outputs.push("continuation");
-    }
-    require_io(&encoder, &enc_path, &inputs, &outputs)?;
+    require_io(&encoder, &enc_path, &inputs, &encoder_outputs(&manifest))?;
+    let film_step = if manifest.hoisted_film() {
+        let path = dir.join(FILM_STEP_GRAPH);
+        let s = load_session(env, &path, options)?;
+        require_io(&s, &path, &["timestep"], &["film_step"])?;
+        Some(s)
+    } else {
+        None
+    };
     let denoiser = load_session(env, &den_path, options)?;
-    require_io(
-        &denoiser,
-        &den_path,
-        &["sample", "timestep", "cond"],
-        &["eps"],
-    )?;
+    require_io(&denoiser, &den_path, denoiser_inputs(&manifest), &["eps"])?;
     let hash = bundle_hash(dir)?;
     Ok(LoadedBundle {
         manifest,
         encoder,
+        film_step,
         denoiser,
         hash,
     })

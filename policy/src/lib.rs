@@ -2,7 +2,8 @@
 //!
 //! - [`OnnxTextEncoder`]: the frozen sentence encoder (`models/text-encoder/`), implements
 //!   [`sadp_core::TextEncoder`] with an embedding cache.
-//! - [`OnnxPolicy`]: a policy bundle (`policy.json`, `encoder.onnx`, `denoiser.onnx`) validated
+//! - [`OnnxPolicy`]: a policy bundle (`policy.json`, `encoder.onnx`, `denoiser.onnx`, and in
+//!   format 3 `film_step.onnx`) validated
 //!   against the robot and the text encoder; [`Policy::step`] runs FPS → normalise → encoder →
 //!   10 DDIM steps → un-normalise → [`compose_chunk`] (absolute or relative rows → absolute
 //!   actions, the commanded step clamped to the bundle's [`ActionSpace`] limits).
@@ -10,10 +11,12 @@
 //! - [`Ddim`], [`MinMax`], [`GaussianNoise`]: the pieces, public for tests and tools.
 
 mod action_space;
+mod binding;
 mod bundle;
 mod compose;
 mod ddim;
 mod error;
+mod graphs;
 mod manifest;
 mod noise;
 mod normaliser;

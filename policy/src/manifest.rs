@@ -76,6 +76,8 @@ pub struct Manifest {
     pub tau: f32,
     /// Expected encoder inputs, in order, if `policy.json` names them (`graphs.encoder.inputs`).
     pub encoder_inputs: Option<Vec<String>>,
+    /// The denoiser's weights (`graphs.denoiser.precision`, format 3): `fp32` or `int8`.
+    pub denoiser_precision: String,
 }
 
 struct Doc<'a> {
@@ -177,6 +179,16 @@ impl Doc<'_> {
 }
 
 impl Manifest {
+    /// The newest `format_version` this runtime reads. Format 3 hoists the denoiser's FiLM:
+    /// `encoder.onnx` also outputs `film_cond`, `film_step.onnx` maps timesteps to their part
+    /// (run once at load), and `denoiser.onnx` takes `(sample, film)`.
+    pub const FORMAT_VERSION: u64 = 3;
+
+    /// Whether the denoiser takes FiLM inputs (format 3) rather than `(timestep, cond)`.
+    pub fn hoisted_film(&self) -> bool {
+        self.format_version >= 3
+    }
+
     /// Reads and parses `path` (a `policy.json`).
     pub fn read(path: &Path) -> Result<Self, PolicyError> {
         let text = std::fs::read_to_string(path).map_err(|e| PolicyError::File {
@@ -196,10 +208,13 @@ impl Manifest {
             .map_err(|e| PolicyError::field(file, "(json)", e.to_string()))?;
         let d = Doc { file, root };
         let format_version = d.usize("format_version", &["format_version", "format"], None)? as u64;
-        if !(1..=2).contains(&format_version) {
+        if !(1..=Self::FORMAT_VERSION).contains(&format_version) {
             return Err(d.err(
                 "format_version",
-                format!("{format_version} is not supported (expected 1 or 2)"),
+                format!(
+                    "{format_version} is not supported (expected 1, 2 or {}; a newer bundle needs a newer sadp-tui)",
+                    Self::FORMAT_VERSION
+                ),
             ));
         }
         let variant_s = d
@@ -384,8 +399,21 @@ impl Manifest {
                 as f32,
             None => 0.2,
         };
+        let denoiser_precision = d
+            .string(
+                "graphs.denoiser.precision",
+                &["graphs.denoiser.precision"],
+            )?
+            .unwrap_or_else(|| "fp32".to_string());
+        if !matches!(denoiser_precision.as_str(), "fp32" | "int8") {
+            return Err(d.err(
+                "graphs.denoiser.precision",
+                format!("{denoiser_precision:?} is not one of \"fp32\", \"int8\""),
+            ));
+        }
         Ok(Self {
             format_version,
+            denoiser_precision,
             id: d.string("id", &["id", "name"])?,
             variant,
             robot_kind: d
@@ -710,10 +738,20 @@ mod tests {
         }
         let err = parse(&doc(2, 7)).unwrap_err();
         assert!(err.contains("`action_space`: missing"), "{err}");
-        let err = parse(&doc(3, 8)).unwrap_err();
+        let err = parse(&doc(4, 8)).unwrap_err();
         assert!(
-            err.contains("`format_version`") && err.contains("expected 1 or 2"),
+            err.contains("`format_version`") && err.contains("expected 1, 2 or 3"),
             "{err}"
         );
+        let mut v = doc(3, 7);
+        v["action_space"] = relative_block();
+        let m = parse(&v).unwrap();
+        assert!(m.hoisted_film() && m.denoiser_precision == "fp32");
+        v["graphs"] = json!({"denoiser": {"precision": "int8"}});
+        assert_eq!(parse(&v).unwrap().denoiser_precision, "int8");
+        v["graphs"] = json!({"denoiser": {"precision": "bf16"}});
+        let err = parse(&v).unwrap_err();
+        assert!(err.contains("`graphs.denoiser.precision`"), "{err}");
+        assert!(!parse(&doc(1, 8)).unwrap().hoisted_film());
     }
 }

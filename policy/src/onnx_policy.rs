@@ -1,19 +1,18 @@
 //! `OnnxPolicy`: a policy bundle on ONNX Runtime. One step: history → FPS + normalise →
-//! `encoder.onnx` (cond, p_t) → DDIM over `denoiser.onnx` from seeded noise → un-normalised
-//! action chunk → composed with the observed TCP into absolute actions. Buffers are allocated at
-//! load and reused.
+//! `encoder.onnx` (cond, FiLM, p_t) → DDIM over `denoiser.onnx` from seeded noise →
+//! un-normalised action chunk → composed with the observed TCP into absolute actions. Buffers
+//! and the graphs' tensors are allocated at load and reused: after warm-up a step allocates
+//! nothing ([`crate::graphs`]).
 
 use std::collections::HashMap;
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
 use std::time::Instant;
 
-use ort::session::Session;
-use ort::value::TensorRef;
 use sadp_core::{Observation, TextEncoder};
 
 use crate::bundle::load_bundle;
-use crate::error::one_line;
+use crate::graphs::{EncoderFeeds, Graphs};
 use crate::policy::{Policy, PolicyInfo, PolicyOutput, StepTimings};
 use crate::preprocess::Preprocessor;
 use crate::runtime::SessionOptions;
@@ -70,8 +69,7 @@ pub struct OnnxPolicy {
     info: PolicyInfo,
     manifest: Manifest,
     ddim: Ddim,
-    encoder: Session,
-    denoiser: Session,
+    graphs: Graphs,
     text: Option<Arc<dyn TextEncoder>>,
     embeddings: HashMap<String, Vec<f32>>,
     noise: GaussianNoise,
@@ -80,11 +78,8 @@ pub struct OnnxPolicy {
     proprio: Vec<f32>,
     task_emb: Vec<f32>,
     subgoal_emb: Vec<f32>,
-    subgoal_pos: [i64; 1],
-    timestep: [i64; 1],
-    cond: Vec<f32>,
+    subgoal_pos: i64,
     sample: Vec<f32>,
-    eps: Vec<f32>,
 }
 
 impl std::fmt::Debug for OnnxPolicy {
@@ -92,13 +87,6 @@ impl std::fmt::Debug for OnnxPolicy {
         f.debug_struct("OnnxPolicy")
             .field("info", &self.info)
             .finish()
-    }
-}
-
-fn run_err(graph: &str, e: impl std::fmt::Display) -> PolicyError {
-    PolicyError::Inference {
-        graph: graph.to_string(),
-        reason: one_line(&e.to_string()),
     }
 }
 
@@ -120,8 +108,8 @@ impl OnnxPolicy {
             options.ort_dylib.as_deref(),
             &options.session,
         )?;
-        let m = b.manifest;
         let json = dir.join("policy.json");
+        let m = &b.manifest;
         let ddim = match &m.alphas_cumprod {
             Some(acp) => Ddim::with_alphas_cumprod(m.scheduler.clone(), acp.clone()),
             None => Ddim::new(m.scheduler.clone()),
@@ -156,9 +144,10 @@ impl OnnxPolicy {
             action_space: m.action_space,
             text_encoder: m.text_encoder.clone(),
             bundle_id,
-            bundle_hash: b.hash,
+            bundle_hash: b.hash.clone(),
             bundle_dir: dir.to_path_buf(),
         };
+        let (graphs, m) = Graphs::bind(dir, b, ddim.timesteps())?;
         let e = m.text_encoder.dim;
         let chunk = m.horizon * m.action_dim;
         Ok(Self {
@@ -167,16 +156,12 @@ impl OnnxPolicy {
             proprio: vec![0.0; m.n_obs * m.proprio_dim],
             task_emb: vec![0.0; e],
             subgoal_emb: vec![0.0; e],
-            subgoal_pos: [0],
-            timestep: [0],
-            cond: Vec::new(),
+            subgoal_pos: 0,
             sample: vec![0.0; chunk],
-            eps: vec![0.0; chunk],
             noise: GaussianNoise::new(options.seed),
             embeddings: HashMap::new(),
             text,
-            encoder: b.encoder,
-            denoiser: b.denoiser,
+            graphs,
             ddim,
             manifest: m,
             info,
@@ -233,8 +218,8 @@ impl OnnxPolicy {
         if m.variant.subgoal_input() == SubgoalInput::Text {
             self.subgoal_emb.copy_from_slice(inputs.subgoal_emb);
         }
-        self.subgoal_pos[0] = inputs.subgoal_pos;
-        let p_t = self.run_encoder()?;
+        self.subgoal_pos = inputs.subgoal_pos;
+        let p_t = self.encode()?;
         match noise {
             Some(n) if n.len() == self.sample.len() => self.sample.copy_from_slice(n),
             Some(n) => {
@@ -246,100 +231,25 @@ impl OnnxPolicy {
             }
             None => self.noise.fill(&mut self.sample),
         }
-        self.denoise()?;
+        self.graphs.denoise(&self.ddim, &mut self.sample)?;
         chunk.copy_from_slice(&self.sample);
         self.manifest.action.denormalise(chunk);
         Ok(p_t)
     }
 
-    fn run_encoder(&mut self) -> Result<Option<f32>, PolicyError> {
-        const G: &str = "encoder.onnx";
-        let m = &self.manifest;
-        let (n, p, e) = (m.n_obs, m.n_points, m.text_encoder.dim);
-        let points = TensorRef::from_array_view(([1usize, n, p, 3], self.points.as_slice()))
-            .map_err(|x| run_err(G, x))?;
-        let proprio =
-            TensorRef::from_array_view(([1usize, n, m.proprio_dim], self.proprio.as_slice()))
-                .map_err(|x| run_err(G, x))?;
-        let task = TensorRef::from_array_view(([1usize, e], self.task_emb.as_slice()))
-            .map_err(|x| run_err(G, x))?;
-        let outputs = match m.variant.subgoal_input() {
-            SubgoalInput::Text => {
-                let sg = TensorRef::from_array_view(([1usize, e], self.subgoal_emb.as_slice())).map_err(|x| run_err(G, x))?;
-                self.encoder.run(ort::inputs!["points" => points, "proprio" => proprio, "task_emb" => task, "subgoal_emb" => sg])
-            }
-            SubgoalInput::Index => {
-                let pos = TensorRef::from_array_view(([1usize], self.subgoal_pos.as_slice())).map_err(|x| run_err(G, x))?;
-                self.encoder.run(ort::inputs!["points" => points, "proprio" => proprio, "task_emb" => task, "subgoal_pos" => pos])
-            }
-            SubgoalInput::None => self.encoder.run(ort::inputs!["points" => points, "proprio" => proprio, "task_emb" => task]),
-        }
-        .map_err(|x| run_err(G, x))?;
-        let (_, cond) = outputs["cond"]
-            .try_extract_tensor::<f32>()
-            .map_err(|x| run_err(G, x))?;
-        if cond.iter().any(|v| !v.is_finite()) {
-            return Err(PolicyError::Output(
-                "encoder.onnx produced a non-finite cond".into(),
-            ));
-        }
-        self.cond.clear();
-        self.cond.extend_from_slice(cond);
-        if !m.variant.has_head() {
-            return Ok(None);
-        }
-        let (_, cont) = outputs["continuation"]
-            .try_extract_tensor::<f32>()
-            .map_err(|x| run_err(G, x))?;
-        match cont.first() {
-            Some(v) if v.is_finite() => Ok(Some(v.clamp(0.0, 1.0))),
-            other => Err(PolicyError::Output(format!(
-                "encoder.onnx continuation is {other:?}"
-            ))),
-        }
+    /// The condition c of the last step (encoder output, batch 1).
+    pub fn cond(&self) -> &[f32] {
+        self.graphs.cond()
     }
 
-    fn denoise(&mut self) -> Result<(), PolicyError> {
-        const G: &str = "denoiser.onnx";
-        let (h, a, c) = (
-            self.manifest.horizon,
-            self.manifest.action_dim,
-            self.cond.len(),
-        );
-        for i in 0..self.ddim.timesteps().len() {
-            let t = self.ddim.timesteps()[i];
-            self.timestep[0] = t;
-            {
-                let sample = TensorRef::from_array_view(([1usize, h, a], self.sample.as_slice()))
-                    .map_err(|x| run_err(G, x))?;
-                let ts = TensorRef::from_array_view(([1usize], self.timestep.as_slice()))
-                    .map_err(|x| run_err(G, x))?;
-                let cond = TensorRef::from_array_view(([1usize, c], self.cond.as_slice()))
-                    .map_err(|x| run_err(G, x))?;
-                let out = self
-                    .denoiser
-                    .run(ort::inputs!["sample" => sample, "timestep" => ts, "cond" => cond])
-                    .map_err(|x| run_err(G, x))?;
-                let (_, eps) = out["eps"]
-                    .try_extract_tensor::<f32>()
-                    .map_err(|x| run_err(G, x))?;
-                if eps.len() != self.eps.len() {
-                    return Err(PolicyError::Output(format!(
-                        "denoiser.onnx eps has {} values, expected {}",
-                        eps.len(),
-                        self.eps.len()
-                    )));
-                }
-                self.eps.copy_from_slice(eps);
-            }
-            self.ddim.step(&self.eps, t, &mut self.sample);
-        }
-        if self.sample.iter().any(|v| !v.is_finite()) {
-            return Err(PolicyError::Output(
-                "the denoised action chunk is not finite".into(),
-            ));
-        }
-        Ok(())
+    fn encode(&mut self) -> Result<Option<f32>, PolicyError> {
+        self.graphs.encode(&EncoderFeeds {
+            points: &self.points,
+            proprio: &self.proprio,
+            task_emb: &self.task_emb,
+            subgoal_emb: &self.subgoal_emb,
+            subgoal_pos: self.subgoal_pos,
+        })
     }
 
     /// The embedding of `text`, cached per policy (no allocation for a text seen before).
@@ -407,16 +317,16 @@ impl Policy for OnnxPolicy {
         match self.manifest.variant.subgoal_input() {
             SubgoalInput::Text => self.embedding(subgoal, Which::Subgoal)?,
             SubgoalInput::Index => {
-                self.subgoal_pos[0] =
+                self.subgoal_pos =
                     subgoal_index.min(self.manifest.max_subgoals.saturating_sub(1)) as i64;
             }
             SubgoalInput::None => {}
         }
         let t2 = Instant::now();
-        let p_t = self.run_encoder()?;
+        let p_t = self.encode()?;
         let t3 = Instant::now();
         self.noise.fill(&mut self.sample);
-        self.denoise()?;
+        self.graphs.denoise(&self.ddim, &mut self.sample)?;
         let t4 = Instant::now();
         out.chunk.clear();
         out.chunk.extend_from_slice(&self.sample);

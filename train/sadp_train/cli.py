@@ -98,6 +98,19 @@ def _parser() -> argparse.ArgumentParser:
     ex = sub.add_parser("export", help="write a policy bundle from a checkpoint")
     ex.add_argument("checkpoint", type=Path, help="a checkpoint.pt written by fit")
     ex.add_argument("--out", type=Path, required=True, help="bundle folder")
+    ex.add_argument("--precision", choices=("fp32", "int8"), default="fp32",
+                    help="denoiser weights: fp32, or int8 dynamic quantisation (checked against the parity tolerance)")
+
+    up = sub.add_parser(
+        "upgrade-bundle",
+        help="turn a format-2 bundle into a format-3 one (FiLM hoisting), fresh parity fixtures",
+        description="Rebuild the network of SRC (policy.json + weights.safetensors), export the "
+        "format-3 graphs (encoder.onnx with film_cond, film_step.onnx, denoiser.onnx on FiLM inputs) "
+        "and fresh parity fixtures on the raw inputs of SRC's fixtures, into OUT. SRC is not changed.",
+    )
+    up.add_argument("src", type=Path, help="format-2 bundle folder")
+    up.add_argument("out", type=Path, help="new bundle folder (replaced if it exists)")
+    up.add_argument("--precision", choices=("fp32", "int8"), default="fp32", help="denoiser weights (fp32)")
     return p
 
 
@@ -122,8 +135,14 @@ def main(argv: list[str] | None = None) -> int:
         elif args.command == "export":
             from sadp_train.export import export_from_checkpoint
 
-            export_from_checkpoint(args.checkpoint, args.out)
+            export_from_checkpoint(args.checkpoint, args.out, precision=args.precision)
             print(f"bundle written to {args.out}")
+        elif args.command == "upgrade-bundle":
+            from sadp_train.export import upgrade_bundle
+
+            r = upgrade_bundle(args.src, args.out, precision=args.precision)
+            print(f"format-3 bundle written to {args.out}; its reference actions differ from {args.src}'s by at most "
+                  f"{r['action_max_abs_diff_vs_src']:.2e} (float16 weights; largest |action| {r['action_max_abs_src']:.3g})")
     except KeyboardInterrupt:
         print("sadp-train: interrupted", file=sys.stderr)
         return 130

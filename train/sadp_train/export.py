@@ -1,10 +1,17 @@
-"""Write a policy bundle (DESIGN.md §4.6): encoder.onnx, denoiser.onnx, policy.json, the
-parity fixtures (parity.safetensors + parity.json) the Rust runtime reproduces, and the EMA
+"""Write a policy bundle (DESIGN.md §4.6): encoder.onnx, film_step.onnx, denoiser.onnx,
+policy.json, the parity fixtures (parity.safetensors + parity.json) the Rust runtime reproduces, and the EMA
 weights in float16 (weights.safetensors, for `sadp-train fit --init BUNDLE`).
 
 Format 2 (policy.json `format_version` 2) adds the `action_space` block (actions.py): what the
 network's chunk means (relative increments or absolute poses) and the step limits the runtime
 clamps row 0 to; the fixtures add `composed`, the absolute poses after composition and clamp.
+
+Format 3 hoists the denoiser's FiLM (unet.py): `encoder.onnx` also outputs `film_cond` (the
+condition's part of every block's FiLM, once per control step), `film_step.onnx` maps the
+schedule's timesteps to their part (once at load), and `denoiser.onnx` takes (sample, film =
+film_step[t] + film_cond). `graphs.denoiser.precision` records the denoiser's weights (fp32, or
+int8 dynamic quantisation). `upgrade_bundle` turns a format-2 bundle into a format-3 one from its
+weights.safetensors and the raw inputs of its fixtures.
 
 Graphs take NORMALISED inputs (points xyz and proprio min–max scaled to [-1, 1]); the denoiser
 works in normalised action space; text embeddings enter raw. Every graph is run in onnxruntime and
@@ -20,6 +27,7 @@ import shutil
 import subprocess
 import tempfile
 import warnings
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
@@ -33,7 +41,7 @@ from sadp_train.model import ModelConfig, SADPPolicy, n_parameters
 from sadp_train.normalizer import MinMax
 from sadp_train.scheduler import DDIM
 
-FORMAT_VERSION = 2
+FORMAT_VERSION = 3
 WEIGHTS = "weights.safetensors"
 TAU = 0.2
 OPSET = 17
@@ -60,21 +68,58 @@ def save_weights(policy: nn.Module, path: Path) -> int:
 
 
 class EncoderGraph(nn.Module):
-    """The observation encoder with the sigmoid head, as exported."""
+    """The observation encoder with the sigmoid head and the condition's part of every FiLM, as
+    exported: (cond, film_cond[, continuation])."""
 
     def __init__(self, policy: SADPPolicy) -> None:
         super().__init__()
         self.enc = policy.encoder
+        self.den = policy.denoiser
+        _, _, w_c = policy.denoiser.film_parts()
+        self.register_buffer("w_c", w_c.detach().clone())
 
     def forward(self, points, proprio, task_emb, subgoal=None):
         cond, logit = self.enc(points, proprio, task_emb, subgoal)
-        return cond if logit is None else (cond, torch.sigmoid(logit))
+        film_cond = self.den.film_cond(cond, (None, None, self.w_c))
+        return (cond, film_cond) if logit is None else (cond, film_cond, torch.sigmoid(logit))
+
+
+class FilmStepGraph(nn.Module):
+    """timestep [T] -> film_step [T, F]: the timestep's part of every FiLM (run once at load)."""
+
+    def __init__(self, policy: SADPPolicy) -> None:
+        super().__init__()
+        self.den = policy.denoiser
+        w_t, b, _ = policy.denoiser.film_parts()
+        self.register_buffer("w_t", w_t.detach().clone())
+        self.register_buffer("b", b.detach().clone())
+
+    def forward(self, timestep):
+        return self.den.film_step(timestep, (self.w_t, self.b, None))
+
+
+class DenoiserGraph(nn.Module):
+    """(sample [B,H,A], film [B,F]) -> eps [B,H,A], film = film_step[t] + film_cond."""
+
+    def __init__(self, policy: SADPPolicy) -> None:
+        super().__init__()
+        self.den = policy.denoiser
+
+    def forward(self, sample, film):
+        return self.den.forward_film(sample, film)
 
 
 def encoder_io(cfg: ModelConfig) -> tuple[list[str], list[str]]:
     inputs = ["points", "proprio", "task_emb"] + {"text": ["subgoal_emb"], "index": ["subgoal_pos"], "none": []}[cfg.subgoal_input]
-    outputs = ["cond", "continuation"] if cfg.has_head else ["cond"]
+    outputs = ["cond", "film_cond"] + (["continuation"] if cfg.has_head else [])
     return inputs, outputs
+
+
+GRAPHS = {
+    "film_step": {"file": "film_step.onnx", "inputs": ["timestep"], "outputs": ["film_step"]},
+    "denoiser": {"file": "denoiser.onnx", "inputs": ["sample", "film"], "outputs": ["eps"]},
+}
+PRECISIONS = ("fp32", "int8")
 
 
 def git_revision() -> str:
@@ -113,41 +158,77 @@ def _export_graphs(policy: SADPPolicy, folder: Path, example: dict) -> None:
     names, outs = encoder_io(cfg)
     args = tuple(torch.from_numpy(example[n]) for n in names)
     dyn = {n: {0: "batch"} for n in names + outs}
+    common = {"dynamo": False, "opset_version": OPSET, "do_constant_folding": True}
     with torch.no_grad(), warnings.catch_warnings():
         # The legacy (TorchScript) exporter is used on purpose: it needs no onnxscript and gives
         # compact, constant-folded graphs. Its deprecation and tracer notes are expected here.
         warnings.simplefilter("ignore", DeprecationWarning)
         warnings.simplefilter("ignore", torch.jit.TracerWarning)
-        torch.onnx.export(EncoderGraph(policy).eval(), args, str(folder / "encoder.onnx"), dynamo=False, opset_version=OPSET,
-                          do_constant_folding=True, input_names=names, output_names=outs, dynamic_axes=dyn)
-        cond, _ = _torch_encode(policy, example)
-        b = cond.shape[0]
+        torch.onnx.export(EncoderGraph(policy).eval(), args, str(folder / "encoder.onnx"), input_names=names, output_names=outs,
+                          dynamic_axes=dyn, **common)
+        ts = torch.full((2,), 90, dtype=torch.int64)
+        torch.onnx.export(FilmStepGraph(policy).eval(), (ts,), str(folder / GRAPHS["film_step"]["file"]), input_names=["timestep"],
+                          output_names=["film_step"], dynamic_axes={"timestep": {0: "steps"}, "film_step": {0: "steps"}}, **common)
+        b = args[0].shape[0]
         sample = torch.zeros(b, cfg.horizon, cfg.action_dim)
-        ts = torch.full((b,), 90, dtype=torch.int64)
-        torch.onnx.export(policy.denoiser.eval(), (sample, ts, cond), str(folder / "denoiser.onnx"), dynamo=False, opset_version=OPSET,
-                          do_constant_folding=True, input_names=["sample", "timestep", "cond"], output_names=["eps"],
-                          dynamic_axes={"sample": {0: "batch"}, "timestep": {0: "batch"}, "cond": {0: "batch"}, "eps": {0: "batch"}})
+        film = torch.zeros(b, policy.denoiser.film_dim)
+        torch.onnx.export(DenoiserGraph(policy).eval(), (sample, film), str(folder / GRAPHS["denoiser"]["file"]), input_names=["sample", "film"],
+                          output_names=["eps"], dynamic_axes={"sample": {0: "batch"}, "film": {0: "batch"}, "eps": {0: "batch"}}, **common)
 
 
-def _sessions(folder: Path):
-    import onnxruntime as ort
+def quantise_denoiser(folder: Path, precision: str) -> None:
+    """Rewrites denoiser.onnx at `precision`: fp32 leaves it; int8 is onnxruntime's dynamic
+    quantisation (int8 weights, activations quantised per call)."""
+    if precision not in PRECISIONS:
+        raise ExportError(f"denoiser precision {precision!r} is not one of {', '.join(PRECISIONS)}")
+    if precision == "fp32":
+        return
+    from onnxruntime.quantization import QuantType, quantize_dynamic
 
-    opts = ort.SessionOptions()
-    opts.intra_op_num_threads = 1
-    return (ort.InferenceSession(str(folder / "encoder.onnx"), opts, providers=["CPUExecutionProvider"]),
-            ort.InferenceSession(str(folder / "denoiser.onnx"), opts, providers=["CPUExecutionProvider"]))
+    path = folder / GRAPHS["denoiser"]["file"]
+    tmp = folder / "denoiser.int8.onnx"
+    quantize_dynamic(str(path), str(tmp), weight_type=QuantType.QInt8)
+    os.replace(tmp, path)
 
 
-def run_pipeline_ort(enc, den, feeds: dict, noise: np.ndarray, ddim: DDIM) -> tuple[np.ndarray, np.ndarray, np.ndarray | None]:
-    """The runtime's control step in onnxruntime: encoder, then 10 DDIM steps (normalised)."""
-    outs = enc.run(None, feeds)
-    cond = outs[0]
-    cont = outs[1] if len(outs) > 1 else None
+class Sessions:
+    """The three graphs of a format-3 bundle in onnxruntime (1 thread, CPU)."""
+
+    def __init__(self, folder: Path, threads: int = 1) -> None:
+        import onnxruntime as ort
+
+        opts = ort.SessionOptions()
+        opts.intra_op_num_threads = threads
+        opts.inter_op_num_threads = 1
+
+        def load(name):
+            return ort.InferenceSession(str(folder / name), opts, providers=["CPUExecutionProvider"])
+
+        self.enc = load("encoder.onnx")
+        self.film = load(GRAPHS["film_step"]["file"])
+        self.den = load(GRAPHS["denoiser"]["file"])
+        self.enc_out = [o.name for o in self.enc.get_outputs()]
+
+    def encode(self, feeds: dict) -> dict[str, np.ndarray]:
+        return dict(zip(self.enc_out, self.enc.run(self.enc_out, feeds)))
+
+    def film_steps(self, timesteps) -> np.ndarray:
+        return self.film.run(["film_step"], {"timestep": np.asarray(timesteps, dtype=np.int64)})[0]
+
+    def eps(self, sample: np.ndarray, film: np.ndarray) -> np.ndarray:
+        return self.den.run(["eps"], {"sample": sample.astype(np.float32), "film": film.astype(np.float32)})[0]
+
+
+def run_pipeline_ort(s: Sessions, feeds: dict, noise: np.ndarray, ddim: DDIM) -> tuple[np.ndarray, dict[str, np.ndarray]]:
+    """The runtime's control step in onnxruntime: the FiLM table once, the encoder, then 10 DDIM
+    steps over the denoiser with film = film_step[t] + film_cond (normalised action space)."""
+    table = s.film_steps(ddim.timesteps)
+    outs = s.encode(feeds)
     x = torch.from_numpy(noise.copy())
-    for t in ddim.timesteps:
-        eps = den.run(["eps"], {"sample": x.numpy(), "timestep": np.full((x.shape[0],), t, dtype=np.int64), "cond": cond})[0]
+    for i, t in enumerate(ddim.timesteps):
+        eps = s.eps(x.numpy(), table[i][None, :] + outs["film_cond"])
         x = ddim.step(torch.from_numpy(eps), t, x)
-    return x.numpy(), cond, cont
+    return x.numpy(), outs
 
 
 def run_pipeline_torch(policy: SADPPolicy, feeds: dict, noise: np.ndarray, ddim: DDIM):
@@ -179,53 +260,94 @@ def bundle_tau(gate: dict | None) -> tuple[float, str]:
     return TAU, f"{TAU}: the paper's value (no held-out gate with boundaries)"
 
 
-def write_bundle(policy: SADPPolicy, data, out: Path, provenance: dict, seed: int = 0) -> Path:
+@dataclass
+class BundleSpec:
+    """Everything a bundle holds besides the network: the normaliser, the action space, the text
+    encoder, tau, provenance, and the raw inputs (with their DDIM noise) of the parity cases."""
+
+    normaliser: dict[str, MinMax]
+    action_space: dict
+    text_encoder: dict
+    tau: float
+    tau_choice: str
+    provenance: dict
+    raw: dict[str, np.ndarray]
+    noise: np.ndarray
+    rows: dict = field(default_factory=dict)
+
+
+def write_bundle(policy: SADPPolicy, data, out: Path, provenance: dict, seed: int = 0, precision: str = "fp32") -> Path:
     """Export, verify and write the bundle for `policy` (use the EMA weights) trained on `data`."""
+    cfg = policy.cfg
+    tau, tau_choice = bundle_tau(provenance.get("gate"))
+    rows = _parity_rows(data)
+    raw = data.raw_batch(rows)
+    gen = torch.Generator().manual_seed(seed + 12345)
+    noise = torch.randn((len(rows), cfg.horizon, cfg.action_dim), generator=gen).numpy()
+    spec = BundleSpec(normaliser=data.normaliser, action_space=data.action_space,
+                      text_encoder={"id": data.text_encoder.id, "dim": data.text_encoder.dim}, tau=tau, tau_choice=tau_choice,
+                      provenance=provenance, raw=raw, noise=noise,
+                      rows={"dataset_rows": rows.tolist(), "source_rows": [int(data.raw["source_row"][r]) for r in rows]})
+    return write_bundle_spec(policy, spec, out, precision=precision)
+
+
+def write_bundle_spec(policy: SADPPolicy, spec: BundleSpec, out: Path, precision: str = "fp32") -> Path:
+    """Export the three graphs, check each against PyTorch and the whole control step against
+    the PyTorch reference, then write the bundle folder (atomically: a temp folder renamed)."""
     from safetensors.numpy import save_file
 
     policy = policy.cpu().eval()
     cfg = policy.cfg
-    norm = data.normaliser
-    tau, tau_choice = bundle_tau(provenance.get("gate"))
+    norm = spec.normaliser
     ddim = DDIM()
-    rows = _parity_rows(data)
-    raw = data.raw_batch(rows)
+    raw, noise = spec.raw, spec.noise
     feeds = _normalised_inputs(raw, norm, cfg)
-    gen = torch.Generator().manual_seed(seed + 12345)
-    noise = torch.randn((len(rows), cfg.horizon, cfg.action_dim), generator=gen).numpy()
 
     out = Path(out)
     out.parent.mkdir(parents=True, exist_ok=True)
     tmp = Path(tempfile.mkdtemp(prefix=".bundle-", dir=out.parent))
     try:
         _export_graphs(policy, tmp, feeds)
-        enc, den = _sessions(tmp)
+        quantise_denoiser(tmp, precision)
+        s = Sessions(tmp)
+        den = policy.denoiser
         # 1. Each graph against PyTorch, at the runtime's batch 1 and at the fixture batch.
-        worst = {"cond": 0.0, "continuation": 0.0, "eps": 0.0}
+        worst = {"cond": 0.0, "film_cond": 0.0, "film_step": 0.0, "continuation": 0.0, "eps": 0.0}
+        with torch.no_grad():
+            table_t = den.film_step(torch.as_tensor(ddim.timesteps, dtype=torch.int64)).numpy()
+        table = s.film_steps(ddim.timesteps)
+        worst["film_step"] = float(np.abs(table - table_t).max())
         for sl in (slice(0, 1), slice(None)):
             f = {k: v[sl] for k, v in feeds.items()}
             cond_t, cont_t = _torch_encode(policy, f)
-            got = enc.run(None, f)
-            worst["cond"] = max(worst["cond"], float(np.abs(got[0] - cond_t.numpy()).max()))
+            with torch.no_grad():
+                film_cond_t = den.film_cond(cond_t).numpy()
+            got = s.encode(f)
+            worst["cond"] = max(worst["cond"], float(np.abs(got["cond"] - cond_t.numpy()).max()))
+            worst["film_cond"] = max(worst["film_cond"], float(np.abs(got["film_cond"] - film_cond_t).max()))
             if cont_t is not None:
-                worst["continuation"] = max(worst["continuation"], float(np.abs(got[1] - cont_t.numpy()).max()))
+                worst["continuation"] = max(worst["continuation"], float(np.abs(got["continuation"] - cont_t.numpy()).max()))
             for t in (90, 40, 0):
+                i = ddim.timesteps.index(t)
                 ts = np.full((cond_t.shape[0],), t, dtype=np.int64)
                 x = noise[sl]
                 with torch.no_grad():
-                    eps_t = policy.denoiser(torch.from_numpy(x), torch.from_numpy(ts), cond_t).numpy()
-                eps_o = den.run(["eps"], {"sample": x, "timestep": ts, "cond": cond_t.numpy()})[0]
+                    eps_t = den(torch.from_numpy(x), torch.from_numpy(ts), cond_t).numpy()
+                eps_o = s.eps(x, table[i][None, :] + got["film_cond"])
                 worst["eps"] = max(worst["eps"], float(np.abs(eps_o - eps_t).max()))
-        if max(worst.values()) > GRAPH_ATOL:
-            raise ExportError(f"onnxruntime disagrees with PyTorch: max abs differences {worst} > {GRAPH_ATOL}")
+        graph_atol = GRAPH_ATOL if precision == "fp32" else None
+        if graph_atol is not None and max(worst.values()) > graph_atol:
+            raise ExportError(f"onnxruntime disagrees with PyTorch: max abs differences {worst} > {graph_atol}")
         # 2. The whole control step (references for the Rust parity test).
         act_n, cond_ref, cont_ref = run_pipeline_torch(policy, feeds, noise, ddim)
-        act_o, _, cont_o = run_pipeline_ort(enc, den, feeds, noise, ddim)
+        act_o, outs_o = run_pipeline_ort(s, feeds, noise, ddim)
         action_ref = norm["action"].unnormalise(act_n).astype(np.float32)
         action_ort = norm["action"].unnormalise(act_o).astype(np.float32)
         diff_action = float(np.abs(action_ref - action_ort).max())
-        if not np.allclose(action_ort, action_ref, atol=PARITY_TOLERANCE["action"]["atol"], rtol=PARITY_TOLERANCE["action"]["rtol"]):
-            raise ExportError(f"onnxruntime control step disagrees with PyTorch: action max abs difference {diff_action}")
+        tol = PARITY_TOLERANCE["action"]
+        if not np.allclose(action_ort, action_ref, atol=tol["atol"], rtol=tol["rtol"]):
+            raise ExportError(f"onnxruntime control step ({precision} denoiser) disagrees with PyTorch: action max abs difference "
+                              f"{diff_action:.3g} > {tol['atol']} + {tol['rtol']} |ref|")
         if not np.isfinite(action_ref).all():
             raise ExportError("the exported policy produces non-finite actions")
         fixtures = {
@@ -238,8 +360,10 @@ def write_bundle(policy: SADPPolicy, data, out: Path, provenance: dict, seed: in
             "action": action_ref,
             "action_normalised": act_n.astype(np.float32),
             "cond": cond_ref.astype(np.float32),
+            "film_cond": outs_o["film_cond"].astype(np.float32),
+            "film_step": table_t.astype(np.float32),
         }
-        space = data.action_space
+        space = spec.action_space
         fixtures["composed"] = compose(action_ref.astype(np.float64), raw["proprio"][:, -1, TCP].astype(np.float64), space).astype(np.float32)
         if cont_ref is not None:
             fixtures["continuation"] = cont_ref.astype(np.float32)
@@ -247,18 +371,20 @@ def write_bundle(policy: SADPPolicy, data, out: Path, provenance: dict, seed: in
         enc_in, enc_out = encoder_io(cfg)
         parity = {
             "format_version": FORMAT_VERSION,
-            "cases": int(len(rows)),
-            "dataset_rows": rows.tolist(),
-            "source_rows": [int(data.raw["source_row"][r]) for r in rows],
+            "cases": int(len(noise)),
+            **spec.rows,
             "tensors": {k: {"shape": list(v.shape), "dtype": str(v.dtype)} for k, v in fixtures.items()},
             "inputs_raw": True,
             "encoder_inputs": enc_in,
             "tolerance": PARITY_TOLERANCE,
+            "denoiser_precision": precision,
             "onnxruntime_python_max_abs_diff": {**worst, "action": diff_action,
-                                                "continuation_step": float(np.abs(cont_o - cont_ref).max()) if cont_ref is not None else None},
-            "procedure": "normalise points/proprio with policy.json normaliser; encoder.onnx -> cond, continuation; "
-                         "x = noise; for t in scheduler.timesteps: x = ddim_step(denoiser(x, t, cond), t, x); action = unnormalise(x); "
-                         "composed = compose(action, observed TCP = proprio[:, -1, 12:19], policy.json action_space) (row-0 clamp, chained)",
+                                                "continuation_step": float(np.abs(outs_o["continuation"] - cont_ref).max()) if cont_ref is not None else None},
+            "procedure": "normalise points/proprio with policy.json normaliser; film_step.onnx(scheduler.timesteps) -> film_step [T, F] (once); "
+                         "encoder.onnx -> cond, film_cond, continuation; x = noise; for i, t in enumerate(scheduler.timesteps): "
+                         "x = ddim_step(denoiser(x, film_step[i] + film_cond), t, x); action = unnormalise(x); "
+                         "composed = compose(action, observed TCP = proprio[:, -1, 12:19], policy.json action_space) (row-0 clamp, chained). "
+                         "References (action, cond, film_step, continuation) are the PyTorch model's; film_cond is onnxruntime's.",
         }
         (tmp / "parity.json").write_text(json.dumps(parity, indent=1))
         policy_json = {
@@ -268,27 +394,28 @@ def write_bundle(policy: SADPPolicy, data, out: Path, provenance: dict, seed: in
             "subgoal_input": cfg.subgoal_input,
             "horizons": {"n_obs": cfg.n_obs, "horizon": cfg.horizon, "n_act": 1},
             "dims": {"points": cfg.n_points, "point_dim": 3, "proprio": cfg.proprio_dim, "action": cfg.action_dim, "text": cfg.text_dim,
-                     "cond": cfg.cond_dim, "max_subgoals": cfg.max_subgoals},
+                     "cond": cfg.cond_dim, "film": den.film_dim, "max_subgoals": cfg.max_subgoals},
             "proprio_names": PROPRIO_NAMES if cfg.proprio_dim == len(PROPRIO_NAMES) else None,
             "action_names": space["names"] if cfg.action_dim == len(space["names"]) else None,
             "action_space": space,
             "graphs": {"encoder": {"file": "encoder.onnx", "inputs": enc_in, "outputs": enc_out},
-                       "denoiser": {"file": "denoiser.onnx", "inputs": ["sample", "timestep", "cond"], "outputs": ["eps"]},
+                       "film_step": GRAPHS["film_step"],
+                       "denoiser": {**GRAPHS["denoiser"], "precision": precision},
                        "inputs_normalised": True, "opset": OPSET},
             "normaliser": {"kind": "minmax", "range": [-1.0, 1.0], "formula": "x_n = 2 (x - min) / (max - min) - 1",
                            "points": norm["points"].to_json(), "proprio": norm["proprio"].to_json(), "action": norm["action"].to_json()},
             "scheduler": ddim.to_json(),
-            "tau": tau,
-            "text_encoder": {"id": data.text_encoder.id, "dim": data.text_encoder.dim},
+            "tau": spec.tau,
+            "text_encoder": dict(spec.text_encoder),
             "network": {**cfg.to_dict(), "parameters": n_parameters(policy)},
-            "provenance": {**provenance, "tau_choice": tau_choice, "git_revision": git_revision(), "sadp_train_version": __version__,
+            "provenance": {**spec.provenance, "tau_choice": spec.tau_choice, "git_revision": git_revision(), "sadp_train_version": __version__,
                            "created": _dt.datetime.now(_dt.timezone.utc).isoformat(timespec="seconds")},
             "parity": {"fixtures": "parity.safetensors", "spec": "parity.json"},
             "weights": {"file": WEIGHTS, "dtype": "float16", "of": "EMA"},
         }
         weight_bytes = save_weights(policy, tmp / WEIGHTS)
-        policy_json["network"]["bytes"] = {"encoder.onnx": (tmp / "encoder.onnx").stat().st_size,
-                                           "denoiser.onnx": (tmp / "denoiser.onnx").stat().st_size, WEIGHTS: weight_bytes}
+        graph_files = ["encoder.onnx", GRAPHS["film_step"]["file"], GRAPHS["denoiser"]["file"]]
+        policy_json["network"]["bytes"] = {**{g: (tmp / g).stat().st_size for g in graph_files}, WEIGHTS: weight_bytes}
         (tmp / "policy.json").write_text(json.dumps(policy_json, indent=1))
         if out.exists():
             shutil.rmtree(out)
@@ -299,7 +426,7 @@ def write_bundle(policy: SADPPolicy, data, out: Path, provenance: dict, seed: in
     return out
 
 
-def export_from_checkpoint(checkpoint: Path, out: Path) -> Path:
+def export_from_checkpoint(checkpoint: Path, out: Path, precision: str = "fp32") -> Path:
     """`sadp-train export CKPT --out DIR`: the bundle from a checkpoint's EMA weights."""
     from sadp_train.fit import data_from_state
 
@@ -325,4 +452,61 @@ def export_from_checkpoint(checkpoint: Path, out: Path) -> Path:
         if gate:
             prov["gate_fit"] = prov["gate"]
             prov["gate"] = {"step": state["step"], "after": "head_stage", **gate.evaluate(policy, data.normaliser)}
-    return write_bundle(policy, data, out, prov, seed=tc["seed"])
+    return write_bundle(policy, data, out, prov, seed=tc["seed"], precision=precision)
+
+
+def upgrade_bundle(src: Path, out: Path, precision: str = "fp32") -> dict:
+    """`sadp-train upgrade-bundle SRC OUT`: the format-3 bundle of a format-2 bundle, rebuilt from
+    its weights.safetensors (float16 EMA weights) and policy.json, with fresh parity fixtures on
+    the raw inputs and noise of SRC's fixtures. SRC is not changed; the other files of SRC
+    (gate.json, loss curves) are copied. Returns how far the new references are from SRC's."""
+    from safetensors.numpy import load_file
+    from safetensors.torch import load_file as load_torch
+
+    src, out = Path(src), Path(out)
+    if src.resolve() == out.resolve():
+        raise ExportError(f"{out}: write the upgraded bundle to a new folder (SRC is kept unchanged)")
+    pj_path = src / "policy.json"
+    if not pj_path.is_file():
+        raise ExportError(f"{pj_path}: missing (not a policy bundle)")
+    pj = json.loads(pj_path.read_text())
+    fv = pj.get("format_version")
+    if fv == FORMAT_VERSION:
+        raise ExportError(f"{pj_path}: already format_version {FORMAT_VERSION}")
+    if fv != 2:
+        raise ExportError(f"{pj_path}: format_version {fv} cannot be upgraded (only 2: format 1 bundles carry no weights.safetensors; "
+                          "re-export them from their checkpoint with `sadp-train export`)")
+    weights = src / pj.get("weights", {}).get("file", WEIGHTS)
+    fixtures = src / pj.get("parity", {}).get("fixtures", "parity.safetensors")
+    for need in (weights, fixtures):
+        if not need.is_file():
+            raise ExportError(f"{need}: missing (upgrade-bundle needs the bundle's weights and parity fixtures)")
+    fields = {f for f in ModelConfig.__dataclass_fields__}
+    cfg = ModelConfig(**{k: v for k, v in pj["network"].items() if k in fields})
+    policy = SADPPolicy(cfg)
+    state = {k: v.float() if v.is_floating_point() else v for k, v in load_torch(str(weights)).items()}
+    try:
+        policy.load_state_dict(state)
+    except RuntimeError as e:
+        raise ExportError(f"{weights}: does not fit the network of {pj_path}: {str(e).splitlines()[0]}") from None
+    fx = load_file(str(fixtures))
+    raw = {k: fx[k] for k in ("points", "proprio", "task_emb", "subgoal_emb", "subgoal_pos")}
+    nz = pj["normaliser"]
+    old_parity = json.loads((src / "parity.json").read_text()) if (src / "parity.json").is_file() else {}
+    prov = dict(pj.get("provenance", {}))
+    tau_choice = prov.pop("tau_choice", f"{pj['tau']}: kept from the format-2 bundle")
+    prov["upgraded_from"] = {"format_version": fv, "folder": str(src), "created": prov.get("created"), "git_revision": prov.get("git_revision"),
+                             "weights": "weights.safetensors (float16 EMA)"}
+    spec = BundleSpec(normaliser={k: MinMax.from_json(nz[k]) for k in ("points", "proprio", "action")}, action_space=pj["action_space"],
+                      text_encoder=pj["text_encoder"], tau=pj["tau"], tau_choice=tau_choice, provenance=prov, raw=raw, noise=fx["noise"],
+                      rows={k: old_parity[k] for k in ("dataset_rows", "source_rows") if k in old_parity})
+    write_bundle_spec(policy, spec, out, precision=precision)
+    for f in sorted(src.iterdir()):
+        if f.is_file() and not (out / f.name).exists() and f.suffix != ".onnx":
+            shutil.copy2(f, out / f.name)
+    new = load_file(str(out / "parity.safetensors"))
+    report = {"action_max_abs_diff_vs_src": float(np.abs(new["action"] - fx["action"]).max()),
+              "action_max_abs_src": float(np.abs(fx["action"]).max())}
+    if "continuation" in fx:
+        report["continuation_max_abs_diff_vs_src"] = float(np.abs(new["continuation"] - fx["continuation"]).max())
+    return report

@@ -1,7 +1,9 @@
 """FiLM-conditioned 1-D U-Net of Chi et al. (Diffusion Policy), as used by DP3.
 
 Residual blocks: Conv1d → GroupNorm → Mish twice, with a FiLM (per-channel scale and bias) from
-the condition [diffusion-step embedding ; global condition] after the first conv. With H = 4 only
+the condition [diffusion-step embedding ; global condition] after the first conv. The FiLM splits
+into a timestep part and a condition part (`film_step`, `film_cond`, `forward_film`): what a
+format-3 bundle runs. With H = 4 only
 three levels fit (4 → 2 → 1), so `down_dims` has three entries by default.
 """
 
@@ -50,8 +52,12 @@ class ConditionalResidualBlock1D(nn.Module):
         self.residual = nn.Conv1d(cin, cout, 1) if cin != cout else nn.Identity()
 
     def forward(self, x: torch.Tensor, cond: torch.Tensor) -> torch.Tensor:
+        return self.forward_film(x, self.cond_encoder(cond))
+
+    def forward_film(self, x: torch.Tensor, film: torch.Tensor) -> torch.Tensor:
+        """The block with its FiLM [B, 2*cout] (scales, then biases) already computed."""
         out = self.block1(x)
-        film = self.cond_encoder(cond).unsqueeze(-1)
+        film = film.unsqueeze(-1)
         scale, bias = film[:, : self.out_channels], film[:, self.out_channels :]
         out = scale * out + bias
         out = self.block2(out)
@@ -102,17 +108,65 @@ class ConditionalUnet1D(nn.Module):
         self.final = nn.Sequential(Conv1dBlock(start, start, kernel, groups), nn.Conv1d(start, input_dim, 1))
 
     def forward(self, sample: torch.Tensor, timestep: torch.Tensor, cond: torch.Tensor) -> torch.Tensor:
-        x = sample.transpose(1, 2)  # [B,A,H]
         c = torch.cat([self.step_encoder(timestep), cond], dim=-1)
+        return self._run(sample, [res.cond_encoder(c) for res in self.blocks()])
+
+    def blocks(self) -> list[ConditionalResidualBlock1D]:
+        """The residual blocks in the order the forward pass runs them (the FiLM vector's order)."""
+        out = []
+        for res1, res2, _ in self.down:
+            out += [res1, res2]
+        out += list(self.mid)
+        for res1, res2, _ in self.up:
+            out += [res1, res2]
+        return out
+
+    @property
+    def film_dim(self) -> int:
+        """Width F of the concatenated FiLM vector: 2 * cout per block."""
+        return sum(2 * b.out_channels for b in self.blocks())
+
+    # FiLM hoisting (bundle format 3). Mish is elementwise, so each block's
+    # Linear(Mish([step_emb(t); cond])) = W_t Mish(step_emb(t)) + b + W_c Mish(cond): a part that
+    # depends only on t (10 values per schedule, computed once at load) and one that depends only
+    # on cond (once per control step). The denoiser then takes their sum.
+
+    def film_parts(self) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+        """Every block's FiLM Linear, concatenated in block order and split at the step embedding:
+        (W_t [F, step_embed_dim], b [F], W_c [F, C])."""
+        lin = [b.cond_encoder[1] for b in self.blocks()]
+        w = torch.cat([m.weight for m in lin], dim=0)
+        s = self.step_encoder[-1].out_features
+        return w[:, :s], torch.cat([m.bias for m in lin], dim=0), w[:, s:]
+
+    def film_step(self, timestep: torch.Tensor, parts=None) -> torch.Tensor:
+        """[B] int64 -> [B, F]: W_t Mish(step_emb(t)) + b (`parts`: film_parts(), precomputed)."""
+        w_t, b, _ = parts if parts is not None else self.film_parts()
+        return nn.functional.linear(nn.functional.mish(self.step_encoder(timestep)), w_t, b)
+
+    def film_cond(self, cond: torch.Tensor, parts=None) -> torch.Tensor:
+        """[B, C] -> [B, F]: W_c Mish(cond)."""
+        _, _, w_c = parts if parts is not None else self.film_parts()
+        return nn.functional.linear(nn.functional.mish(cond), w_c)
+
+    def forward_film(self, sample: torch.Tensor, film: torch.Tensor) -> torch.Tensor:
+        """eps from the sample and the FiLM vector film_step(t) + film_cond(cond) [B, F]."""
+        widths = [2 * b.out_channels for b in self.blocks()]
+        return self._run(sample, list(torch.split(film, widths, dim=-1)))
+
+    def _run(self, sample: torch.Tensor, films: list[torch.Tensor]) -> torch.Tensor:
+        """The U-Net with each block's FiLM given, in `blocks()` order."""
+        film = iter(films)
+        x = sample.transpose(1, 2)  # [B,A,H]
         skips = []
         for res1, res2, down in self.down:
-            x = res2(res1(x, c), c)
+            x = res2.forward_film(res1.forward_film(x, next(film)), next(film))
             skips.append(x)
             x = down(x)
         for res in self.mid:
-            x = res(x, c)
+            x = res.forward_film(x, next(film))
         for res1, res2, up in self.up:
             x = torch.cat((x, skips.pop()), dim=1)
-            x = res2(res1(x, c), c)
+            x = res2.forward_film(res1.forward_film(x, next(film)), next(film))
             x = up(x)
         return self.final(x).transpose(1, 2)

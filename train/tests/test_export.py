@@ -1,5 +1,6 @@
 """Bundle export: layout, policy.json, and the parity fixtures reproduced the way the Rust
-runtime will (policy.json + the two ONNX graphs + numpy DDIM from policy.json's schedule)."""
+runtime will (policy.json + the three ONNX graphs of format 3 + numpy DDIM from policy.json's
+schedule); `upgrade-bundle` from a format-2 bundle."""
 
 import json
 
@@ -25,6 +26,7 @@ def runtime_step(bundle, fx, case):
         return (2 * (x - lo) / (hi - lo) - 1).astype(np.float32)
 
     enc = ort.InferenceSession(str(bundle / pj["graphs"]["encoder"]["file"]), providers=["CPUExecutionProvider"])
+    film = ort.InferenceSession(str(bundle / pj["graphs"]["film_step"]["file"]), providers=["CPUExecutionProvider"])
     den = ort.InferenceSession(str(bundle / pj["graphs"]["denoiser"]["file"]), providers=["CPUExecutionProvider"])
     feeds = {"points": norm(fx["points"][case : case + 1], "points"), "proprio": norm(fx["proprio"][case : case + 1], "proprio"),
              "task_emb": fx["task_emb"][case : case + 1]}
@@ -36,8 +38,11 @@ def runtime_step(bundle, fx, case):
     acp = np.asarray(sch["alphas_cumprod"], np.float64)
     ratio = sch["num_train_timesteps"] // sch["num_inference_steps"]
     x = fx["noise"][case : case + 1].astype(np.float64)
-    for t in sch["timesteps"]:
-        eps = den.run(["eps"], {"sample": x.astype(np.float32), "timestep": np.array([t], np.int64), "cond": outs["cond"]})[0].astype(np.float64)
+    table = film.run(["film_step"], {"timestep": np.asarray(sch["timesteps"], np.int64)})[0]
+    assert table.shape == (len(sch["timesteps"]), pj["dims"]["film"])
+    for i, t in enumerate(sch["timesteps"]):
+        f = (table[i][None] + outs["film_cond"]).astype(np.float32)
+        eps = den.run(["eps"], {"sample": x.astype(np.float32), "film": f})[0].astype(np.float64)
         a_t = acp[t]
         a_prev = acp[t - ratio] if t - ratio >= 0 else 1.0
         x0 = np.clip((x - np.sqrt(1 - a_t) * eps) / np.sqrt(a_t), -1, 1)
@@ -66,9 +71,11 @@ def test_bundle_parity(variant, actions, data512, data512_rel, tmp_path):
     policy = SADPPolicy(ModelConfig.tiny(variant=variant, n_points=512, action_dim=data.dims["action"]))
     bundle = write_bundle(policy, data, tmp_path / "bundle", {"epochs": 0, "seed": 0, "dataset_manifest_sha256": data.manifest_sha256})
     names = sorted(p.name for p in bundle.iterdir())
-    assert names == ["denoiser.onnx", "encoder.onnx", "parity.json", "parity.safetensors", "policy.json", "weights.safetensors"]
+    assert names == ["denoiser.onnx", "encoder.onnx", "film_step.onnx", "parity.json", "parity.safetensors", "policy.json", "weights.safetensors"]
     pj = json.loads((bundle / "policy.json").read_text())
-    assert pj["format_version"] == 2 and pj["variant"] == variant and pj["tau"] == 0.2
+    assert pj["format_version"] == 3 and pj["variant"] == variant and pj["tau"] == 0.2
+    assert pj["graphs"]["denoiser"] == {"file": "denoiser.onnx", "inputs": ["sample", "film"], "outputs": ["eps"], "precision": "fp32"}
+    assert pj["graphs"]["encoder"]["outputs"][:2] == ["cond", "film_cond"] and pj["dims"]["film"] == policy.denoiser.film_dim
     space = pj["action_space"]
     assert space["kind"] == actions and pj["action_names"] == space["names"] and space["step_limit_factor"] == 1.5
     assert space["names"] == (["dx", "dy", "dz", "rx", "ry", "rz", "gripper"] if actions == "relative" else ["x", "y", "z", "qx", "qy", "qz", "qw", "gripper"])
@@ -113,7 +120,78 @@ def test_graph_inputs_are_static_except_batch(data512, tmp_path):
     assert shapes["points"][1:] == [2, 512, 3] and shapes["proprio"][1:] == [2, 20] and shapes["subgoal_emb"][1:] == [384]
     den = ort.InferenceSession(str(bundle / "denoiser.onnx"), providers=["CPUExecutionProvider"])
     types = {i.name: i.type for i in den.get_inputs()}
-    assert types == {"sample": "tensor(float)", "timestep": "tensor(int64)", "cond": "tensor(float)"}
+    assert types == {"sample": "tensor(float)", "film": "tensor(float)"}
+    assert [i.shape[1:] for i in den.get_inputs()] == [[4, 8], [policy.denoiser.film_dim]]
+    film = ort.InferenceSession(str(bundle / "film_step.onnx"), providers=["CPUExecutionProvider"])
+    assert [(i.name, i.type) for i in film.get_inputs()] == [("timestep", "tensor(int64)")]
+
+
+def test_hoisted_film_is_the_denoiser(data512):
+    """forward_film(film_step(t) + film_cond(c)) is the U-Net's forward on [step_emb(t); c]."""
+    torch.manual_seed(5)
+    for cfg in (ModelConfig.tiny(n_points=512), ModelConfig(action_dim=7, n_points=128)):
+        den = SADPPolicy(cfg).eval().denoiser
+        x, t, c = torch.randn(3, cfg.horizon, cfg.action_dim), torch.tensor([90, 40, 0]), torch.randn(3, cfg.cond_dim)
+        with torch.no_grad():
+            want = den(x, t, c)
+            got = den.forward_film(x, den.film_step(t) + den.film_cond(c))
+        assert torch.abs(want).max() > 1e-2
+        torch.testing.assert_close(got, want, atol=1e-5, rtol=1e-5)
+        assert den.film_dim == sum(2 * b.out_channels for b in den.blocks())
+
+
+def _v2_bundle(policy, data, out):
+    """A format-2 bundle as the shipped ones are: what `upgrade_bundle` reads (policy.json,
+    weights.safetensors, parity fixtures and a gate.json)."""
+    bundle = write_bundle(policy, data, out, {"epochs": 0, "seed": 0})
+    pj = json.loads((bundle / "policy.json").read_text())
+    pj["format_version"] = 2
+    pj["graphs"]["denoiser"] = {"file": "denoiser.onnx", "inputs": ["sample", "timestep", "cond"], "outputs": ["eps"]}
+    (bundle / "policy.json").write_text(json.dumps(pj))
+    (bundle / "film_step.onnx").unlink()
+    (bundle / "gate.json").write_text("{}")
+    return bundle
+
+
+def test_upgrade_bundle_rebuilds_format_3_from_the_weights(data512_rel, tmp_path):
+    from sadp_train.cli import main
+    from sadp_train.export import upgrade_bundle
+
+    torch.manual_seed(7)
+    policy = SADPPolicy(ModelConfig.tiny(n_points=512, action_dim=7))
+    src = _v2_bundle(policy, data512_rel, tmp_path / "v2")
+    before = {p.name: p.read_bytes() for p in src.iterdir()}
+    report = upgrade_bundle(src, tmp_path / "v3")
+    out = tmp_path / "v3"
+    assert {p.name: p.read_bytes() for p in src.iterdir()} == before, "SRC unchanged"
+    pj = json.loads((out / "policy.json").read_text())
+    assert pj["format_version"] == 3 and (out / "film_step.onnx").is_file() and (out / "gate.json").is_file()
+    assert pj["provenance"]["upgraded_from"]["format_version"] == 2
+    # Same raw inputs and noise; the weights went through float16, so the references move a little.
+    old, new = load_file(str(src / "parity.safetensors")), load_file(str(out / "parity.safetensors"))
+    for k in ("points", "proprio", "task_emb", "noise"):
+        np.testing.assert_array_equal(old[k], new[k])
+    assert report["action_max_abs_diff_vs_src"] < 5e-3
+    spec = json.loads((out / "parity.json").read_text())
+    for case in range(spec["cases"]):
+        action, _, _ = runtime_step(out, new, case)
+        np.testing.assert_allclose(action[0], new["action"][case], atol=spec["tolerance"]["action"]["atol"], rtol=spec["tolerance"]["action"]["rtol"])
+    # The CLI refuses an already-upgraded bundle and a folder that is not a bundle, in one line.
+    assert main(["upgrade-bundle", str(out), str(tmp_path / "v4")]) == 1
+    assert main(["upgrade-bundle", str(tmp_path / "nothing"), str(tmp_path / "v5")]) == 1
+    assert not (tmp_path / "v4").exists() and not (tmp_path / "v5").exists()
+
+
+def test_int8_denoiser_is_refused_when_it_misses_the_parity_tolerance(data512_rel, tmp_path):
+    """int8 dynamic quantisation is checked against the same tolerance as fp32; the tiny random
+    network misses it (as the shipped bundles do: docs/PERFORMANCE.md), so nothing is written."""
+    from sadp_train.errors import ExportError
+
+    torch.manual_seed(7)
+    policy = SADPPolicy(ModelConfig.tiny(n_points=512, action_dim=7))
+    with pytest.raises(ExportError, match="int8 denoiser"):
+        write_bundle(policy, data512_rel, tmp_path / "b", {}, precision="int8")
+    assert not (tmp_path / "b").exists()
 
 
 def test_bundle_tau_is_the_held_out_best_tau_else_the_papers():
