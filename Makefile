@@ -57,13 +57,11 @@ bench:
 
 # Policy runtime latency (Rust ORT vs PyTorch eager vs onnxruntime-Python, same weights) and heap
 # growth over 10,000 steps; a default-size bundle is built with the trainer's pipeline first.
-POLICY_BENCH_DIR ?= target/bench-policy
+POLICY_BENCH_SOURCE ?= policies/close_drawer
+# One run on one set of weights (a format-3 copy of POLICY_BENCH_SOURCE; policies/ is not written):
+# Rust, onnxruntime-Python and PyTorch eager steps, the bytes/FLOPs floor and the ratios (name=value).
 bench-policy: venv
-	$(PY) policy/scripts/make_bundle.py --out $(POLICY_BENCH_DIR)/bundle --checkpoint $(POLICY_BENCH_DIR)/checkpoint.pt
-	@uptime
-	cargo bench -p sadp-policy --bench step -- --bundle $(POLICY_BENCH_DIR)/bundle --threads 1,2
-	$(PY) policy/scripts/bench_python.py --bundle $(POLICY_BENCH_DIR)/bundle --checkpoint $(POLICY_BENCH_DIR)/checkpoint.pt --threads 1 2
-	@uptime
+	$(PY) policy/scripts/bench_policy.py --source $(POLICY_BENCH_SOURCE) --threads 1
 
 fmt:
 	cargo fmt --all

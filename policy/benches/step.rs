@@ -1,11 +1,12 @@
 //! Per-step latency of the Rust policy runtime and its heap behaviour over 10,000 steps.
 //!
-//! `make bench-policy` builds a default-size bundle with the trainer's pipeline and runs this
-//! next to `policy/scripts/bench_python.py` (PyTorch eager, onnxruntime-Python, same weights).
+//! `make bench-policy` (`policy/scripts/bench_policy.py`) runs this next to
+//! `policy/scripts/bench_python.py` (PyTorch eager, onnxruntime-Python) on the same weights.
 //! A step = FPS of the new observation (the older one is cached) + text lookup (cached) +
-//! encoder + 10 DDIM denoiser calls + the subgoal switch test.
+//! encoder + 10 DDIM denoiser calls + the subgoal switch test. Besides the readable line it
+//! prints `name=value` lines (`rust_…`, times in ms) for the driver.
 //!
-//!     cargo bench -p sadp-policy --bench step -- --bundle DIR [--threads 1,2] [--steps 2000]
+//!     cargo bench --workspace --bench step -- --bundle DIR [--threads 1,2] [--steps 2000]
 #![allow(unsafe_code)] // the counting global allocator below
 #![allow(clippy::unwrap_used)] // test code: a failed unwrap is a failed test
 
@@ -184,6 +185,8 @@ fn main() {
         for v in [&mut total, &mut fps, &mut enc, &mut den] {
             v.sort();
         }
+        let mut model: Vec<Duration> = enc.iter().zip(&den).map(|(e, d)| *e + *d).collect();
+        model.sort();
         println!(
             "rust-ort               threads={t}  median {:.3} ms  p99 {:.3} ms  (n={steps}; median fps {:.3} encoder {:.3} denoise {:.3} ms; opt level {opt}, {points} raw points)",
             pct(&total, 0.5),
@@ -192,6 +195,22 @@ fn main() {
             pct(&enc, 0.5),
             pct(&den, 0.5)
         );
+        let key = if t == 1 {
+            "rust".to_string()
+        } else {
+            format!("rust_threads{t}")
+        };
+        for (name, v) in [
+            ("median_ms", pct(&total, 0.5)),
+            ("p99_ms", pct(&total, 0.99)),
+            ("model_median_ms", pct(&model, 0.5)),
+            ("model_p99_ms", pct(&model, 0.99)),
+            ("fps_median_ms", pct(&fps, 0.5)),
+            ("encoder_median_ms", pct(&enc, 0.5)),
+            ("denoise_median_ms", pct(&den, 0.5)),
+        ] {
+            println!("{key}_{name}={v:.4}");
+        }
         if t == threads[0] && alloc_steps > 0 {
             let (a0, l0, r0) = (
                 ALLOCS.load(Ordering::Relaxed),
@@ -206,12 +225,17 @@ fn main() {
                 LIVE.load(Ordering::Relaxed),
                 rss_kib(),
             );
+            let per_step = (a1 - a0) as f64 / alloc_steps as f64;
             println!(
-                "heap over {alloc_steps} steps: live Rust heap {:+} bytes, {:.1} Rust allocations/step (each freed within the step), RSS {:+} KiB",
+                "heap over {alloc_steps} steps: live Rust heap {:+} bytes, {per_step:.1} Rust allocations/step, RSS {:+} KiB",
                 l1 - l0,
-                (a1 - a0) as f64 / alloc_steps as f64,
                 r1 as i64 - r0 as i64
             );
+            println!("rust_allocs_per_step={per_step}");
+            println!("rust_allocs_total={}", a1 - a0);
+            println!("rust_alloc_steps={alloc_steps}");
+            println!("rust_live_heap_bytes={}", l1 - l0);
+            println!("rust_rss_kib={}", r1 as i64 - r0 as i64);
         }
     }
 }

@@ -1,8 +1,9 @@
 """Build a policy bundle with the trainer's own pipeline (for the Rust parity test and the bench).
 
 A synthetic training set in the DESIGN §4.5 layout (`sadp_train.synthetic`), a few steps of
-`sadp-train fit`, and the bundle it exports (encoder.onnx, denoiser.onnx, policy.json,
-parity.safetensors, parity.json) moved to OUT. No model file is committed: tests and the bench
+`sadp-train fit`, and the bundle it exports (format 3: encoder.onnx, film_step.onnx,
+denoiser.onnx, policy.json, parity.safetensors, parity.json) moved to OUT. The trainer is this
+checkout's (train/ first on the path), not whichever one the venv has installed. No model file is committed: tests and the bench
 build what they need.
 
     .venv/bin/python policy/scripts/make_bundle.py --out DIR [--variant sadp] [--tiny] [--steps 2]
@@ -18,6 +19,7 @@ import sys
 import tempfile
 from pathlib import Path
 
+sys.path.insert(0, str(Path(__file__).resolve().parents[2] / "train"))
 os.environ.setdefault("HF_HUB_OFFLINE", "1")
 os.environ.setdefault("TRANSFORMERS_OFFLINE", "1")
 

@@ -5,7 +5,7 @@
 //! directly instead: the outputs are already in the bound tensors.
 #![allow(unsafe_code)] // one FFI call, `run` (SAFETY below)
 
-use std::path::{Path, PathBuf};
+use std::path::Path;
 
 use ort::AsPointer;
 use ort::memory::Allocator;
@@ -28,7 +28,6 @@ pub(crate) struct BoundGraph {
     session: Session,
     inputs: Vec<(String, Slot)>,
     outputs: Vec<(String, Tensor<f32>)>,
-    path: PathBuf,
     label: &'static str,
 }
 
@@ -135,7 +134,6 @@ impl BoundGraph {
             session,
             inputs: bound_inputs,
             outputs: bound_outputs,
-            path: path.to_path_buf(),
             label,
         })
     }
@@ -217,8 +215,4 @@ impl BoundGraph {
             .map_err(|e| inference(self.label, one_line(&e.to_string())))
     }
 
-    /// The graph file (for errors).
-    pub(crate) fn path(&self) -> &Path {
-        &self.path
-    }
 }

@@ -215,7 +215,7 @@ impl Graphs {
     pub(crate) fn denoise(&mut self, ddim: &Ddim, sample: &mut [f32]) -> Result<(), PolicyError> {
         if self.film_table.is_none() {
             let cond = self.encoder.output("cond")?;
-            self.denoiser.f32_mut("cond")?.copy_from_slice(cond);
+            self.denoiser.set_f32("cond", cond)?;
         }
         for (i, &t) in ddim.timesteps().iter().enumerate() {
             self.denoiser.set_f32("sample", sample)?;
@@ -223,7 +223,9 @@ impl Graphs {
                 Some(table) => {
                     let film_cond = self.encoder.output("film_cond")?;
                     let film = self.denoiser.f32_mut("film")?;
-                    let row = &table[i * film.len()..(i + 1) * film.len()];
+                    let row = table.chunks_exact(film.len()).nth(i).ok_or_else(|| {
+                        PolicyError::Input(format!("timestep {t} (step {i}) is not in the FiLM table"))
+                    })?;
                     for ((f, s), c) in film.iter_mut().zip(row).zip(film_cond) {
                         *f = s + c;
                     }

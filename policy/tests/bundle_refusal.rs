@@ -55,7 +55,12 @@ fn good_bundle_loads_with_info_and_hash() {
 #[test]
 fn missing_files_are_named() {
     let tmp = tempfile::tempdir().unwrap();
-    for name in ["policy.json", "encoder.onnx", "denoiser.onnx"] {
+    for name in [
+        "policy.json",
+        "encoder.onnx",
+        "film_step.onnx",
+        "denoiser.onnx",
+    ] {
         let dir = tmp.path().join(name);
         common::copy_bundle(common::tiny_bundle(), &dir);
         std::fs::remove_file(dir.join(name)).unwrap();
@@ -142,6 +147,36 @@ fn bad_fields_are_named() {
     let err = one_line_error(tmp.path(), None);
     assert!(
         err.contains("normaliser.proprio") || err.contains("dims.proprio"),
+        "{err}"
+    );
+}
+
+/// A format-3 bundle whose graphs are a format-2 contract (or the reverse) is refused naming the
+/// graph and the input it lacks; a format newer than the runtime's is refused naming the field.
+#[test]
+fn graphs_that_do_not_fit_the_format_are_refused() {
+    let tmp = tempfile::tempdir().unwrap();
+    common::copy_bundle(common::tiny_bundle(), tmp.path());
+    edit_json(tmp.path(), |v| v["format_version"] = 2.into());
+    let err = one_line_error(tmp.path(), None);
+    assert!(
+        err.contains("denoiser.onnx") && err.contains("\"timestep\" missing"),
+        "{err}"
+    );
+    common::copy_bundle(common::tiny_bundle(), tmp.path());
+    // The encoder of a format-3 bundle swapped for one without film_cond.
+    std::fs::copy(
+        tmp.path().join("film_step.onnx"),
+        tmp.path().join("encoder.onnx"),
+    )
+    .unwrap();
+    let err = one_line_error(tmp.path(), None);
+    assert!(err.contains("encoder.onnx") && err.contains("missing"), "{err}");
+    common::copy_bundle(common::tiny_bundle(), tmp.path());
+    edit_json(tmp.path(), |v| v["format_version"] = 4.into());
+    let err = one_line_error(tmp.path(), None);
+    assert!(
+        err.contains("`format_version`") && err.contains("newer sadp-tui"),
         "{err}"
     );
 }

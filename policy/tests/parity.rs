@@ -3,7 +3,10 @@
 //! reproduces the action chunk (‖Δ‖/‖ref‖ ≤ 1e-4, same noise) and p_t (|Δ| ≤ 1e-5), for every
 //! variant; when the fixtures carry `composed` (format_version 2), the Rust composition
 //! (`compose_chunk`, row-0 clamp) of the reference chunk and the observed TCP reproduces the
-//! trainer's absolute poses (|Δ| ≤ 1e-5), for relative and absolute bundles.
+//! trainer's absolute poses (|Δ| ≤ 1e-5), for relative and absolute bundles. Format 3 (FiLM
+//! hoisted: `film_step.onnx` at load, `film_cond` from the encoder) is what the trainer exports
+//! now; formats 1 and 2 are the shipped bundles, and a shipped format-2 bundle upgraded with
+//! `sadp-train upgrade-bundle` reproduces its fresh fixtures.
 
 #![allow(clippy::unwrap_used)] // test code: a failed unwrap is a failed test
 
@@ -121,6 +124,11 @@ fn check_bundle(dir: &Path, variant: &str) {
     );
     let atol = spec["tolerance"]["action"]["atol"].as_f64().unwrap_or(2e-4) as f32;
     let rtol = spec["tolerance"]["action"]["rtol"].as_f64().unwrap_or(1e-4) as f32;
+    let cond_ref = st
+        .names()
+        .contains(&"cond")
+        .then(|| tensor_f32(&st, "cond").1);
+    let cond_atol = spec["tolerance"]["cond"]["atol"].as_f64().unwrap_or(1e-4) as f32;
     let mut chunk = vec![0f32; hn];
     let mut worst_rel = 0f64;
     for k in 0..cases {
@@ -134,6 +142,16 @@ fn check_bundle(dir: &Path, variant: &str) {
         let p_t = policy
             .infer(&inputs, Some(&noise[k * hn..(k + 1) * hn]), &mut chunk)
             .unwrap();
+        if let Some(c) = &cond_ref {
+            let cn = c.len() / cases;
+            assert_eq!(policy.cond().len(), cn, "{variant}: cond width");
+            for (i, (a, b)) in policy.cond().iter().zip(&c[k * cn..]).enumerate() {
+                assert!(
+                    (a - b).abs() <= cond_atol,
+                    "{variant} case {k} cond {i}: {a} vs {b}"
+                );
+            }
+        }
         let want = &action[k * hn..(k + 1) * hn];
         let diff: f64 = chunk
             .iter()
@@ -177,6 +195,11 @@ fn check_bundle(dir: &Path, variant: &str) {
     );
     eprintln!("{variant}: {cases} cases, worst ‖Δ‖/‖ref‖ = {worst_rel:e}");
     let m = policy.manifest();
+    assert_eq!(
+        st.names().contains(&"film_step"),
+        m.hoisted_film(),
+        "{variant}: format 3 fixtures carry the FiLM table"
+    );
     let lists_composed = spec["tensors"].get("composed").is_some();
     assert!(
         lists_composed || m.format_version == 1,
@@ -285,6 +308,33 @@ fn composition_reproduces_hand_made_fixtures() {
     let st = SafeTensors::deserialize(&bytes).unwrap();
     let worst = check_composed(&space, &st, 2, "hand-made");
     assert!(worst <= 1e-6, "{worst:e}");
+}
+
+/// A shipped format-2 bundle (its weights.safetensors and policy.json) upgraded to format 3 by
+/// `sadp-train upgrade-bundle` (into a temp folder: `policies/` is not written) reproduces its
+/// fresh fixtures, composition included.
+#[test]
+fn upgraded_shipped_bundle_reproduces_its_fixtures() {
+    let src = common::workspace().join("policies/close_drawer");
+    if !src.join("weights.safetensors").is_file() {
+        eprintln!("skipped: {} has no weights.safetensors", src.display());
+        return;
+    }
+    let tmp = tempfile::tempdir().unwrap();
+    let out = tmp.path().join("close_drawer");
+    let (src_s, out_s) = (src.to_string_lossy(), out.to_string_lossy());
+    let stdout = common::run_python(&[
+        "-c",
+        "import sys; sys.path.insert(0, 'train'); from sadp_train.cli import main; sys.exit(main(sys.argv[1:]))",
+        "upgrade-bundle",
+        &src_s,
+        &out_s,
+    ]);
+    assert!(stdout.contains("format-3 bundle written"), "{stdout}");
+    let json: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("policy.json")).unwrap()).unwrap();
+    assert_eq!(json["format_version"], 3);
+    check_bundle(&out, json["variant"].as_str().unwrap());
 }
 
 /// Every bundle shipped under `policies/` (per-task format 2 bundles and the multi-task v1 one)

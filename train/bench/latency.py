@@ -9,11 +9,10 @@ import time
 from pathlib import Path
 
 import numpy as np
-import onnxruntime as ort
 import torch
 
 from sadp_train.dataset import TrainingSet
-from sadp_train.export import _normalised_inputs, encoder_io, write_bundle
+from sadp_train.export import Sessions, _normalised_inputs, encoder_io, run_pipeline_ort, write_bundle
 from sadp_train.model import ModelConfig, SADPPolicy, n_parameters
 from sadp_train.scheduler import DDIM
 from sadp_train.synthetic import write_synthetic
@@ -32,19 +31,11 @@ bundle = write_bundle(policy, data, tmp / "bundle", {})
 feeds = {k: v[:1] for k, v in _normalised_inputs(data.raw_batch(np.array([5])), data.normaliser, cfg).items()}
 ddim = DDIM()
 noise = np.random.default_rng(0).standard_normal((1, 4, 8)).astype(np.float32)
-opts = ort.SessionOptions()
-opts.intra_op_num_threads = a.threads
-enc = ort.InferenceSession(str(bundle / "encoder.onnx"), opts, providers=["CPUExecutionProvider"])
-den = ort.InferenceSession(str(bundle / "denoiser.onnx"), opts, providers=["CPUExecutionProvider"])
+sessions = Sessions(bundle, threads=a.threads)
 
 
 def ort_step():
-    cond = enc.run(None, feeds)[0]
-    x = noise
-    for t in ddim.timesteps:
-        eps = den.run(["eps"], {"sample": x, "timestep": np.array([t], np.int64), "cond": cond})[0]
-        x = ddim.step(torch.from_numpy(eps), t, torch.from_numpy(x)).numpy()
-    return x
+    return run_pipeline_ort(sessions, feeds, noise, ddim)[0]
 
 
 names, _ = encoder_io(cfg)
@@ -67,14 +58,14 @@ def timeit(f):
 
 
 def enc_only():
-    enc.run(None, feeds)
+    sessions.encode(feeds)
 
 
-cond0 = enc.run(None, feeds)[0]
+film0 = sessions.film_steps([50]) + sessions.encode(feeds)["film_cond"]
 
 
 def den_only():
-    den.run(["eps"], {"sample": noise, "timestep": np.array([50], np.int64), "cond": cond0})
+    sessions.eps(noise, film0)
 
 
 o, t = timeit(ort_step), timeit(torch_step)

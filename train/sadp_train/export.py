@@ -455,13 +455,36 @@ def export_from_checkpoint(checkpoint: Path, out: Path, precision: str = "fp32")
     return write_bundle(policy, data, out, prov, seed=tc["seed"], precision=precision)
 
 
+def policy_from_bundle(folder: Path) -> tuple[SADPPolicy, dict]:
+    """The network of a bundle (format 2 or 3) from its policy.json `network` block and its
+    weights.safetensors (float16 EMA weights, loaded as float32), in eval mode; and policy.json."""
+    from safetensors.torch import load_file as load_torch
+
+    folder = Path(folder)
+    pj_path = folder / "policy.json"
+    if not pj_path.is_file():
+        raise ExportError(f"{pj_path}: missing (not a policy bundle)")
+    pj = json.loads(pj_path.read_text())
+    weights = folder / pj.get("weights", {}).get("file", WEIGHTS)
+    if not weights.is_file() or "network" not in pj:
+        raise ExportError(f"{weights}: missing (a format {pj.get('format_version')} bundle without weights cannot be rebuilt; "
+                          "re-export it from its checkpoint with `sadp-train export`)")
+    fields = set(ModelConfig.__dataclass_fields__)
+    policy = SADPPolicy(ModelConfig(**{k: v for k, v in pj["network"].items() if k in fields}))
+    state = {k: v.float() if v.is_floating_point() else v for k, v in load_torch(str(weights)).items()}
+    try:
+        policy.load_state_dict(state)
+    except RuntimeError as e:
+        raise ExportError(f"{weights}: does not fit the network of {pj_path}: {str(e).splitlines()[0]}") from None
+    return policy.eval(), pj
+
+
 def upgrade_bundle(src: Path, out: Path, precision: str = "fp32") -> dict:
     """`sadp-train upgrade-bundle SRC OUT`: the format-3 bundle of a format-2 bundle, rebuilt from
     its weights.safetensors (float16 EMA weights) and policy.json, with fresh parity fixtures on
     the raw inputs and noise of SRC's fixtures. SRC is not changed; the other files of SRC
     (gate.json, loss curves) are copied. Returns how far the new references are from SRC's."""
     from safetensors.numpy import load_file
-    from safetensors.torch import load_file as load_torch
 
     src, out = Path(src), Path(out)
     if src.resolve() == out.resolve():
@@ -476,19 +499,10 @@ def upgrade_bundle(src: Path, out: Path, precision: str = "fp32") -> dict:
     if fv != 2:
         raise ExportError(f"{pj_path}: format_version {fv} cannot be upgraded (only 2: format 1 bundles carry no weights.safetensors; "
                           "re-export them from their checkpoint with `sadp-train export`)")
-    weights = src / pj.get("weights", {}).get("file", WEIGHTS)
     fixtures = src / pj.get("parity", {}).get("fixtures", "parity.safetensors")
-    for need in (weights, fixtures):
-        if not need.is_file():
-            raise ExportError(f"{need}: missing (upgrade-bundle needs the bundle's weights and parity fixtures)")
-    fields = {f for f in ModelConfig.__dataclass_fields__}
-    cfg = ModelConfig(**{k: v for k, v in pj["network"].items() if k in fields})
-    policy = SADPPolicy(cfg)
-    state = {k: v.float() if v.is_floating_point() else v for k, v in load_torch(str(weights)).items()}
-    try:
-        policy.load_state_dict(state)
-    except RuntimeError as e:
-        raise ExportError(f"{weights}: does not fit the network of {pj_path}: {str(e).splitlines()[0]}") from None
+    if not fixtures.is_file():
+        raise ExportError(f"{fixtures}: missing (upgrade-bundle needs the bundle's parity fixtures for their raw inputs)")
+    policy, _ = policy_from_bundle(src)
     fx = load_file(str(fixtures))
     raw = {k: fx[k] for k in ("points", "proprio", "task_emb", "subgoal_emb", "subgoal_pos")}
     nz = pj["normaliser"]
