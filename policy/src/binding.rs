@@ -71,10 +71,10 @@ pub(crate) fn declared_len(dtype: &ValueType, name: &str) -> Result<usize, Strin
 
 impl BoundGraph {
     /// Binds `session`: f32 and i64 inputs with their shapes at batch 1, and the f32 outputs
-    /// `outputs` at the shape the graph declares (batch 1). A name the graph lacks, or an input
-    /// shape that does not match the graph's, is a load error.
+    /// `outputs` at the shapes a probe run gives. A name the graph lacks, an input shape that
+    /// does not match the graph's, or a graph that cannot run is a load error.
     pub(crate) fn new(
-        session: Session,
+        mut session: Session,
         path: &Path,
         label: &'static str,
         f32_inputs: &[(&str, Vec<usize>)],
@@ -114,14 +114,38 @@ impl BoundGraph {
             .map_err(|e| graph_err(path, e))?;
             bound_inputs.push((name.to_string(), slot));
         }
-        let mut bound_outputs = Vec::new();
+        // Output shapes: graphs exported with a dynamic batch often declare other output
+        // dimensions as unknown too, so one probe run on the (zeroed) inputs, with the outputs
+        // bound to the CPU, tells their shapes at batch 1.
+        for (_, slot) in &mut bound_inputs {
+            match slot {
+                Slot::F32(t) => t.extract_tensor_mut().1.fill(0.0),
+                Slot::I64(t) => t.extract_tensor_mut().1.fill(0),
+            }
+        }
         for name in outputs {
-            let outlet = session
-                .outputs()
-                .iter()
-                .find(|o| o.name() == *name)
-                .ok_or_else(|| err(format!("output {name:?} missing")))?;
-            let shape = batch1_shape(outlet.dtype(), name).map_err(&err)?;
+            if !session.outputs().iter().any(|o| o.name() == *name) {
+                return Err(err(format!("output {name:?} missing")));
+            }
+            binding
+                .bind_output_to_device(*name, allocator.memory_info())
+                .map_err(|e| graph_err(path, e))?;
+        }
+        let mut shapes = Vec::new();
+        {
+            let probe = session
+                .run_binding(&binding)
+                .map_err(|e| graph_err(path, format!("a run on zero inputs failed: {e}")))?;
+            for name in outputs {
+                let (shape, _) = probe[*name]
+                    .try_extract_tensor::<f32>()
+                    .map_err(|e| err(format!("output {name:?}: {e}")))?;
+                shapes.push(shape.iter().map(|&d| d.max(0) as usize).collect::<Vec<_>>());
+            }
+        }
+        binding.clear_outputs();
+        let mut bound_outputs = Vec::new();
+        for (name, shape) in outputs.iter().zip(shapes) {
             let mut t: Tensor<f32> =
                 Tensor::new(&allocator, shape).map_err(|e| graph_err(path, e))?;
             binding

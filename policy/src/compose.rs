@@ -87,8 +87,19 @@ pub fn compose_chunk(
     let observed_q = canonical_quaternion(observed.orientation);
     let (mut prev_pos, mut prev_q) = (observed.position, observed_q);
     let mut first = FirstStep::default();
+    // One row as f64 on the stack (rows are 7 or 8 values): the control loop allocates nothing.
+    let mut buf = [0f64; sadp_core::ACTION_DIM];
+    if a > buf.len() {
+        return Err(PolicyError::Output(format!(
+            "action rows of {a} values (at most {})",
+            buf.len()
+        )));
+    }
     for (j, row) in chunk.chunks_exact(a).enumerate() {
-        let v: Vec<f64> = row.iter().map(|&x| f64::from(x)).collect();
+        for (b, &x) in buf.iter_mut().zip(row) {
+            *b = f64::from(x);
+        }
+        let v = &buf[..a];
         if let Some(i) = v.iter().position(|x| !x.is_finite()) {
             return Err(out_err(j, format!("value {i} is {}", v[i])));
         }

@@ -126,3 +126,4 @@ fn a_step_after_warm_up_allocates_nothing() {
         assert_eq!(steady, 0, "format 2: Rust allocations in 50 steps after warm-up");
     }
 }
+
