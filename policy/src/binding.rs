@@ -238,5 +238,4 @@ impl BoundGraph {
         unsafe { ort::Error::result_from_status(status) }
             .map_err(|e| inference(self.label, one_line(&e.to_string())))
     }
-
 }

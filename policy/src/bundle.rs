@@ -30,7 +30,12 @@ pub(crate) const FILM_STEP_GRAPH: &str = "film_step.onnx";
 pub fn bundle_hash(dir: &Path) -> Result<String, PolicyError> {
     let mut h = Sha256::new();
     let mut buf = vec![0u8; 1 << 16];
-    for name in ["policy.json", "encoder.onnx", FILM_STEP_GRAPH, "denoiser.onnx"] {
+    for name in [
+        "policy.json",
+        "encoder.onnx",
+        FILM_STEP_GRAPH,
+        "denoiser.onnx",
+    ] {
         let path = dir.join(name);
         if name == FILM_STEP_GRAPH && !path.is_file() {
             continue;

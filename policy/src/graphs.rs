@@ -193,7 +193,8 @@ impl Graphs {
         enc.run()?;
         let film = self.film_table.is_some();
         for name in ["cond", "film_cond"] {
-            if (name == "cond" || film) && self.encoder.output(name)?.iter().any(|v| !v.is_finite()) {
+            if (name == "cond" || film) && self.encoder.output(name)?.iter().any(|v| !v.is_finite())
+            {
                 return Err(PolicyError::Output(format!(
                     "encoder.onnx produced a non-finite {name}"
                 )));
@@ -224,7 +225,9 @@ impl Graphs {
                     let film_cond = self.encoder.output("film_cond")?;
                     let film = self.denoiser.f32_mut("film")?;
                     let row = table.chunks_exact(film.len()).nth(i).ok_or_else(|| {
-                        PolicyError::Input(format!("timestep {t} (step {i}) is not in the FiLM table"))
+                        PolicyError::Input(format!(
+                            "timestep {t} (step {i}) is not in the FiLM table"
+                        ))
                     })?;
                     for ((f, s), c) in film.iter_mut().zip(row).zip(film_cond) {
                         *f = s + c;

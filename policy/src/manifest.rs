@@ -400,10 +400,7 @@ impl Manifest {
             None => 0.2,
         };
         let denoiser_precision = d
-            .string(
-                "graphs.denoiser.precision",
-                &["graphs.denoiser.precision"],
-            )?
+            .string("graphs.denoiser.precision", &["graphs.denoiser.precision"])?
             .unwrap_or_else(|| "fp32".to_string());
         if !matches!(denoiser_precision.as_str(), "fp32" | "int8") {
             return Err(d.err(

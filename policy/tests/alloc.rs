@@ -85,7 +85,11 @@ fn observation(i: usize) -> Observation {
         target_points: (0..300)
             .map(|k| {
                 let a = k as f32 * 0.07;
-                [0.4 + 0.05 * a.cos() + j, 0.05 * a.sin(), 0.02 + 0.0001 * k as f32]
+                [
+                    0.4 + 0.05 * a.cos() + j,
+                    0.05 * a.sin(),
+                    0.02 + 0.0001 * k as f32,
+                ]
             })
             .collect(),
         rgb: None,
@@ -105,7 +109,13 @@ fn steady_state_allocations(dir: &Path) -> (u64, u64) {
     let mut out = PolicyOutput::default();
     let mut step = |i: usize, out: &mut PolicyOutput| {
         policy
-            .step_into(&histories[i % histories.len()], "open the drawer", "grasp the handle", 0, out)
+            .step_into(
+                &histories[i % histories.len()],
+                "open the drawer",
+                "grasp the handle",
+                0,
+                out,
+            )
             .unwrap();
     };
     let warm = allocations(|| (0..20).for_each(|i| step(i, &mut out)));
@@ -119,11 +129,16 @@ fn a_step_after_warm_up_allocates_nothing() {
     let (warm, steady) = steady_state_allocations(common::tiny_bundle());
     // The warm-up does allocate (first texts, FPS caches): the counter sees the policy's heap.
     assert!(warm > 0, "the counter counts");
-    assert_eq!(steady, 0, "format 3: Rust allocations in 50 steps after warm-up");
+    assert_eq!(
+        steady, 0,
+        "format 3: Rust allocations in 50 steps after warm-up"
+    );
     let shipped = common::workspace().join("policies/close_drawer");
     if shipped.join("policy.json").is_file() {
         let (_, steady) = steady_state_allocations(&shipped);
-        assert_eq!(steady, 0, "format 2: Rust allocations in 50 steps after warm-up");
+        assert_eq!(
+            steady, 0,
+            "format 2: Rust allocations in 50 steps after warm-up"
+        );
     }
 }
-

@@ -171,7 +171,10 @@ fn graphs_that_do_not_fit_the_format_are_refused() {
     )
     .unwrap();
     let err = one_line_error(tmp.path(), None);
-    assert!(err.contains("encoder.onnx") && err.contains("missing"), "{err}");
+    assert!(
+        err.contains("encoder.onnx") && err.contains("missing"),
+        "{err}"
+    );
     common::copy_bundle(common::tiny_bundle(), tmp.path());
     edit_json(tmp.path(), |v| v["format_version"] = 4.into());
     let err = one_line_error(tmp.path(), None);
