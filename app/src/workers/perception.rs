@@ -212,7 +212,7 @@ mod tests {
         ));
         assert_eq!(during.picks.get("rubbish"), Some(&Some(0)));
         rollout.step(hold).unwrap();
-        let path = rollout.finish(None).unwrap().unwrap();
+        let (path, _) = rollout.finish(None).unwrap().unwrap();
 
         let events = EpisodeReader::open(&path).unwrap().read().unwrap().events;
         let texts: Vec<&str> = events.iter().map(|e| e.text.as_str()).collect();
