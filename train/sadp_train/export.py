@@ -248,11 +248,23 @@ def _parity_rows(data, n: int = 4) -> np.ndarray:
     return np.asarray(rows, dtype=np.int64)
 
 
+# The paper's tau is kept when the held-out gate's switch F1 at it reaches this; below it (a head
+# that does not fire at 0.2) the bundle ships the tau of the best held-out F1 instead.
+TAU_KEEP_F1 = 0.5
+
+
 def bundle_tau(gate: dict | None) -> tuple[float, str]:
-    """The switching threshold the bundle ships with, and why: the tau that maximises the switch
-    F1 on the held-out demonstrations of the final gate (never the evaluation scenes), else the
-    paper's 0.2. The focal-loss head is not calibrated: on the CPU recipe p_t sits near 0.5 at
-    boundaries and above it elsewhere, so a fixed 0.2 would never switch."""
+    """The switching threshold the bundle ships with, and why. The paper's 0.2 when the head
+    fires there on the held-out demonstrations of the final gate (switch F1 >= TAU_KEEP_F1): a
+    higher tau picked by F1 on a few held-out episodes switches early in closed loop, and an
+    early switch skips the rest of a subgoal (close_drawer after the head stage: tau 0.57 → 50 %
+    success, 0.2 → see docs/RESULTS.md). Else (a head whose p_t stays near 0.5 at boundaries, as a
+    short joint run without the head stage leaves it) the tau of the best held-out F1; never a
+    tau chosen on the evaluation scenes."""
+    if gate and gate.get("boundaries", 0) > 0 and gate.get("f1_switch") is not None and gate["f1_switch"] >= TAU_KEEP_F1:
+        best = f"; the best F1 there, {gate['best_f1_switch']:.2f}, is at tau {gate['best_tau']:.3f}" if gate.get("best_tau") is not None else ""
+        return TAU, (f"{TAU}: the paper's value; switch F1 {gate['f1_switch']:.2f} at it on {gate.get('frames', '?')} frames of held-out "
+                     f"demonstrations at the final gate{best}")
     if gate and gate.get("boundaries", 0) > 0 and gate.get("best_f1_switch", 0.0) > 0.0 and gate.get("best_tau") is not None:
         tau = round(float(gate["best_tau"]), 3)
         return tau, (f"{tau}: best switch F1 ({gate['best_f1_switch']:.2f}) on {gate.get('frames', '?')} frames of held-out "

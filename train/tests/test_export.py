@@ -201,3 +201,7 @@ def test_bundle_tau_is_the_held_out_best_tau_else_the_papers():
     assert tau == 0.48 and "held-out" in why and "159" in why
     assert bundle_tau({"boundaries": 0, "best_f1_switch": 0.0, "best_tau": 0.5})[0] == 0.2
     assert bundle_tau(None)[0] == 0.2
+    # A head that fires at the paper's 0.2 on the held-out frames keeps 0.2 (not the best-F1 tau).
+    tau, why = bundle_tau({"boundaries": 14, "best_f1_switch": 0.96, "best_tau": 0.569, "f1_switch": 0.74, "frames": 256})
+    assert tau == 0.2 and "paper's value" in why and "0.74" in why and "0.569" in why
+    assert bundle_tau({"boundaries": 14, "best_f1_switch": 0.9, "best_tau": 0.5, "f1_switch": 0.49, "frames": 256})[0] == 0.5
