@@ -15,7 +15,7 @@ export HF_HUB_OFFLINE := 1
 export TRANSFORMERS_OFFLINE := 1
 TEXT_ENCODER := models/text-encoder
 
-.PHONY: default-policy task-policies experiments setup apt venv text-encoder run test test-rust test-python bench bench-policy fmt clippy
+.PHONY: default-policy task-policies experiments setup apt venv text-encoder run test test-rust test-python bench bench-policy fuzz fmt clippy
 
 setup: apt venv text-encoder
 
@@ -64,6 +64,13 @@ bench-policy: venv
 	cargo bench -p sadp-policy --bench step -- --bundle $(POLICY_BENCH_DIR)/bundle --threads 1,2
 	$(PY) policy/scripts/bench_python.py --bundle $(POLICY_BENCH_DIR)/bundle --checkpoint $(POLICY_BENCH_DIR)/checkpoint.pt --threads 1 2
 	@uptime
+
+# The parsers' fuzz targets, a million cases each (outside `make test`, which runs 256 of each);
+# counts and times: docs/RELIABILITY.md. RTDE's own target is robot/ur5e/tests/protocol_fuzz.rs.
+FUZZ_CASES ?= 1000000
+fuzz:
+	PROPTEST_CASES=$(FUZZ_CASES) cargo test --workspace --test episode_fuzz --test manifest_fuzz --test plan_fuzz -- --nocapture
+	PROPTEST_CASES=$(FUZZ_CASES) cargo test --workspace --bins script_fuzz -- --nocapture
 
 fmt:
 	cargo fmt --all

@@ -182,4 +182,41 @@ mod tests {
         // Internal actions cannot be scripted.
         assert!(parse_line("input_char x").is_err());
     }
+
+    proptest::proptest! {
+        /// The script fuzz target: a real script, mutated, parses or gives one error naming
+        /// its line, never a panic. 256 cases in `make test`; the fuzz run sets
+        /// `PROPTEST_CASES=1000000` (docs/RELIABILITY.md, "Fuzzing").
+        #[test]
+        fn script_fuzz_mutated_scripts_never_panic(
+            edits in proptest::collection::vec(
+                (proptest::prelude::any::<usize>(), 0usize..12, proptest::sample::select(vec![
+                    "", "\"", "#", "\n", " ", "-1", "1e999", "18446744073709551616", "NaN",
+                    "step", "twist", "boundary_move", "set_task", "\u{feff}", "\t", "\\",
+                ])),
+                1..5,
+            )
+        ) {
+            let mut text = String::from(
+                "# demo\nset_task \"put the rubbish in the bin\"\nplan\nplan_accept\nstep 20\n\
+                 run_until_done 150\nboundary_move 2 -3\nsnapshot after-edit\n\
+                 twist 0.05 0 0 0 0 0\nquit\n",
+            );
+            for (at, len, lit) in &edits {
+                let mut at = at % (text.len() + 1);
+                while !text.is_char_boundary(at) {
+                    at -= 1;
+                }
+                let mut end = (at + len).min(text.len());
+                while !text.is_char_boundary(end) {
+                    end += 1;
+                }
+                text.replace_range(at..end, lit);
+            }
+            if let Err(e) = parse(&text) {
+                let msg = e.to_string();
+                proptest::prop_assert!(msg.starts_with("line "), "{}", msg);
+            }
+        }
+    }
 }

@@ -1,10 +1,12 @@
 //! `sadp-core`: the domain types every part of the SADP workstation shares.
 //!
-//! Nothing here performs I/O. Types enforce their invariants at construction, and every error
+//! Nothing here performs I/O except [`durable`] (the one atomic file replacement every crate
+//! uses). Types enforce their invariants at construction, and every error
 //! names the field and value at fault (see [`CoreError`]).
 
 mod action;
 mod clock;
+pub mod durable;
 mod episode;
 mod error;
 mod frame;

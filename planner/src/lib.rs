@@ -9,5 +9,5 @@ mod planner;
 
 pub use builtin::BuiltinPlanner;
 pub use families::{OBJECT_NAMES, plan_for_task, task_objects};
-pub use llm::{DEFAULT_MODEL, DEFAULT_URL, LlmConfig, LlmPlanner};
+pub use llm::{DEFAULT_MODEL, DEFAULT_URL, LlmConfig, LlmPlanner, MAX_RESPONSE_BYTES};
 pub use planner::{PlanError, Planner, check_scene_objects};

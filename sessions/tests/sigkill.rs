@@ -15,7 +15,7 @@ use std::path::PathBuf;
 use std::process::{Command, Stdio};
 
 use sadp_sessions::{
-    EpisodeError, EpisodeReader, EpisodeStatus, EpisodeWriter, Store, WriterOptions,
+    EpisodeError, EpisodeReader, EpisodeStatus, EpisodeWriter, Registered, Store, WriterOptions,
 };
 
 const CHILD_ENV: &str = "SADP_SIGKILL_CHILD_FILE";
@@ -43,6 +43,7 @@ fn child_records_until_killed() {
         writeln!(out, "step {i}").unwrap();
         out.flush().unwrap();
     }
+    writeln!(out, "durable {}", w.frames_durable()).unwrap();
     writeln!(out, "paused").unwrap();
     out.flush().unwrap();
     // Blocks until the parent kills us; a parent that dies closes the pipe (EOF), and then the
@@ -75,10 +76,13 @@ fn recording_killed_mid_episode_is_recovered() {
     let stdout = child.stdout.take().unwrap();
     let mut last_step = None;
     let mut paused = false;
+    let mut durable = 0u64;
     for line in BufReader::new(stdout).lines() {
         let line = line.unwrap();
         if let Some(n) = line.strip_prefix("step ") {
             last_step = Some(n.parse::<u32>().unwrap());
+        } else if let Some(n) = line.strip_prefix("durable ") {
+            durable = n.parse().unwrap();
         } else if line == "paused" {
             paused = true;
             break;
@@ -101,6 +105,9 @@ fn recording_killed_mid_episode_is_recovered() {
     let report = reader.recovery().unwrap().clone();
     // 300 steps of 512 points are ~1.8 MB: many 64 kB chunks are complete, the last may not be.
     assert!(report.frames >= 200, "{report:?}");
+    // Every frame of a synced chunk survives the kill: only the chunk in flight is lost.
+    assert!(report.frames >= durable && durable >= 200, "{report:?}, {durable} durable");
+    assert!(report.skipped.is_empty(), "{report:?}");
     // Only complete chunks are recovered, so never more than the child wrote.
     assert!(report.frames <= u64::from(written), "{report:?}");
     assert!(report.complete_chunks >= 10, "{report:?}");
@@ -118,7 +125,9 @@ fn recording_killed_mid_episode_is_recovered() {
 
     let listed = store.register_unlisted().unwrap();
     assert_eq!(listed.len(), 1);
-    let record = listed[0].1.as_ref().unwrap();
+    let Ok(Registered::Episode(record)) = &listed[0].1 else {
+        panic!("{:?}", listed[0].1);
+    };
     assert_eq!(record.status, EpisodeStatus::Interrupted);
     assert_eq!(u64::from(record.n_frames), report.frames);
     let all = store.episodes().unwrap();

@@ -68,10 +68,10 @@ fn an_sqlite_database_of_another_program_is_refused() {
 #[test]
 fn schema_is_versioned_and_reopening_keeps_everything() {
     let (dir, store, ep) = store_with_episode(30);
-    assert_eq!(store.schema_version().unwrap(), 1);
+    assert_eq!(store.schema_version().unwrap(), 2);
     drop(store);
     let store = Store::open(dir.path()).unwrap();
-    assert_eq!(store.schema_version().unwrap(), 1);
+    assert_eq!(store.schema_version().unwrap(), 2);
     let again = store.episode(ep.id).unwrap();
     assert_eq!(again, ep);
     assert_eq!(again.status, EpisodeStatus::Recorded);

@@ -168,7 +168,46 @@ impl LlmConfig {
                 "SADP_LLM_MODEL / llm.model must not be empty".into(),
             ));
         }
+        cfg.check_key_transport()?;
         Ok(cfg)
+    }
+
+    /// The API key is sent only over `https://` or to a loopback address (`localhost`,
+    /// `127.0.0.0/8`, `::1`): a key with a plain `http://` URL to another host is refused.
+    pub fn check_key_transport(&self) -> Result<(), PlanError> {
+        if self.api_key.is_none() {
+            return Ok(());
+        }
+        match reqwest::Url::parse(&self.url) {
+            Ok(url) if key_may_go_to(&url) => Ok(()),
+            Ok(url) => Err(PlanError::Config(format!(
+                "refusing to send OPENAI_API_KEY / llm.api_key in the clear to {}: use an https:// URL, a loopback address, or unset the key (SADP_LLM_URL / llm.url = {:?})",
+                url.host_str().unwrap_or("?"),
+                self.url
+            ))),
+            Err(e) => Err(PlanError::Config(format!(
+                "SADP_LLM_URL / llm.url {:?} is not a URL: {e}",
+                self.url
+            ))),
+        }
+    }
+}
+
+/// Whether a bearer key may be sent to `url`: https, or plain http to a loopback host.
+pub(crate) fn key_may_go_to(url: &reqwest::Url) -> bool {
+    let Some(host) = url.host_str() else {
+        return false;
+    };
+    let host = host.trim_start_matches('[').trim_end_matches(']');
+    match url.scheme() {
+        "https" => true,
+        "http" => {
+            host.eq_ignore_ascii_case("localhost")
+                || host
+                    .parse::<std::net::IpAddr>()
+                    .is_ok_and(|ip| ip.is_loopback())
+        }
+        _ => false,
     }
 }
 
@@ -204,6 +243,50 @@ mod tests {
         let shown = format!("{cfg:?}");
         assert!(!shown.contains("sk-secret"), "{shown}");
         assert!(shown.contains("<redacted>"), "{shown}");
+    }
+
+    #[test]
+    fn the_api_key_goes_only_over_https_or_to_a_loopback_address() {
+        let with_key = |url: &str| {
+            LlmConfig::from_sources(
+                None,
+                &env(&[("SADP_LLM_URL", url), ("OPENAI_API_KEY", "sk-secret-123")]),
+            )
+        };
+        for ok in [
+            "https://api.openai.com/v1",
+            "https://10.0.0.5:8443/v1",
+            "http://localhost:11434/v1",
+            "http://127.0.0.1:8080/v1",
+            "http://127.3.2.1/v1",
+            "http://[::1]:8080/v1",
+        ] {
+            assert!(with_key(ok).is_ok(), "{ok}: {:?}", with_key(ok).err());
+        }
+        for bad in [
+            "http://10.0.0.5:8080/v1",
+            "http://llm.lab.example/v1",
+            "http://localhost.example.com/v1",
+            "http://[fe80::1]/v1",
+        ] {
+            let err = with_key(bad).unwrap_err().to_string();
+            assert!(
+                err.contains("in the clear") && err.contains("https://") && !err.contains("sk-"),
+                "{bad}: {err}"
+            );
+            assert_eq!(err.lines().count(), 1, "{err}");
+            // Without a key the same URL is fine (a local model server on the lab network).
+            let cfg = LlmConfig::from_sources(None, &env(&[("SADP_LLM_URL", bad)]));
+            assert!(cfg.is_ok(), "{bad}: {:?}", cfg.err());
+        }
+        // A config built by hand is checked by the planner too.
+        let cfg = LlmConfig {
+            url: "http://10.0.0.5/v1".into(),
+            api_key: Some("sk-secret-123".into()),
+            ..LlmConfig::default()
+        };
+        let err = crate::LlmPlanner::new(cfg).unwrap_err().to_string();
+        assert!(err.contains("in the clear"), "{err}");
     }
 
     #[test]

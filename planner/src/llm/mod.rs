@@ -6,5 +6,5 @@ mod config;
 mod prompt;
 mod response;
 
-pub use client::LlmPlanner;
+pub use client::{LlmPlanner, MAX_RESPONSE_BYTES};
 pub use config::{DEFAULT_MODEL, DEFAULT_URL, LlmConfig};

@@ -89,7 +89,8 @@ impl CameraExtrinsic {
         Ok(())
     }
 
-    /// Writes the calibration as pretty JSON (validated first).
+    /// Writes the calibration as pretty JSON (validated first), atomically: a crash or a full
+    /// disk leaves the previous calibration in place, never a torn file.
     pub fn save(&self, path: &Path) -> Result<(), PerceptionError> {
         let at = |reason: String| PerceptionError::File {
             path: path.display().to_string(),
@@ -107,7 +108,8 @@ impl CameraExtrinsic {
             residual_deg: self.residual_deg,
         };
         let text = serde_json::to_string_pretty(&wire).map_err(|e| at(e.to_string()))?;
-        std::fs::write(path, text + "\n").map_err(|e| at(e.to_string()))
+        sadp_core::durable::write_atomic(path, (text + "\n").as_bytes())
+            .map_err(|e| at(e.to_string()))
     }
 
     /// Reads and validates a calibration file.
@@ -190,6 +192,26 @@ mod tests {
             err.contains("123456789012") && err.contains("999") && !err.contains('\n'),
             "{err}"
         );
+    }
+
+    #[test]
+    fn saving_again_replaces_the_calibration_atomically_and_a_refused_save_keeps_it() {
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("cam.json");
+        let mut ext = sample();
+        ext.save(&path).unwrap();
+        ext.residual_mm = 0.5;
+        ext.save(&path).unwrap();
+        assert_eq!(CameraExtrinsic::load(&path).unwrap().residual_mm, 0.5);
+        let mut bad = ext.clone();
+        bad.residual_deg = -1.0;
+        assert!(bad.save(&path).is_err());
+        assert_eq!(CameraExtrinsic::load(&path).unwrap(), ext);
+        let names: Vec<_> = std::fs::read_dir(dir.path())
+            .unwrap()
+            .map(|e| e.unwrap().file_name())
+            .collect();
+        assert_eq!(names, vec![std::ffi::OsString::from("cam.json")]);
     }
 
     #[test]

@@ -6,6 +6,7 @@
 //! farthest point sampling — and eye-to-hand [`calibration`] through an OpenCV sidecar.
 //! Configuration from environment variables is the app's (`sadp-tui`).
 
+mod bounded;
 pub mod calibration;
 mod cloud;
 mod cluster;

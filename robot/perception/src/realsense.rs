@@ -3,7 +3,7 @@
 //! aligned depth + colour, intrinsics, timestamps and the serial over loopback. Why a sidecar and
 //! not a binding: see docs/ARCHITECTURE.md (Perception).
 
-use std::io::{BufRead, BufReader, Read};
+use std::io::{BufReader, Read};
 use std::net::{SocketAddr, TcpStream};
 use std::path::PathBuf;
 use std::process::{Child, Command, Stdio};
@@ -14,6 +14,7 @@ use std::time::Duration;
 use sadp_core::{Clock, DepthImage, RgbImage};
 
 use super::PerceptionError;
+use crate::bounded;
 use sadp_robot::RobotError;
 use sadp_robot::camera::{Camera, CameraFrame, Intrinsics};
 use sadp_robot::kinematics::Transform;
@@ -86,6 +87,43 @@ struct Ready {
     ppx: f64,
     ppy: f64,
     depth_scale: f64,
+}
+
+/// The most bytes of the sidecar's ready line, of one of its stderr lines, and of a frame's JSON
+/// header (each a short JSON object or message).
+const MAX_LINE_BYTES: usize = 64 * 1024;
+/// The largest image side the sidecar may announce (the D435's largest mode is 1920 × 1080).
+const MAX_SIDE: u32 = 4096;
+/// The most pixels of one image (4K UHD): bounds the two buffers allocated per frame.
+const MAX_PIXELS: u64 = 3840 * 2160;
+
+impl Ready {
+    /// Refuses a ready line whose sizes or intrinsics no camera has, before anything is allocated
+    /// from them.
+    fn check(&self) -> Result<(), String> {
+        let (w, h) = (self.width, self.height);
+        if w == 0 || h == 0 || w > MAX_SIDE || h > MAX_SIDE || u64::from(w) * u64::from(h) > MAX_PIXELS
+        {
+            return Err(format!(
+                "image size {w} x {h} is out of range (each side 1..={MAX_SIDE}, at most {MAX_PIXELS} pixels)"
+            ));
+        }
+        for (name, v) in [
+            ("fx", self.fx),
+            ("fy", self.fy),
+            ("depth_scale", self.depth_scale),
+        ] {
+            if !(v.is_finite() && v > 0.0) {
+                return Err(format!("{name} = {v} is not a positive number"));
+            }
+        }
+        for (name, v) in [("ppx", self.ppx), ("ppy", self.ppy)] {
+            if !v.is_finite() {
+                return Err(format!("{name} = {v} is not finite"));
+            }
+        }
+        Ok(())
+    }
 }
 
 #[derive(serde::Deserialize)]
@@ -208,7 +246,13 @@ fn start(config: &RealSenseConfig, clock: &Arc<dyn Clock>) -> Result<Session, Pe
     if let Some(err) = child.stderr.take() {
         let lines = stderr.clone();
         std::thread::spawn(move || {
-            for l in BufReader::new(err).lines().map_while(Result::ok) {
+            let mut err = BufReader::new(err);
+            loop {
+                let l = match bounded::read_line(&mut err, MAX_LINE_BYTES) {
+                    Ok(Some(l)) => l,
+                    Ok(None) => break,
+                    Err(e) => format!("({e})"),
+                };
                 let mut g = lock(&lines);
                 g.push(l);
                 let n = g.len();
@@ -223,8 +267,9 @@ fn start(config: &RealSenseConfig, clock: &Arc<dyn Clock>) -> Result<Session, Pe
     };
     let (tx, rx) = std::sync::mpsc::channel();
     std::thread::spawn(move || {
-        let mut line = String::new();
-        let _ = BufReader::new(out).read_line(&mut line);
+        let line = bounded::read_line(&mut BufReader::new(out), MAX_LINE_BYTES)
+            .unwrap_or_else(|e| Some(format!("{{\"error\": \"sidecar ready line: {e}\"}}")))
+            .unwrap_or_default();
         let _ = tx.send(line);
     });
     let line = match rx.recv_timeout(config.startup_timeout) {
@@ -254,7 +299,12 @@ fn start(config: &RealSenseConfig, clock: &Arc<dyn Clock>) -> Result<Session, Pe
         return Err(PerceptionError::NoCamera(e.to_string()));
     }
     let ready: Ready = serde_json::from_value(value)
-        .map_err(|e| sidecar_err(format!("bad ready line {line:?}: {e}")))?;
+        .map_err(|e| sidecar_err(format!("bad ready line {line:.200}: {e}")))?;
+    if let Err(e) = ready.check() {
+        let _ = child.kill();
+        let _ = child.wait();
+        return Err(sidecar_err(format!("bad ready line: {e}")));
+    }
     let addr = SocketAddr::from(([127, 0, 0, 1], ready.port));
     let stream = TcpStream::connect_timeout(&addr, config.startup_timeout)
         .map_err(|e| sidecar_err(format!("cannot connect to {addr}: {e}")))?;
@@ -295,12 +345,7 @@ fn read_frames(mut stream: TcpStream, ready: &Ready, clock: &dyn Clock, shared: 
     let mut depth_raw = vec![0u8; w * h * 2];
     let result = (|| -> Result<(), String> {
         loop {
-            let mut len = [0u8; 4];
-            stream.read_exact(&mut len).map_err(|e| e.to_string())?;
-            let mut header = vec![0u8; u32::from_le_bytes(len) as usize];
-            stream.read_exact(&mut header).map_err(|e| e.to_string())?;
-            let header: FrameHeader =
-                serde_json::from_slice(&header).map_err(|e| format!("bad frame header: {e}"))?;
+            let header = read_header(&mut stream)?;
             stream
                 .read_exact(&mut depth_raw)
                 .map_err(|e| e.to_string())?;
@@ -340,6 +385,22 @@ fn read_frames(mut stream: TcpStream, ready: &Ready, clock: &dyn Clock, shared: 
         Err(e) => e,
     });
     cv.notify_all();
+}
+
+/// One frame's JSON header: a little-endian `u32` length (at most [`MAX_LINE_BYTES`], checked
+/// before anything is allocated) and the JSON.
+fn read_header(stream: &mut impl Read) -> Result<FrameHeader, String> {
+    let mut len = [0u8; 4];
+    stream.read_exact(&mut len).map_err(|e| e.to_string())?;
+    let len = u32::from_le_bytes(len);
+    if len as usize > MAX_LINE_BYTES {
+        return Err(format!(
+            "frame header length {len} is more than {MAX_LINE_BYTES} bytes (stream out of step?)"
+        ));
+    }
+    let mut header = vec![0u8; len as usize];
+    stream.read_exact(&mut header).map_err(|e| e.to_string())?;
+    serde_json::from_slice(&header).map_err(|e| format!("bad frame header: {e}"))
 }
 
 impl Camera for RealSenseCamera {
@@ -391,5 +452,53 @@ impl Camera for RealSenseCamera {
 impl Drop for RealSenseCamera {
     fn drop(&mut self) {
         stop(&mut self.session);
+    }
+}
+
+#[cfg(test)]
+mod limits {
+    use super::*;
+
+    fn ready(width: u32, height: u32) -> Ready {
+        Ready {
+            port: 1,
+            serial: "123".into(),
+            model: String::new(),
+            width,
+            height,
+            fx: 600.0,
+            fy: 600.0,
+            ppx: 320.0,
+            ppy: 240.0,
+            depth_scale: 0.001,
+        }
+    }
+
+    #[test]
+    fn a_huge_frame_header_length_from_the_sidecar_is_refused_before_allocating() {
+        let mut wire = u32::MAX.to_le_bytes().to_vec();
+        wire.extend_from_slice(b"{}");
+        let err = read_header(&mut wire.as_slice()).err().unwrap();
+        assert!(
+            err.contains("4294967295") && err.contains("more than 65536"),
+            "{err}"
+        );
+        let json = br#"{"seq": 4, "t": 1.5, "sent": 1.51}"#;
+        let mut wire = (json.len() as u32).to_le_bytes().to_vec();
+        wire.extend_from_slice(json);
+        assert_eq!(read_header(&mut wire.as_slice()).unwrap().seq, 4);
+    }
+
+    #[test]
+    fn a_ready_line_with_an_impossible_image_size_is_refused() {
+        assert!(ready(640, 480).check().is_ok());
+        assert!(ready(1920, 1080).check().is_ok());
+        for (w, h) in [(0, 480), (65_535, 65_535), (4096, 4096), (1, 100_000)] {
+            let err = ready(w, h).check().unwrap_err();
+            assert!(err.contains(&format!("{w} x {h}")), "{err}");
+        }
+        let mut r = ready(640, 480);
+        r.depth_scale = f64::NAN;
+        assert!(r.check().unwrap_err().contains("depth_scale"));
     }
 }

@@ -5,14 +5,22 @@
 //! request `{"object": "bin", "width": W, "height": H, "image_rgb8_base64": "...",
 //! "clusters": [{"index": 0, "pixel_box": [u0, v0, u1, v1], "centroid": [x, y, z], "points": n}]}`;
 //! reply `{"index": 1}` (the cluster showing the object) or `{"index": null}`.
+//!
+//! The timeout is an overall deadline for the call (resolve, connect, send, the last byte of the
+//! reply), and the reply is capped at [`MAX_REPLY_BYTES`]: a slow or endless service cannot hold
+//! the robot worker.
 
-use std::io::{Read, Write};
+use std::io::Write;
 use std::net::{TcpStream, ToSocketAddrs};
-use std::time::Duration;
+use std::time::{Duration, Instant};
 
 use super::PerceptionError;
+use crate::bounded;
 use super::select::{ClusterSummary, TargetSegmenter};
 use sadp_robot::camera::CameraFrame;
+
+/// The most bytes of a segmenter reply (headers and body; the answer is one small JSON object).
+pub(crate) const MAX_REPLY_BYTES: usize = 1 << 20;
 
 /// A segmentation service at a plain `http://` URL.
 #[derive(Debug, Clone)]
@@ -56,13 +64,22 @@ impl HttpSegmenter {
     }
 
     fn post(&self, body: &[u8]) -> Result<String, String> {
+        let deadline = Instant::now() + self.timeout;
+        let late = |e: String| {
+            if e.contains("deadline") {
+                format!("no complete reply within {:.1} s", self.timeout.as_secs_f64())
+            } else {
+                e
+            }
+        };
         let addr = (self.host.as_str(), self.port)
             .to_socket_addrs()
             .map_err(|e| e.to_string())?
             .next()
             .ok_or("no address")?;
-        let mut s = TcpStream::connect_timeout(&addr, self.timeout).map_err(|e| e.to_string())?;
-        s.set_read_timeout(Some(self.timeout))
+        let left = || bounded::time_left(deadline).map_err(late);
+        let mut s = TcpStream::connect_timeout(&addr, left()?).map_err(|e| e.to_string())?;
+        s.set_write_timeout(Some(left()?))
             .map_err(|e| e.to_string())?;
         let head = format!(
             "POST {} HTTP/1.1\r\nHost: {}:{}\r\nContent-Type: application/json\r\nContent-Length: {}\r\nConnection: close\r\n\r\n",
@@ -74,8 +91,7 @@ impl HttpSegmenter {
         s.write_all(head.as_bytes())
             .and_then(|()| s.write_all(body))
             .map_err(|e| e.to_string())?;
-        let mut reply = Vec::new();
-        s.read_to_end(&mut reply).map_err(|e| e.to_string())?;
+        let reply = bounded::read_to_end_by(&mut s, MAX_REPLY_BYTES, deadline).map_err(late)?;
         let text = String::from_utf8_lossy(&reply);
         let (head, body) = text
             .split_once("\r\n\r\n")
@@ -188,5 +204,97 @@ mod tests {
             .unwrap_err()
             .to_string();
         assert!(e.contains("only http://"), "{e}");
+    }
+
+    fn frame() -> CameraFrame {
+        use sadp_core::{DepthImage, RgbImage};
+        CameraFrame {
+            rgb: RgbImage {
+                width: 2,
+                height: 1,
+                data: vec![0; 6],
+            },
+            depth: DepthImage {
+                width: 2,
+                height: 1,
+                data: vec![1.0; 2],
+            },
+            object_ids: Vec::new(),
+            intrinsics: sadp_robot::camera::Intrinsics {
+                width: 2,
+                height: 1,
+                fx: 1.0,
+                fy: 1.0,
+                cx: 1.0,
+                cy: 0.5,
+            },
+            extrinsics: sadp_robot::kinematics::Transform::IDENTITY,
+            t: 0.0,
+        }
+    }
+
+    /// A service that reads the request, then sends `reply` in pieces of `piece` bytes every
+    /// `pause`, forever when `endless`.
+    fn service(reply: &'static [u8], piece: usize, pause: Duration, endless: bool) -> String {
+        let listener = std::net::TcpListener::bind("127.0.0.1:0").unwrap();
+        let url = format!("http://{}/segment", listener.local_addr().unwrap());
+        std::thread::spawn(move || {
+            let (mut s, _) = listener.accept().unwrap();
+            let mut buf = [0u8; 4096];
+            // The request is small: one read takes its head (the body is not needed).
+            let _ = std::io::Read::read(&mut s, &mut buf);
+            loop {
+                for c in reply.chunks(piece) {
+                    std::thread::sleep(pause);
+                    if s.write_all(c).is_err() {
+                        return;
+                    }
+                }
+                if !endless {
+                    return;
+                }
+            }
+        });
+        url
+    }
+
+    fn pick(url: &str, timeout: Duration) -> (Result<Option<usize>, PerceptionError>, Duration) {
+        let mut seg = HttpSegmenter::new(url, timeout).unwrap();
+        let clusters = [ClusterSummary {
+            index: 0,
+            pixel_box: [0, 0, 1, 1],
+            centroid: [0.0; 3],
+            size: [0.1; 3],
+            points: 10,
+        }];
+        let started = Instant::now();
+        (seg.pick("bin", &frame(), &clusters), started.elapsed())
+    }
+
+    #[test]
+    fn a_slow_drip_segmenter_is_cut_at_the_overall_deadline() {
+        // Every byte arrives within any per-read timeout; the whole reply would take 10 s.
+        let reply = b"HTTP/1.1 200 OK\r\nContent-Length: 14\r\n\r\n{\"index\": 0}  ";
+        let url = service(reply, 1, Duration::from_millis(200), false);
+        let (result, took) = pick(&url, Duration::from_millis(600));
+        let err = result.unwrap_err().to_string();
+        assert!(err.contains("no complete reply within 0.6 s"), "{err}");
+        assert!(took < Duration::from_secs(3), "{took:?}");
+    }
+
+    #[test]
+    fn an_endless_segmenter_reply_is_cut_at_the_cap() {
+        let url = service(&[b'x'; 64 * 1024], 64 * 1024, Duration::ZERO, true);
+        let (result, _) = pick(&url, Duration::from_secs(30));
+        let err = result.unwrap_err().to_string();
+        assert!(err.contains("reply longer than 1048576 bytes"), "{err}");
+    }
+
+    #[test]
+    fn a_prompt_segmenter_reply_is_read() {
+        let reply = b"HTTP/1.1 200 OK\r\nContent-Length: 12\r\n\r\n{\"index\": 0}";
+        let url = service(reply, 7, Duration::from_millis(1), false);
+        let (result, _) = pick(&url, Duration::from_secs(5));
+        assert_eq!(result.unwrap(), Some(0));
     }
 }

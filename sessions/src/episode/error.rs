@@ -18,6 +18,13 @@ pub enum EpisodeError {
     /// The file does not start with the MCAP magic bytes.
     #[error("episode file {}: not an MCAP file (the first 8 bytes are not the MCAP magic)", path.display())]
     NotMcap { path: PathBuf },
+    /// The recorder was stopped before its first record reached the disk (0 bytes, part of the
+    /// magic, or only the header): there is nothing to read, and nothing was lost but the start.
+    #[error(
+        "episode file {}: empty ({len} bytes: the recorder stopped before writing its first record)",
+        path.display()
+    )]
+    Empty { path: PathBuf, len: u64 },
     /// The file has no summary section: the recorder was stopped before `finish`.
     #[error(
         "episode file {}: no summary section (recording interrupted or file truncated at byte {len}); EpisodeReader::recover reads its complete chunks",
@@ -45,7 +52,7 @@ pub enum EpisodeError {
         got: u32,
     },
     /// The MCAP library failed while writing.
-    #[error("episode file {}: MCAP write failed: {source}", path.display())]
+    #[error("episode file {}: MCAP write failed: {}", path.display(), with_causes(source))]
     Write {
         path: PathBuf,
         source: mcap::McapError,
@@ -53,6 +60,19 @@ pub enum EpisodeError {
     /// The file already exists (episode files are immutable once written).
     #[error("episode file {}: already exists (episode files are never overwritten)", path.display())]
     Exists { path: PathBuf },
+}
+
+/// An error and its causes on one line (the MCAP library's I/O error hides the OS's reason,
+/// e.g. "No space left on device", in its source).
+fn with_causes(e: &dyn std::error::Error) -> String {
+    let mut text = e.to_string();
+    let mut cause = e.source();
+    while let Some(c) = cause {
+        text.push_str(": ");
+        text.push_str(&c.to_string());
+        cause = c.source();
+    }
+    text
 }
 
 impl EpisodeError {

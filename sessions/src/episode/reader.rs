@@ -9,7 +9,7 @@ use std::path::{Path, PathBuf};
 use mcap::sans_io::{SummaryReadEvent, SummaryReader, SummaryReaderOptions};
 use sadp_core::EpisodeMeta;
 
-use super::scan::{self, Assembler, ChunkSpan, Item, Kind, MAGIC};
+use super::scan::{self, Assembler, ChunkSpan, Item, Kind, MAGIC, MAX_RECORD_BYTES};
 use super::{EpisodeError, EventRecord, METADATA_NAME, StepRecord, TOPIC_FRAME};
 
 /// One channel of an episode file.
@@ -33,6 +33,9 @@ pub struct RecoveryReport {
     pub file_len: u64,
     /// Why the scan stopped (e.g. `record at byte 123 cut off`).
     pub stopped_because: String,
+    /// Each damaged region that was skipped (a chunk with a bad CRC, a damaged length), one
+    /// line each; the intact chunks after it were kept.
+    pub skipped: Vec<String>,
 }
 
 /// Every step and event of an episode, in recording order.
@@ -56,6 +59,9 @@ pub struct EpisodeReader {
     recovery: Option<RecoveryReport>,
 }
 
+/// Most steps reserved ahead of reading, whatever a file's counts claim.
+const MAX_PREALLOCATED_STEPS: u64 = 4096;
+
 fn open_file(path: &Path) -> Result<(File, u64), EpisodeError> {
     let mut file = File::open(path).map_err(|e| EpisodeError::io(path, "cannot open", e))?;
     let file_len = file
@@ -63,7 +69,15 @@ fn open_file(path: &Path) -> Result<(File, u64), EpisodeError> {
         .map_err(|e| EpisodeError::io(path, "cannot stat", e))?
         .len();
     let mut magic = [0u8; 8];
-    if file_len < 8 || file.read_exact(&mut magic).is_err() || &magic != MAGIC {
+    let n = file_len.min(8) as usize;
+    if file.read_exact(&mut magic[..n]).is_ok() && n < 8 && magic[..n] == MAGIC[..n] {
+        // Killed before the recorder's first write reached the disk.
+        return Err(EpisodeError::Empty {
+            path: path.to_path_buf(),
+            len: file_len,
+        });
+    }
+    if n < 8 || &magic != MAGIC {
         return Err(EpisodeError::NotMcap {
             path: path.to_path_buf(),
         });
@@ -159,6 +173,7 @@ impl EpisodeReader {
             .map(|c| ChunkSpan {
                 offset: c.chunk_start_offset,
                 length: c.chunk_length,
+                after_gap: false,
             })
             .collect();
         chunks.sort_by_key(|c| c.offset);
@@ -187,11 +202,19 @@ impl EpisodeReader {
         })
     }
 
-    /// Reads an interrupted recording (no summary): keeps every complete, intact chunk and
-    /// reports how many frames they hold. Also works on a finished file.
+    /// Reads an interrupted or damaged recording (no summary): keeps every intact chunk,
+    /// skipping damaged ones, and reports how many frames they hold (see [`RecoveryReport`]).
+    /// Also works on a finished file. A file cut off before its first record (0 bytes, or only
+    /// its header) is [`EpisodeError::Empty`].
     pub fn recover(path: &Path) -> Result<Self, EpisodeError> {
         let (file, file_len) = open_file(path)?;
         let scan = scan::scan(path, file, file_len)?;
+        if scan.metadata.is_none() && scan.chunks.is_empty() && scan.skipped.is_empty() {
+            return Err(EpisodeError::Empty {
+                path: path.to_path_buf(),
+                len: file_len,
+            });
+        }
         let (meta, finished) = parse_meta(path, scan.metadata)?;
         let channels = scan
             .channels
@@ -215,6 +238,7 @@ impl EpisodeReader {
                 valid_bytes: scan.valid_bytes,
                 file_len,
                 stopped_because: scan.stopped_because,
+                skipped: scan.skipped,
             }),
             chunks: scan.chunks,
             file_len,
@@ -268,8 +292,12 @@ impl EpisodeReader {
     ) -> Result<(), EpisodeError> {
         let mut file =
             File::open(&self.path).map_err(|e| EpisodeError::io(&self.path, "cannot open", e))?;
-        let mut assembler = Assembler::new(self.kinds.clone());
+        let damaged = self.recovery.as_ref().is_some_and(|r| !r.skipped.is_empty());
+        let mut assembler = Assembler::new(self.kinds.clone()).lenient(damaged);
         for span in &self.chunks {
+            if span.after_gap {
+                assembler.gap();
+            }
             let (opcode, body) = scan::read_record(
                 &mut file,
                 &self.path,
@@ -326,7 +354,8 @@ impl EpisodeReader {
 
     /// Decodes every step.
     pub fn read_steps(&self) -> Result<Vec<StepRecord>, EpisodeError> {
-        let mut steps = Vec::with_capacity(self.n_frames as usize);
+        // The count comes from the file: reserve no more than a bounded amount on its word.
+        let mut steps = Vec::with_capacity(self.n_frames.min(MAX_PREALLOCATED_STEPS) as usize);
         self.for_each_step(|s| {
             steps.push(s);
             Ok(())
@@ -340,8 +369,11 @@ fn read_summary(
     path: &Path,
     file_len: u64,
 ) -> Result<Option<mcap::Summary>, EpisodeError> {
-    let mut reader =
-        SummaryReader::new_with_options(SummaryReaderOptions::default().with_file_size(file_len));
+    let mut reader = SummaryReader::new_with_options(
+        SummaryReaderOptions::default()
+            .with_file_size(file_len)
+            .with_record_length_limit(MAX_RECORD_BYTES as usize),
+    );
     while let Some(event) = reader.next_event() {
         let event =
             event.map_err(|e| EpisodeError::corrupt(path, format!("summary section: {e}")))?;

@@ -1,10 +1,13 @@
 //! The episode recorder: writes steps and events as they happen; memory stays bounded by one
-//! chunk whatever the episode length (chunks stream to disk as they fill).
+//! chunk whatever the episode length. A chunk is closed between two steps once it holds
+//! `chunk_size` bytes or `chunk_duration` of recording, and then `fsync`ed: a kill or a power
+//! cut loses at most the chunk in flight.
 
 use std::collections::BTreeMap;
 use std::fs::File;
 use std::io::BufWriter;
 use std::path::{Path, PathBuf};
+use std::time::Duration;
 
 use mcap::records::{MessageHeader, Metadata};
 use mcap::{Compression, WriteOptions, Writer};
@@ -17,9 +20,13 @@ use super::{EpisodeError, EventLevel, METADATA_NAME, StepRecord};
 /// Tunables of the recorder.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct WriterOptions {
-    /// Target uncompressed chunk size in bytes: the most a kill can lose, and the bound on the
+    /// Uncompressed bytes after which the chunk is closed and synced (at the end of the step that
+    /// crosses it): with `chunk_duration`, the most a kill can lose, and the bound on the
     /// recorder's buffered data.
     pub chunk_size: u64,
+    /// Recording time (the frames' clock) after which the chunk is closed and synced, however
+    /// small: a slow episode without images loses at most this much.
+    pub chunk_duration: Duration,
     /// zstd compression level (0 = zstd default).
     pub compression_level: u32,
 }
@@ -28,6 +35,7 @@ impl Default for WriterOptions {
     fn default() -> Self {
         Self {
             chunk_size: 512 * 1024,
+            chunk_duration: Duration::from_secs(1),
             compression_level: 1,
         }
     }
@@ -59,9 +67,17 @@ struct Channels {
 pub struct EpisodeWriter {
     path: PathBuf,
     mcap: Writer<BufWriter<File>>,
+    /// The same open file, to `fsync` it after each closed chunk.
+    sync: File,
+    options: WriterOptions,
     meta: EpisodeMeta,
     channels: Channels,
     next_step: u32,
+    /// Steps in chunks that are closed and synced.
+    durable_steps: u32,
+    /// Uncompressed message bytes in the open chunk, and the time of its first step.
+    chunk_bytes: u64,
+    chunk_start: Option<f64>,
     n_events: u32,
     sequence: u32,
     buf: Vec<u8>,
@@ -98,11 +114,15 @@ impl EpisodeWriter {
                 EpisodeError::io(path, "cannot create", e)
             }
         })?;
+        let sync = file
+            .try_clone()
+            .map_err(|e| EpisodeError::io(path, "cannot open", e))?;
+        // Chunks are closed by `write_step` (between steps, then synced), never by the library.
         let opts = WriteOptions::new()
             .compression(Some(Compression::Zstd))
             .compression_level(options.compression_level)
             .compression_threads(0)
-            .chunk_size(Some(options.chunk_size.max(4096)))
+            .chunk_size(None)
             .profile("")
             .library(sadp_core::RECORDER_VERSION);
         let err = |e| EpisodeError::write(path, e);
@@ -131,15 +151,30 @@ impl EpisodeWriter {
             rgb: None,
             events: add(&mut mcap, schemas::EVENTS).map_err(err)?,
         };
-        // Put header, metadata, schemas and channels on disk now, so that even a recorder killed
-        // before its first full chunk leaves a file that names its episode.
+        // Put header, metadata, schemas and channels on disk now (and the file's name in its
+        // folder), so that even a recorder killed before its first chunk leaves a file that names
+        // its episode.
         mcap.flush().map_err(err)?;
+        sync.sync_data()
+            .map_err(|e| EpisodeError::io(path, "cannot sync", e))?;
+        if let Some(dir) = path.parent().filter(|d| !d.as_os_str().is_empty()) {
+            sadp_core::durable::sync_dir(dir)
+                .map_err(|e| EpisodeError::io(path, "cannot sync its folder", e))?;
+        }
         Ok(Self {
             path: path.to_path_buf(),
             mcap,
+            sync,
+            options: WriterOptions {
+                chunk_size: options.chunk_size.max(4096),
+                ..options
+            },
             meta: meta.clone(),
             channels,
             next_step: 0,
+            durable_steps: 0,
+            chunk_bytes: 0,
+            chunk_start: None,
             n_events: 0,
             sequence: 0,
             buf: Vec::with_capacity(8 * 1024),
@@ -154,6 +189,11 @@ impl EpisodeWriter {
     /// Steps written so far.
     pub fn frames_written(&self) -> u32 {
         self.next_step
+    }
+
+    /// Steps in closed, `fsync`ed chunks: what a kill or a power cut cannot take away.
+    pub fn frames_durable(&self) -> u32 {
+        self.durable_steps
     }
 
     /// Validates and records one step. Steps must come in order (`frame.step` = 0, 1, 2, …).
@@ -183,6 +223,26 @@ impl EpisodeWriter {
         self.buf = buf;
         result?;
         self.next_step += 1;
+        let start = *self.chunk_start.get_or_insert(step.frame.t);
+        if self.chunk_bytes >= self.options.chunk_size
+            || step.frame.t - start >= self.options.chunk_duration.as_secs_f64()
+        {
+            self.close_chunk()?;
+        }
+        Ok(())
+    }
+
+    /// Closes the open chunk (with its message indexes), flushes it and `fsync`s the file.
+    fn close_chunk(&mut self) -> Result<(), EpisodeError> {
+        self.mcap
+            .flush()
+            .map_err(|e| EpisodeError::write(&self.path, e))?;
+        self.sync
+            .sync_data()
+            .map_err(|e| EpisodeError::io(&self.path, "cannot sync", e))?;
+        self.durable_steps = self.next_step;
+        self.chunk_bytes = 0;
+        self.chunk_start = None;
         Ok(())
     }
 
@@ -318,6 +378,7 @@ impl EpisodeWriter {
             publish_time: t_ns,
         };
         self.sequence = self.sequence.wrapping_add(1);
+        self.chunk_bytes += data.len() as u64 + 31;
         self.mcap
             .write_to_known_channel(&header, data)
             .map_err(|e| EpisodeError::write(&self.path, e))

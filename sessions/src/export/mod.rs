@@ -123,13 +123,16 @@ pub fn export_training_set(
         drop(file);
         let sha = crate::sha256_file(&partial).map_err(|e| io(&partial, "cannot hash", e))?;
         std::fs::rename(&partial, &dataset).map_err(|e| io(&dataset, "cannot rename", e))?;
+        sadp_core::durable::sync_dir(&out_dir).map_err(|e| io(&out_dir, "cannot sync", e))?;
         let manifest = plan.manifest(store, &sha);
         let json = serde_json::to_string_pretty(&manifest).map_err(|e| ExportError::Io {
             path: manifest_path.clone(),
             action: "cannot serialise",
             source: std::io::Error::other(e),
         })?;
-        std::fs::write(&manifest_path, json).map_err(|e| io(&manifest_path, "cannot write", e))?;
+        // The manifest appears whole or not at all (temp + fsync + rename + folder fsync).
+        sadp_core::durable::write_atomic(&manifest_path, json.as_bytes())
+            .map_err(|e| io(&manifest_path, "cannot write", e))?;
         let export = store.record_export(
             &out_dir.to_string_lossy(),
             &sha,

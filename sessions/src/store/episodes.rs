@@ -8,7 +8,7 @@ use rusqlite::{OptionalExtension, Row, params};
 use sadp_core::EpisodeMeta;
 
 use super::{Store, StoreError, now_rfc3339};
-use crate::EpisodeReader;
+use crate::{EpisodeError, EpisodeReader};
 use crate::hash::sha256_file;
 
 /// Row id of an episode.
@@ -96,8 +96,19 @@ pub struct EpisodeRecord {
     pub registered_at: String,
 }
 
+/// What registering one file found by [`Store::register_unlisted`] gave.
+#[derive(Debug, Clone, PartialEq)]
+#[non_exhaustive]
+pub enum Registered {
+    /// A readable episode (recorded or interrupted).
+    Episode(EpisodeRecord),
+    /// A file cut off before its first record (0 bytes or only its header): listed as empty
+    /// once ([`Store::empty_episode_files`]), never again tried or reported.
+    Empty { bytes: u64 },
+}
+
 /// The outcome of registering one file found by [`Store::register_unlisted`].
-pub type Registration = (PathBuf, Result<EpisodeRecord, StoreError>);
+pub type Registration = (PathBuf, Result<Registered, StoreError>);
 
 /// One change of review state.
 #[derive(Debug, Clone, PartialEq, Eq)]
@@ -180,7 +191,8 @@ impl Store {
     }
 
     /// Registers every `*.mcap` in the episodes folder that the store does not list yet (e.g.
-    /// recordings whose process was killed). Returns each file with its outcome.
+    /// recordings whose process was killed). Returns each file with its outcome; an empty file
+    /// (see [`Registered::Empty`]) is listed as such and left out of later calls.
     pub fn register_unlisted(&self) -> Result<Vec<Registration>, StoreError> {
         let dir = self.episodes_dir();
         let entries = std::fs::read_dir(&dir).map_err(|source| StoreError::Io {
@@ -194,13 +206,60 @@ impl Store {
             .collect();
         files.sort();
         let mut out = Vec::new();
+        let empty: std::collections::HashSet<PathBuf> = self
+            .empty_episode_files()?
+            .into_iter()
+            .map(|(p, _)| p)
+            .collect();
         for file in files {
-            if self.episode_by_path(&file)?.is_none() {
-                let result = self.register_episode(&file);
+            let known = empty.contains(&file.canonicalize().unwrap_or_else(|_| file.clone()));
+            if !known && self.episode_by_path(&file)?.is_none() {
+                let result = match self.register_episode(&file) {
+                    Ok(rec) => Ok(Registered::Episode(rec)),
+                    Err(StoreError::Episode(EpisodeError::Empty { len, .. })) => {
+                        self.register_empty(&file, len).map(|()| Registered::Empty { bytes: len })
+                    }
+                    Err(e) => Err(e),
+                };
                 out.push((file, result));
             }
         }
         Ok(out)
+    }
+
+    /// Episode files listed as empty (cut off before their first record), with their size.
+    pub fn empty_episode_files(&self) -> Result<Vec<(PathBuf, u64)>, StoreError> {
+        let mut stmt = self
+            .conn()
+            .prepare("SELECT path, bytes FROM empty_episode_files ORDER BY path")
+            .map_err(|e| self.sql(e))?;
+        let rows = stmt
+            .query_map([], |r| Ok((r.get::<_, String>(0)?, r.get::<_, i64>(1)?)))
+            .map_err(|e| self.sql(e))?;
+        let mut out = Vec::new();
+        for row in rows {
+            let (path, bytes) = row.map_err(|e| self.sql(e))?;
+            out.push((self.resolve_path(&path), bytes.max(0) as u64));
+        }
+        Ok(out)
+    }
+
+    fn register_empty(&self, file: &Path, bytes: u64) -> Result<(), StoreError> {
+        let path = file.canonicalize().map_err(|source| StoreError::Io {
+            path: file.to_path_buf(),
+            action: "cannot find the episode file",
+            source,
+        })?;
+        let stored = self.store_path(&path);
+        self.write(|conn| {
+            conn.execute(
+                "INSERT OR IGNORE INTO empty_episode_files (path, bytes, registered_at)
+                 VALUES (?1, ?2, ?3)",
+                params![stored, bytes as i64, now_rfc3339()],
+            )
+            .map_err(|e| self.sql(e))?;
+            Ok(())
+        })
     }
 
     /// One episode.

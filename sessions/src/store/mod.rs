@@ -17,7 +17,7 @@ use rusqlite::{Connection, OpenFlags};
 
 pub use bundles::BundleRecord;
 pub use episodes::{
-    EpisodeId, EpisodeRecord, EpisodeStatus, Registration, ReviewEvent, ReviewState,
+    EpisodeId, EpisodeRecord, EpisodeStatus, Registered, Registration, ReviewEvent, ReviewState,
 };
 pub use error::StoreError;
 pub use labels::{LabelRevision, RevisionId};
@@ -185,7 +185,10 @@ impl Store {
             .query_row("PRAGMA journal_mode = WAL", [], |r| r.get::<_, String>(0))
             .map_err(|e| self.sql(e))?;
         self.conn
-            .execute_batch("PRAGMA synchronous = NORMAL; PRAGMA foreign_keys = ON;")
+            // FULL: a committed registration, label or queue change survives a power cut, not
+            // only a crash (NORMAL in WAL mode may lose the last commits). Writes are rare and
+            // small, so the extra fsync per commit costs nothing the operator sees.
+            .execute_batch("PRAGMA synchronous = FULL; PRAGMA foreign_keys = ON;")
             .map_err(|e| self.sql(e))
     }
 
@@ -297,6 +300,17 @@ pub(crate) fn rfc3339(secs: i64, millis: u32) -> String {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn the_store_commits_with_synchronous_full() {
+        let dir = tempfile::tempdir().unwrap();
+        let store = Store::open(dir.path()).unwrap();
+        let level: i64 = store
+            .conn()
+            .query_row("PRAGMA synchronous", [], |r| r.get(0))
+            .unwrap();
+        assert_eq!(level, 2, "PRAGMA synchronous (2 = FULL)");
+    }
 
     #[test]
     fn rfc3339_formats_known_instants() {

@@ -78,4 +78,13 @@ pub(crate) const MIGRATIONS: &[&str] = &[
     CREATE INDEX label_revisions_by_episode ON label_revisions(episode_id, revision);
     CREATE INDEX queue_by_state ON queue(state);
     "#,
+    // 2: episode files cut off before their first record (a recorder killed at once): listed
+    // once as empty so that they are not retried, and refused, on every start.
+    r#"
+    CREATE TABLE empty_episode_files (
+        path          TEXT PRIMARY KEY,
+        bytes         INTEGER NOT NULL CHECK (bytes >= 0),
+        registered_at TEXT NOT NULL
+    );
+    "#,
 ];

@@ -19,7 +19,7 @@ pub use procedure::{
     BoardCamera, Capture, LiveBoardCamera, MoveSettings, Progress, SIM_SERIAL, SimBoardCamera,
     capture, default_mount, detect,
 };
-pub use sidecar::{Detection, GrayImage, PYTHON_ENV, Sidecar, to_gray};
+pub use sidecar::{Detection, GrayImage, PYTHON_ENV, SIDECAR_TIMEOUT, Sidecar, to_gray};
 pub use solve::{
     Calibration, PoseResidual, Sample, distance, estimate, mean_transform, rotation_angle, solve,
 };

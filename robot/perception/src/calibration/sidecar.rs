@@ -1,10 +1,14 @@
 //! The OpenCV sidecar (`robot/sidecar/calibrate.py`, embedded in the binary and run with `python
 //! -c`): chessboard detection + solvePnP, and the Tsai–Lenz hand-eye solve. One short-lived
-//! process per call; JSON header + raw greyscale images on stdin, one JSON line back.
+//! process per call; JSON header + raw greyscale images on stdin, one JSON line back. Stdin is
+//! written on its own thread while stdout and stderr are read (no pipe deadlock, whatever the
+//! sizes), each output is capped, and a call that outlives its timeout kills the process.
 
-use std::io::Write;
+use std::io::{Read, Write};
 use std::path::{Path, PathBuf};
-use std::process::{Command, Stdio};
+use std::process::{Child, Command, Stdio};
+use std::thread::JoinHandle;
+use std::time::{Duration, Instant};
 
 use serde::{Deserialize, Serialize};
 
@@ -39,10 +43,20 @@ pub enum Detection {
     Missing { reason: String },
 }
 
+/// How long one sidecar call may take by default (a detection over 20 full-HD images takes a
+/// few seconds; OpenCV's import about one).
+pub const SIDECAR_TIMEOUT: Duration = Duration::from_secs(120);
+/// The most bytes kept of the sidecar's stdout (its answer is one JSON line); more is read and
+/// dropped.
+const MAX_STDOUT_BYTES: usize = 16 << 20;
+/// The most bytes kept of its stderr (the last ones, for the error message).
+const MAX_STDERR_BYTES: usize = 64 << 10;
+
 /// How to run the sidecar.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Sidecar {
     python: PathBuf,
+    timeout: Duration,
 }
 
 #[derive(Serialize, Deserialize)]
@@ -83,7 +97,13 @@ impl Sidecar {
     pub fn new(python: impl Into<PathBuf>) -> Self {
         Self {
             python: python.into(),
+            timeout: SIDECAR_TIMEOUT,
         }
+    }
+
+    /// The same sidecar with another time limit per call.
+    pub fn with_timeout(self, timeout: Duration) -> Self {
+        Self { timeout, ..self }
     }
 
     /// `$SADP_PYTHON`, else `.venv/bin/python` in the current folder or one above it, else
@@ -228,17 +248,12 @@ impl Sidecar {
                     format!("cannot start python interpreter {py}: {e}")
                 })
             })?;
-        if let Some(mut stdin) = child.stdin.take() {
-            // A sidecar that fails early (a missing module) closes its stdin: its answer says why.
-            let _ = stdin
-                .write_all(header.to_string().as_bytes())
-                .and_then(|()| stdin.write_all(b"\n"))
-                .and_then(|()| stdin.write_all(body));
-        }
-        let out = child.wait_with_output().map_err(|e| {
-            CalibrationError::Sidecar(format!("calibration sidecar ({py}) failed: {e}"))
-        })?;
-        let stdout = String::from_utf8_lossy(&out.stdout);
+        let mut input = header.to_string().into_bytes();
+        input.push(b'\n');
+        input.extend_from_slice(body);
+        let out = run_to_end(&mut child, input, self.timeout).map_err(|e| {
+            CalibrationError::Sidecar(format!("calibration sidecar ({py}) {e}"))
+        })?;        let stdout = String::from_utf8_lossy(&out.stdout);
         let answer: Option<serde_json::Value> = stdout
             .lines()
             .rev()
@@ -262,6 +277,77 @@ impl Sidecar {
             }
         }
     }
+}
+
+/// What a finished sidecar left.
+struct Output {
+    status: std::process::ExitStatus,
+    stdout: Vec<u8>,
+    stderr: Vec<u8>,
+}
+
+/// Feeds `input` to the child's stdin on one thread while two others drain stdout and stderr,
+/// and waits at most `timeout` for it to exit (then kills it).
+fn run_to_end(child: &mut Child, input: Vec<u8>, timeout: Duration) -> Result<Output, String> {
+    // A sidecar that fails early (a missing module) closes its stdin: its answer says why, so
+    // a failed write is not an error here.
+    let writer = child.stdin.take().map(|mut stdin| {
+        std::thread::spawn(move || {
+            let _ = stdin.write_all(&input);
+        })
+    });
+    let stdout = child.stdout.take().map(|r| drain(r, MAX_STDOUT_BYTES, false));
+    let stderr = child.stderr.take().map(|r| drain(r, MAX_STDERR_BYTES, true));
+    let deadline = Instant::now() + timeout;
+    let status = loop {
+        match child.try_wait() {
+            Ok(Some(status)) => break status,
+            Ok(None) if Instant::now() >= deadline => {
+                let _ = child.kill();
+                let _ = child.wait();
+                return Err(format!(
+                    "did not answer within {:.1} s and was killed",
+                    timeout.as_secs_f64()
+                ));
+            }
+            Ok(None) => std::thread::sleep(Duration::from_millis(5)),
+            Err(e) => return Err(format!("failed: {e}")),
+        }
+    };
+    let join = |h: Option<JoinHandle<Vec<u8>>>| h.and_then(|h| h.join().ok()).unwrap_or_default();
+    if let Some(w) = writer {
+        let _ = w.join();
+    }
+    Ok(Output {
+        status,
+        stdout: join(stdout),
+        stderr: join(stderr),
+    })
+}
+
+/// Reads `r` to its end on a thread, keeping the first (or, with `tail`, the last) `keep`
+/// bytes; the rest is read and dropped, so the child never blocks on a full pipe.
+fn drain(mut r: impl Read + Send + 'static, keep: usize, tail: bool) -> JoinHandle<Vec<u8>> {
+    std::thread::spawn(move || {
+        let mut kept = Vec::new();
+        let mut buf = vec![0u8; 64 * 1024];
+        loop {
+            let n = match r.read(&mut buf) {
+                Ok(0) | Err(_) => break,
+                Ok(n) => n,
+            };
+            if tail {
+                kept.extend_from_slice(&buf[..n]);
+                if kept.len() > keep {
+                    kept.drain(..kept.len() - keep);
+                }
+            } else if kept.len() < keep {
+                let room = keep - kept.len();
+                kept.extend_from_slice(&buf[..n.min(room)]);
+            }
+        }
+        kept
+    })
 }
 
 fn one_line(s: &str) -> String {
