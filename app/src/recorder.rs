@@ -300,14 +300,21 @@ mod tests {
         assert_eq!(taken_rx.recv().unwrap(), 0);
         rec.step(step(1)).unwrap();
         rec.step(step(2)).unwrap();
-        assert_eq!(rec.status.stalls.load(Ordering::Relaxed), 0, "two steps fit");
+        assert_eq!(
+            rec.status.stalls.load(Ordering::Relaxed),
+            0,
+            "two steps fit"
+        );
         let status = rec.status.clone();
         let producer = std::thread::spawn(move || {
             rec.step(step(3)).unwrap();
             rec
         });
         wait_until("the stall", || status.stalls.load(Ordering::Relaxed) == 1);
-        assert!(!producer.is_finished(), "step 3 waits while the queue is full");
+        assert!(
+            !producer.is_finished(),
+            "step 3 waits while the queue is full"
+        );
         drop(held);
         let rec = producer.join().unwrap();
         assert_eq!(rec.finish(None).unwrap(), PathBuf::from("e.mcap"));

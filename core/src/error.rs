@@ -26,9 +26,16 @@ impl CoreError {
         value: impl std::fmt::Display,
         reason: impl Into<String>,
     ) -> Self {
+        // A value read from a file may hold a newline: the error stays on one line.
+        let value = value.to_string();
+        let value = if value.chars().any(char::is_control) {
+            value.escape_debug().to_string()
+        } else {
+            value
+        };
         Self::InvalidField {
             field: field.into(),
-            value: value.to_string(),
+            value,
             reason: reason.into(),
         }
     }

@@ -1,6 +1,7 @@
 //! The LLM client's bounds against hostile local servers: a body that announces (and streams)
 //! 4 GiB, a body that never ends without announcing its length, and a body that drips one byte
 //! at a time past the deadline. Each is one error, fast, with the memory held capped.
+#![allow(clippy::unwrap_used, clippy::expect_used)]
 
 use std::io::{BufRead, BufReader, Write};
 use std::net::TcpListener;
@@ -52,7 +53,10 @@ fn serve(body: Body) -> (String, Arc<AtomicU64>) {
             Body::Drip => "content-length: 1000\r\n",
         };
         if stream
-            .write_all(format!("HTTP/1.1 200 OK\r\ncontent-type: application/json\r\n{head}\r\n").as_bytes())
+            .write_all(
+                format!("HTTP/1.1 200 OK\r\ncontent-type: application/json\r\n{head}\r\n")
+                    .as_bytes(),
+            )
             .is_err()
         {
             return;

@@ -17,8 +17,7 @@ pub use hash::{sha256_file, sha256_path};
 pub use store::{
     BundleRecord, EPISODES_DIR, EpisodeId, EpisodeRecord, EpisodeStatus, ExportId, ExportRecord,
     LabelRevision, QueueEntry, QueueEntryId, QueueState, Registered, Registration, ReviewEvent,
-    ReviewState,
-    RevisionId, STORE_FILE, Store, StoreError,
+    ReviewState, RevisionId, STORE_FILE, Store, StoreError,
 };
 
 mod export;

@@ -53,7 +53,11 @@ fn kept_steps(reader: &EpisodeReader) -> Vec<u32> {
     assert!(numbers.windows(2).all(|w| w[0] < w[1]), "{numbers:?}");
     for s in &steps {
         let i = s.frame.step;
-        assert_eq!(s, &common::step(SEED, i, 512, i.is_multiple_of(10)), "step {i}");
+        assert_eq!(
+            s,
+            &common::step(SEED, i, 512, i.is_multiple_of(10)),
+            "step {i}"
+        );
     }
     numbers
 }
@@ -76,9 +80,16 @@ fn a_bit_flipped_chunk_is_skipped_and_the_frames_after_it_are_kept() {
     let reader = EpisodeReader::recover(&path).unwrap();
     let report = reader.recovery().unwrap().clone();
     assert_eq!(report.skipped.len(), 1, "{report:?}");
-    assert!(report.skipped[0].contains(&format!("chunk at byte {offset} damaged")), "{report:?}");
+    assert!(
+        report.skipped[0].contains(&format!("chunk at byte {offset} damaged")),
+        "{report:?}"
+    );
     let kept = kept_steps(&reader);
-    assert_eq!(kept.last(), Some(&(STEPS - 1)), "the frames after the damage are kept");
+    assert_eq!(
+        kept.last(),
+        Some(&(STEPS - 1)),
+        "the frames after the damage are kept"
+    );
     let lost = STEPS as usize - kept.len();
     assert!(lost > 0 && lost <= 30, "{lost} steps lost: {report:?}");
     // The lost steps are one run: the damaged chunk's.
@@ -106,7 +117,11 @@ fn a_bit_flipped_length_field_loses_only_its_chunk() {
         assert!(!report.skipped.is_empty(), "{report:?}");
         let kept = kept_steps(&reader);
         assert_eq!(kept.last(), Some(&(STEPS - 1)), "{report:?}");
-        assert!(kept.len() >= STEPS as usize - 30, "{} kept: {report:?}", kept.len());
+        assert!(
+            kept.len() >= STEPS as usize - 30,
+            "{} kept: {report:?}",
+            kept.len()
+        );
     }
 }
 
@@ -131,9 +146,16 @@ fn an_episode_cut_anywhere_recovers_a_prefix_of_its_steps() {
             }
             Ok(reader) => {
                 let kept = kept_steps(&reader);
-                assert_eq!(kept, (0..kept.len() as u32).collect::<Vec<_>>(), "cut at {cut}");
+                assert_eq!(
+                    kept,
+                    (0..kept.len() as u32).collect::<Vec<_>>(),
+                    "cut at {cut}"
+                );
                 if cut >= header_end + 1000 {
-                    assert!(kept.len() >= previous, "cut at {cut}: fewer steps than before");
+                    assert!(
+                        kept.len() >= previous,
+                        "cut at {cut}: fewer steps than before"
+                    );
                     previous = kept.len();
                 }
             }

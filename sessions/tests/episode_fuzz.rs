@@ -62,7 +62,10 @@ fn edit() -> impl Strategy<Value = Edit> {
     ];
     prop_oneof![
         (any::<usize>(), 0u8..8).prop_map(|(i, b)| Edit::FlipBit(i, b)),
-        (any::<usize>(), proptest::collection::vec(any::<u8>(), 1..16))
+        (
+            any::<usize>(),
+            proptest::collection::vec(any::<u8>(), 1..16)
+        )
             .prop_map(|(i, v)| Edit::Overwrite(i, v)),
         (any::<usize>(), huge).prop_map(|(i, v)| Edit::Forge(i, v)),
         any::<usize>().prop_map(Edit::Truncate),
@@ -107,7 +110,8 @@ proptest! {
             match EpisodeReader::open_or_recover(path).and_then(|r| r.read().map(|c| (r, c))) {
                 Ok((reader, contents)) => {
                     prop_assert_eq!(contents.steps.len() as u64, reader.n_frames());
-                    prop_assert!(contents.steps.len() <= 24);
+                    // (A splice can duplicate whole chunks: more steps than written is fine.)
+                    prop_assert!(contents.steps.len() <= bytes.len() / 64);
                 }
                 Err(e) => {
                     let msg = e.to_string();

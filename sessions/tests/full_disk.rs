@@ -73,7 +73,10 @@ fn a_full_disk_while_recording_fails_the_step_and_keeps_the_synced_chunks() {
         failure.contains("full.mcap") && failure.contains("File too large"),
         "{failure}"
     );
-    assert!(durable >= 10, "{durable} steps synced before the disk filled");
+    assert!(
+        durable >= 10,
+        "{durable} steps synced before the disk filled"
+    );
     let size = std::fs::metadata(&path).unwrap().len();
     assert!(size <= u64::from(BLOCKS) * 1024, "{size} bytes");
 

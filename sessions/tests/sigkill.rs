@@ -106,7 +106,10 @@ fn recording_killed_mid_episode_is_recovered() {
     // 300 steps of 512 points are ~1.8 MB: many 64 kB chunks are complete, the last may not be.
     assert!(report.frames >= 200, "{report:?}");
     // Every frame of a synced chunk survives the kill: only the chunk in flight is lost.
-    assert!(report.frames >= durable && durable >= 200, "{report:?}, {durable} durable");
+    assert!(
+        report.frames >= durable && durable >= 200,
+        "{report:?}, {durable} durable"
+    );
     assert!(report.skipped.is_empty(), "{report:?}");
     // Only complete chunks are recovered, so never more than the child wrote.
     assert!(report.frames <= u64::from(written), "{report:?}");

@@ -152,7 +152,9 @@ impl LlmPlanner {
                 Ok(0) => break,
                 Ok(n) => n,
                 Err(e) if e.kind() == std::io::ErrorKind::Interrupted => continue,
-                Err(e) if e.kind() == std::io::ErrorKind::TimedOut || Instant::now() >= deadline => {
+                Err(e)
+                    if e.kind() == std::io::ErrorKind::TimedOut || Instant::now() >= deadline =>
+                {
                     return Err(timeout());
                 }
                 Err(e) => {

@@ -24,18 +24,6 @@ pub(crate) fn read_line(r: &mut impl BufRead, max: usize) -> Result<Option<Strin
     Ok(Some(String::from_utf8_lossy(&line).into_owned()))
 }
 
-/// Everything until the end of the stream, at most `max` bytes (more is an error).
-pub(crate) fn read_to_end(r: &mut impl Read, max: usize) -> Result<Vec<u8>, String> {
-    let mut out = Vec::new();
-    r.take(max as u64 + 1)
-        .read_to_end(&mut out)
-        .map_err(|e| e.to_string())?;
-    if out.len() > max {
-        return Err(format!("more than {max} bytes"));
-    }
-    Ok(out)
-}
-
 /// Everything until the peer closes, at most `max` bytes, all of it before `deadline`: a peer
 /// that sends one byte at a time cannot hold the caller past it.
 pub(crate) fn read_to_end_by(
@@ -88,9 +76,5 @@ mod tests {
         let mut r = std::io::Cursor::new(b"last".to_vec());
         assert_eq!(read_line(&mut r, 8).unwrap().as_deref(), Some("last"));
         assert_eq!(read_line(&mut r, 8).unwrap(), None);
-        let mut r = std::io::Cursor::new(vec![7u8; 100]);
-        assert!(read_to_end(&mut r, 99).unwrap_err().contains("more than 99"));
-        let mut r = std::io::Cursor::new(vec![7u8; 99]);
-        assert_eq!(read_to_end(&mut r, 99).unwrap().len(), 99);
     }
 }

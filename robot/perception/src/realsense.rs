@@ -102,7 +102,11 @@ impl Ready {
     /// from them.
     fn check(&self) -> Result<(), String> {
         let (w, h) = (self.width, self.height);
-        if w == 0 || h == 0 || w > MAX_SIDE || h > MAX_SIDE || u64::from(w) * u64::from(h) > MAX_PIXELS
+        if w == 0
+            || h == 0
+            || w > MAX_SIDE
+            || h > MAX_SIDE
+            || u64::from(w) * u64::from(h) > MAX_PIXELS
         {
             return Err(format!(
                 "image size {w} x {h} is out of range (each side 1..={MAX_SIDE}, at most {MAX_PIXELS} pixels)"

@@ -15,8 +15,8 @@ use std::net::{TcpStream, ToSocketAddrs};
 use std::time::{Duration, Instant};
 
 use super::PerceptionError;
-use crate::bounded;
 use super::select::{ClusterSummary, TargetSegmenter};
+use crate::bounded;
 use sadp_robot::camera::CameraFrame;
 
 /// The most bytes of a segmenter reply (headers and body; the answer is one small JSON object).
@@ -67,7 +67,10 @@ impl HttpSegmenter {
         let deadline = Instant::now() + self.timeout;
         let late = |e: String| {
             if e.contains("deadline") {
-                format!("no complete reply within {:.1} s", self.timeout.as_secs_f64())
+                format!(
+                    "no complete reply within {:.1} s",
+                    self.timeout.as_secs_f64()
+                )
             } else {
                 e
             }

@@ -292,7 +292,10 @@ impl EpisodeReader {
     ) -> Result<(), EpisodeError> {
         let mut file =
             File::open(&self.path).map_err(|e| EpisodeError::io(&self.path, "cannot open", e))?;
-        let damaged = self.recovery.as_ref().is_some_and(|r| !r.skipped.is_empty());
+        let damaged = self
+            .recovery
+            .as_ref()
+            .is_some_and(|r| !r.skipped.is_empty());
         let mut assembler = Assembler::new(self.kinds.clone()).lenient(damaged);
         for span in &self.chunks {
             if span.after_gap {

@@ -593,7 +593,10 @@ fn intact(
         let mut size = [0u8; 8];
         read_at(r, path, at + RECORD_HEADER + 32 + name_len, &mut size)?;
         let compressed = u64::from_le_bytes(size);
-        if MIN_CHUNK_BODY.checked_add(name_len).and_then(|v| v.checked_add(compressed)) != Some(len)
+        if MIN_CHUNK_BODY
+            .checked_add(name_len)
+            .and_then(|v| v.checked_add(compressed))
+            != Some(len)
         {
             return Ok(false);
         }

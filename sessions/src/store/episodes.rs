@@ -8,8 +8,8 @@ use rusqlite::{OptionalExtension, Row, params};
 use sadp_core::EpisodeMeta;
 
 use super::{Store, StoreError, now_rfc3339};
-use crate::{EpisodeError, EpisodeReader};
 use crate::hash::sha256_file;
+use crate::{EpisodeError, EpisodeReader};
 
 /// Row id of an episode.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord)]
@@ -101,7 +101,7 @@ pub struct EpisodeRecord {
 #[non_exhaustive]
 pub enum Registered {
     /// A readable episode (recorded or interrupted).
-    Episode(EpisodeRecord),
+    Episode(Box<EpisodeRecord>),
     /// A file cut off before its first record (0 bytes or only its header): listed as empty
     /// once ([`Store::empty_episode_files`]), never again tried or reported.
     Empty { bytes: u64 },
@@ -215,10 +215,10 @@ impl Store {
             let known = empty.contains(&file.canonicalize().unwrap_or_else(|_| file.clone()));
             if !known && self.episode_by_path(&file)?.is_none() {
                 let result = match self.register_episode(&file) {
-                    Ok(rec) => Ok(Registered::Episode(rec)),
-                    Err(StoreError::Episode(EpisodeError::Empty { len, .. })) => {
-                        self.register_empty(&file, len).map(|()| Registered::Empty { bytes: len })
-                    }
+                    Ok(rec) => Ok(Registered::Episode(Box::new(rec))),
+                    Err(StoreError::Episode(EpisodeError::Empty { len, .. })) => self
+                        .register_empty(&file, len)
+                        .map(|()| Registered::Empty { bytes: len }),
                     Err(e) => Err(e),
                 };
                 out.push((file, result));

@@ -251,9 +251,9 @@ impl Sidecar {
         let mut input = header.to_string().into_bytes();
         input.push(b'\n');
         input.extend_from_slice(body);
-        let out = run_to_end(&mut child, input, self.timeout).map_err(|e| {
-            CalibrationError::Sidecar(format!("calibration sidecar ({py}) {e}"))
-        })?;        let stdout = String::from_utf8_lossy(&out.stdout);
+        let out = run_to_end(&mut child, input, self.timeout)
+            .map_err(|e| CalibrationError::Sidecar(format!("calibration sidecar ({py}) {e}")))?;
+        let stdout = String::from_utf8_lossy(&out.stdout);
         let answer: Option<serde_json::Value> = stdout
             .lines()
             .rev()
@@ -296,8 +296,14 @@ fn run_to_end(child: &mut Child, input: Vec<u8>, timeout: Duration) -> Result<Ou
             let _ = stdin.write_all(&input);
         })
     });
-    let stdout = child.stdout.take().map(|r| drain(r, MAX_STDOUT_BYTES, false));
-    let stderr = child.stderr.take().map(|r| drain(r, MAX_STDERR_BYTES, true));
+    let stdout = child
+        .stdout
+        .take()
+        .map(|r| drain(r, MAX_STDOUT_BYTES, false));
+    let stderr = child
+        .stderr
+        .take()
+        .map(|r| drain(r, MAX_STDERR_BYTES, true));
     let deadline = Instant::now() + timeout;
     let status = loop {
         match child.try_wait() {
