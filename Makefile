@@ -16,7 +16,7 @@ export HF_HUB_OFFLINE := 1
 export TRANSFORMERS_OFFLINE := 1
 TEXT_ENCODER := models/text-encoder
 
-.PHONY: default-policy task-policies experiments setup apt venv text-encoder run test test-rust test-python bench bench-policy fmt clippy install
+.PHONY: default-policy task-policies experiments setup apt venv text-encoder run test test-rust test-python bench bench-policy fuzz fmt clippy install
 
 setup: apt venv text-encoder
 
@@ -72,6 +72,13 @@ POLICY_BENCH_SOURCE ?= policies/close_drawer
 # Rust, onnxruntime-Python and PyTorch eager steps, the bytes/FLOPs floor and the ratios (name=value).
 bench-policy: venv
 	$(PY) policy/scripts/bench_policy.py --source $(POLICY_BENCH_SOURCE) --threads 1
+
+# The parsers' fuzz targets, a million cases each (outside `make test`, which runs 256 of each);
+# counts and times: docs/RELIABILITY.md. RTDE's own target is robot/ur5e/tests/protocol_fuzz.rs.
+FUZZ_CASES ?= 1000000
+fuzz:
+	PROPTEST_CASES=$(FUZZ_CASES) cargo test --workspace --test episode_fuzz --test manifest_fuzz --test plan_fuzz -- --nocapture
+	PROPTEST_CASES=$(FUZZ_CASES) cargo test --workspace --bins script_fuzz -- --nocapture
 
 fmt:
 	cargo fmt --all
