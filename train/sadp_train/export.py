@@ -462,7 +462,8 @@ def export_from_checkpoint(checkpoint: Path, out: Path, precision: str = "fp32")
 
         gate = Gate([(data, data.val_rows)], data.action_space, tau=tc.get("tau", DEFAULT_TAU)) if len(data.val_rows) else None
         if gate:
-            prov["gate_fit"] = prov["gate"]
+            fit_rows = [g for g in state.get("gates", []) if g.get("after") is None]
+            prov["gate_fit"] = fit_rows[-1] if fit_rows else prov["gate"]
             prov["gate"] = {"step": state["step"], "after": "head_stage", **gate.evaluate(policy, data.normaliser)}
     return write_bundle(policy, data, out, prov, seed=tc["seed"], precision=precision)
 
