@@ -312,15 +312,39 @@ fn composition_reproduces_hand_made_fixtures() {
 
 /// A shipped format-2 bundle (its weights.safetensors and policy.json) upgraded to format 3 by
 /// `sadp-train upgrade-bundle` (into a temp folder: `policies/` is not written) reproduces its
-/// fresh fixtures, composition included.
+/// fresh fixtures, composition included. The shipped bundles are format 3 now, so the source is
+/// close_drawer's weights, fixtures and policy.json presented as the format-2 bundle they were
+/// (format 2 and 3 hold the same weights; upgrade-bundle reads nothing else).
 #[test]
 fn upgraded_shipped_bundle_reproduces_its_fixtures() {
-    let src = common::workspace().join("policies/close_drawer");
-    if !src.join("weights.safetensors").is_file() {
-        eprintln!("skipped: {} has no weights.safetensors", src.display());
-        return;
-    }
+    let shipped = common::workspace().join("policies/close_drawer");
+    assert!(
+        shipped.join("weights.safetensors").is_file(),
+        "{} has no weights.safetensors",
+        shipped.display()
+    );
     let tmp = tempfile::tempdir().unwrap();
+    let src = tmp.path().join("close_drawer-v2");
+    std::fs::create_dir(&src).unwrap();
+    for f in [
+        "weights.safetensors",
+        "parity.safetensors",
+        "parity.json",
+        "encoder.onnx",
+        "denoiser.onnx",
+    ] {
+        std::fs::copy(shipped.join(f), src.join(f)).unwrap();
+    }
+    let mut pj: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(shipped.join("policy.json")).unwrap())
+            .unwrap();
+    pj["format_version"] = 2.into();
+    pj["graphs"]["denoiser"] = serde_json::json!({"file": "denoiser.onnx", "inputs": ["sample", "timestep", "cond"], "outputs": ["eps"]});
+    pj["graphs"]["encoder"]["outputs"] = serde_json::json!(["cond", "continuation"]);
+    if let Some(g) = pj["graphs"].as_object_mut() {
+        g.remove("film_step");
+    }
+    std::fs::write(src.join("policy.json"), pj.to_string()).unwrap();
     let out = tmp.path().join("close_drawer");
     let (src_s, out_s) = (src.to_string_lossy(), out.to_string_lossy());
     let stdout = common::run_python(&[

@@ -229,6 +229,10 @@ class Runner:
             gate = read_gate(bundle / "gate.json") or (read_gate(run / "gate.json") if run and run.is_dir() else None)
             if gate is None and prov.get("gate"):
                 gate = {"final": prov["gate"], "source": "policy.json provenance"}
+            elif (prov.get("gate") or {}).get("after") == "head_stage":
+                # The head the bundle ships was gated after the fit's head-only stage: that row is
+                # the bundle's (the fit's last row keeps the training time).
+                gate = {**gate, "final": {**(gate.get("final") or {}), **prov["gate"]}, "source": "policy.json provenance (after the head stage)"}
             # Its training time: the entry's wall_s, else the trainer's own (the last gate row's
             # train_seconds: optimiser steps only, summed over resumes).
             wall = existing.get("wall_s")
