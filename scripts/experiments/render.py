@@ -369,7 +369,7 @@ def metric_rows(rep: Report, mseeds: list, t: str, tasks: list[str]) -> tuple[li
 GATE_COLS = [("pos_err_mm_median", "first action, median mm", 1.0), ("pos_err_mm_p90", "p90 mm", 1.0),
              ("over_30mm", "> 30 mm %", 100.0), ("gripper_agreement", "gripper agreement %", 100.0),
              ("bacc", "BAcc @ tau %", 100.0), ("f1_switch", "F1 @ tau %", 100.0),
-             ("best_tau", "best tau (bundle's)", 1.0), ("best_f1_switch", "F1 @ best tau %", 100.0)]
+             ("best_tau", "best tau", 1.0), ("best_f1_switch", "F1 @ best tau %", 100.0)]
 
 
 def gate_final(r: dict) -> dict:
