@@ -52,7 +52,10 @@ def test_gate_runs_in_a_short_fit(small_set, tmp_path):
     res = fit(small_set, tmp_path / "run", cfg, ModelConfig.tiny(), progress="none", export=False, threads=1)
     doc = json.loads((tmp_path / "run" / "gate.json").read_text())
     assert len(doc["holdout_episodes"]) == 2 and doc["final"]["step"] == res.steps
-    assert [g["step"] for g in doc["history"]] == sorted({*range(2, res.steps + 1, 2), res.steps})
+    fit_rows = [g for g in doc["history"] if g.get("after") is None]
+    assert [g["step"] for g in fit_rows] == sorted({*range(2, res.steps + 1, 2), res.steps})
+    # The head-only stage at the end adds one row at the last step: the head the bundle ships.
+    assert doc["history"][-1]["after"] == "head_stage" and doc["final"] == doc["history"][-1]
     final = doc["final"]
     assert final["frames"] == doc["frames"] > 0 and final["seconds"] < 10
     for k in ("pos_err_mm_median", "pos_err_mm_p90", "over_30mm", "gripper_agreement", "bacc", "f1_switch", "best_tau", "best_f1_switch"):
