@@ -161,6 +161,9 @@ pub(crate) enum Action {
     Filter(String),
     EpisodeAccept,
     EpisodeReject,
+    /// `episode_success false`: the operator's verdict on the open (or selected) episode's
+    /// success, over the judge's (the store's record; the file keeps what it recorded).
+    EpisodeSuccess(bool),
     QueueEpisode,
 
     // ── annotation ──
@@ -265,6 +268,7 @@ impl Action {
             | A::Filter(_)
             | A::EpisodeAccept
             | A::EpisodeReject
+            | A::EpisodeSuccess(_)
             | A::QueueEpisode => Scope::Episodes,
             A::Cursor(_)
             | A::BoundaryNext

@@ -101,6 +101,9 @@ pub(crate) fn parse_line(line: &str) -> Result<Action> {
             if let Ok(i) = w.parse::<i64>() {
                 return Value::from(i);
             }
+            if let Ok(b) = w.parse::<bool>() {
+                return Value::from(b);
+            }
             match w.parse::<f64>() {
                 Ok(f) if f.is_finite() => Value::from(f),
                 _ => Value::String(w.clone()),

@@ -113,3 +113,40 @@ fn save_episode_failed_overrides_a_successful_verdict() {
         "the operator's word wins"
     );
 }
+
+#[test]
+fn the_operator_overrides_the_judged_verdict_in_review_and_the_file_keeps_the_judge_s() {
+    let ws = Workspace::new();
+    let script = "set_task \"put the rubbish in the bin\"\nplan\nplan_accept\n\
+        step 3\nforce_switch\nstep 1\nforce_switch\nstep 1\nforce_switch\nstep 1\n\
+        force_switch\nstep 1\nsave_episode\nscreen episodes\nrefresh_episodes\n\
+        open_episode latest\nepisode_success true\nquit\n";
+    let out = ws.run_script("review-override", script, &[]);
+    assert_ok(&out);
+    assert_eq!(
+        store_successes(&ws),
+        [Some(true)],
+        "the store holds the operator's verdict"
+    );
+    let files = ws.episode_files();
+    let reader = EpisodeReader::open(&files[0]).expect("episode");
+    assert_eq!(
+        reader.meta().success,
+        Some(false),
+        "the file keeps the judge's verdict"
+    );
+    let store = Store::open(&ws.data()).expect("store");
+    let id = store.episodes().expect("episodes")[0].id;
+    let notes: Vec<String> = store
+        .review_history(id)
+        .expect("history")
+        .into_iter()
+        .map(|e| e.note)
+        .collect();
+    assert!(
+        notes
+            .iter()
+            .any(|n| n == "success set to success (recorded: failure)"),
+        "{notes:?}"
+    );
+}

@@ -47,7 +47,10 @@ impl AppState {
                 self.ui.episodes.filter = f;
                 None
             }
-            Action::EpisodeAccept | Action::EpisodeReject | Action::QueueEpisode => {
+            Action::EpisodeAccept
+            | Action::EpisodeReject
+            | Action::EpisodeSuccess(_)
+            | Action::QueueEpisode => {
                 let Some(id) = self.target_episode() else {
                     self.warn("no episode selected or open");
                     return None;
@@ -55,6 +58,7 @@ impl AppState {
                 self.io(match action {
                     Action::EpisodeAccept => IoCmd::Review(id, true),
                     Action::EpisodeReject => IoCmd::Review(id, false),
+                    Action::EpisodeSuccess(success) => IoCmd::SetSuccess(id, success),
                     _ => IoCmd::Queue(id),
                 });
                 None

@@ -32,6 +32,8 @@ pub(crate) enum IoCmd {
     SaveLabels(String, LabelSet, String),
     /// Accept (true) or reject (false).
     Review(String, bool),
+    /// The operator's verdict on an episode's success.
+    SetSuccess(String, bool),
     Queue(String),
     ListQueue,
     Export,
@@ -79,6 +81,14 @@ fn handle(store: &mut StoreOps, cmd: IoCmd, progress: &dyn Fn(Event)) -> Result<
             let (id, state) = store.review(&id, accept)?;
             progress(Event::EpisodesListed(store.listing()?));
             Event::Reviewed(id.to_string(), state.as_str().to_owned())
+        }
+        IoCmd::SetSuccess(id, success) => {
+            let id = store.set_success(&id, success)?;
+            progress(Event::EpisodesListed(store.listing()?));
+            Event::Notice(format!(
+                "episode {id} marked {} by the operator",
+                if success { "a success" } else { "a failure" }
+            ))
         }
         IoCmd::Queue(id) => {
             let id = store.queue(&id)?;

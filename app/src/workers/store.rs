@@ -114,6 +114,13 @@ impl StoreOps {
         Ok((id, state))
     }
 
+    /// Records the operator's verdict on an episode's success (the store's record).
+    pub(crate) fn set_success(&mut self, which: &str, success: bool) -> Result<EpisodeId> {
+        let id = self.resolve(which)?;
+        self.store()?.set_success(id, Some(success), AUTHOR)?;
+        Ok(id)
+    }
+
     /// Queues an episode for retraining.
     pub(crate) fn queue(&mut self, which: &str) -> Result<EpisodeId> {
         let id = self.resolve(which)?;

@@ -336,6 +336,62 @@ impl Store {
         })
     }
 
+    /// The operator's verdict on an episode's success (`None`: unknown), over what the file
+    /// recorded (the simulator's judge, or the teleop save): the store's copy of the metadata
+    /// changes, the file does not, and the change is a review-history row naming both values.
+    pub fn set_success(
+        &self,
+        id: EpisodeId,
+        success: Option<bool>,
+        author: &str,
+    ) -> Result<(), StoreError> {
+        require_author(author)?;
+        let word = |s: Option<bool>| match s {
+            Some(true) => "success",
+            Some(false) => "failure",
+            None => "unknown",
+        };
+        self.write(|conn| {
+            let (meta_json, review): (String, String) = conn
+                .query_row(
+                    "SELECT meta_json, review FROM episodes WHERE id = ?1",
+                    [id.0],
+                    |r| Ok((r.get(0)?, r.get(1)?)),
+                )
+                .optional()
+                .map_err(|e| self.sql(e))?
+                .ok_or_else(|| StoreError::not_found("episode", id))?;
+            let mut meta: EpisodeMeta =
+                serde_json::from_str(&meta_json).map_err(|e| StoreError::BadRow {
+                    table: "episodes",
+                    id: id.0,
+                    detail: format!("meta_json: {e}"),
+                })?;
+            let before = meta.success;
+            meta.success = success;
+            let meta_json = serde_json::to_string(&meta).map_err(|e| StoreError::Invalid {
+                field: "meta_json",
+                reason: e.to_string(),
+            })?;
+            conn.execute(
+                "UPDATE episodes SET meta_json = ?1 WHERE id = ?2",
+                params![meta_json, id.0],
+            )
+            .map_err(|e| self.sql(e))?;
+            let note = format!(
+                "success set to {} (recorded: {})",
+                word(success),
+                word(before)
+            );
+            conn.execute(
+                "INSERT INTO review_history (episode_id, state, author, note, at) VALUES (?1, ?2, ?3, ?4, ?5)",
+                params![id.0, review, author, note, now_rfc3339()],
+            )
+            .map_err(|e| self.sql(e))?;
+            Ok(())
+        })
+    }
+
     /// Every review change of an episode, oldest first.
     pub fn review_history(&self, id: EpisodeId) -> Result<Vec<ReviewEvent>, StoreError> {
         let mut stmt = self
