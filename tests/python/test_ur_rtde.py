@@ -55,6 +55,11 @@ def ursim():
     try:
         line = proc.stdout.readline()
         assert "sadp-ursim listening" in line, line
+        # Keep reading its output: an undrained pipe fills (64 KiB) and blocks the emulator's
+        # logging thread mid-test.
+        import threading
+
+        threading.Thread(target=lambda: [None for _ in proc.stdout], daemon=True).start()
         yield proc
     finally:
         proc.terminate()
