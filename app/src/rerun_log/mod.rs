@@ -202,23 +202,11 @@ impl RerunLog {
         let Some(rec) = self.at(step, t) else {
             return Ok(());
         };
-        let r = view.base_t_camera.rotation;
-        let columns = [0, 1, 2].map(|j| [r[0][j] as f32, r[1][j] as f32, r[2][j] as f32]);
-        rec.log(
+        world::log_camera(
+            &rec,
             "world/perception/camera",
-            &rerun::Transform3D::from_translation_mat3x3(
-                view.base_t_camera.translation.map(|v| v as f32),
-                columns,
-            ),
-        )?;
-        let k = view.intrinsics;
-        rec.log(
-            "world/perception/camera",
-            &rerun::Pinhole::from_focal_length_and_resolution(
-                [k.fx as f32, k.fy as f32],
-                [k.width as f32, k.height as f32],
-            )
-            .with_principal_point([k.cx as f32, k.cy as f32]),
+            &view.base_t_camera,
+            &view.intrinsics,
         )?;
         rec.log(
             "world/perception/camera",

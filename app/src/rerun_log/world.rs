@@ -6,6 +6,7 @@
 use anyhow::Result;
 
 use sadp_core::{Observation, Pose};
+use sadp_robot::camera::Intrinsics;
 use sadp_robot::kinematics::{Transform, Ur5eKinematics};
 use sadp_robot::{ScenePart, SceneView, Shape};
 
@@ -170,24 +171,7 @@ impl RerunLog {
         if let Some(img) = &obs.rgb {
             match scene.and_then(|s| s.camera) {
                 Some(camera) => {
-                    let r = camera.extrinsics.rotation;
-                    let columns = [0, 1, 2].map(|j| [r[0][j], r[1][j], r[2][j]].map(|v| v as f32));
-                    rec.log(
-                        "world/camera",
-                        &rerun::Transform3D::from_translation_mat3x3(
-                            camera.extrinsics.translation.map(|v| v as f32),
-                            columns,
-                        ),
-                    )?;
-                    let k = camera.intrinsics;
-                    rec.log(
-                        "world/camera",
-                        &rerun::Pinhole::from_focal_length_and_resolution(
-                            [k.fx as f32, k.fy as f32],
-                            [k.width as f32, k.height as f32],
-                        )
-                        .with_principal_point([k.cx as f32, k.cy as f32]),
-                    )?;
+                    log_camera(rec, "world/camera", &camera.extrinsics, &camera.intrinsics)?;
                 }
                 // An image without a known camera: a nominal pinhole at the origin.
                 None => rec.log(
@@ -208,6 +192,33 @@ impl RerunLog {
 }
 
 /// Logs every object of `scene` at `world/objects/<name>`: its boxes and cylinders, posed.
+/// A camera at `path`: its pose in the base frame and its pinhole (so Rerun draws the frustum).
+pub(super) fn log_camera(
+    rec: &rerun::RecordingStream,
+    path: &str,
+    base_t_camera: &Transform,
+    k: &Intrinsics,
+) -> Result<()> {
+    let r = base_t_camera.rotation;
+    let columns = [0, 1, 2].map(|j| [r[0][j], r[1][j], r[2][j]].map(|v| v as f32));
+    rec.log(
+        path,
+        &rerun::Transform3D::from_translation_mat3x3(
+            base_t_camera.translation.map(|v| v as f32),
+            columns,
+        ),
+    )?;
+    rec.log(
+        path,
+        &rerun::Pinhole::from_focal_length_and_resolution(
+            [k.fx as f32, k.fy as f32],
+            [k.width as f32, k.height as f32],
+        )
+        .with_principal_point([k.cx as f32, k.cy as f32]),
+    )?;
+    Ok(())
+}
+
 fn log_objects(rec: &rerun::RecordingStream, scene: &SceneView) -> Result<()> {
     for name in scene.objects() {
         let parts = scene.parts.iter().filter(|p| p.object == name);
