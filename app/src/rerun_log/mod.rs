@@ -203,7 +203,7 @@ impl RerunLog {
             return Ok(());
         };
         world::log_camera(
-            &rec,
+            rec,
             "world/perception/camera",
             &view.base_t_camera,
             &view.intrinsics,
