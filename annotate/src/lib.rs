@@ -27,6 +27,6 @@ pub use metrics::{
 };
 pub use plots::{Band, SweepSeries, TimelinePlot, plot_score_timeline, plot_tau_sweep};
 pub use report::{
-    Provenance, SeedSuccess, TaskSuccess, eval_report, mean_std, metrics_report, seed_table,
-    table1, table1_row, table3, table3_header, table3_row,
+    Provenance, SeedSuccess, SubgoalProgress, TaskSuccess, eval_report, mean_std, metrics_report,
+    progress_table, seed_table, table1, table1_row, table3, table3_header, table3_row,
 };

@@ -233,13 +233,114 @@ pub fn metrics_report(
     s
 }
 
-/// The evaluation report (`sadp-tui eval`).
-pub fn eval_report(prov: &Provenance, model: &str, tasks: &[TaskSuccess]) -> String {
+/// Where a task's rollouts got to: for each subgoal of the plan, how many episodes reached it
+/// (its completion predicate held, the subgoals before it having held in order) and how many
+/// ended with the policy's active subgoal on it. Separates an action failure (the predicate never
+/// holds) from a switching failure (the policy moved on early, or stayed on a finished subgoal).
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct SubgoalProgress {
+    pub task: String,
+    /// The plan's subgoal texts, in order.
+    pub subgoals: Vec<String>,
+    /// Episodes whose subgoal `k` was reached (`reached[k]` never exceeds `reached[k - 1]`).
+    pub reached: Vec<u32>,
+    /// Episodes that ended with subgoal `k` active; the last entry (index `subgoals.len()`)
+    /// counts the episodes whose policy finished the plan.
+    pub active_at_end: Vec<u32>,
+    pub episodes: u32,
+}
+
+impl SubgoalProgress {
+    /// No episode counted yet.
+    pub fn new(task: &str, subgoals: Vec<String>) -> Self {
+        let n = subgoals.len();
+        Self {
+            task: task.to_owned(),
+            subgoals,
+            reached: vec![0; n],
+            active_at_end: vec![0; n + 1],
+            episodes: 0,
+        }
+    }
+
+    /// Counts one episode: `reached` subgoals held in order, `active` the policy's subgoal
+    /// index at the end (`subgoals.len()` when it finished the plan; larger values clamp).
+    pub fn add(&mut self, reached: usize, active: usize) {
+        for r in self.reached.iter_mut().take(reached) {
+            *r += 1;
+        }
+        let last = self.active_at_end.len() - 1;
+        self.active_at_end[active.min(last)] += 1;
+        self.episodes += 1;
+    }
+
+    /// The first subgoal that most episodes did not reach: `(index, episodes that stopped
+    /// before it)`, or `None` when every episode reached every subgoal.
+    pub fn bottleneck(&self) -> Option<(usize, u32)> {
+        let mut before = self.episodes;
+        let mut worst: Option<(usize, u32)> = None;
+        for (k, &r) in self.reached.iter().enumerate() {
+            let lost = before - r.min(before);
+            if lost > 0 && worst.is_none_or(|(_, w)| lost > w) {
+                worst = Some((k, lost));
+            }
+            before = r.min(before);
+        }
+        worst
+    }
+}
+
+/// The subgoal-progress table of the evaluation report.
+pub fn progress_table(progress: &[SubgoalProgress]) -> String {
+    let mut s = String::from(
+        "| Task | # | Subgoal | Reached | Active at the end |\n|---|---|---|---|---|\n",
+    );
+    for p in progress {
+        for (k, text) in p.subgoals.iter().enumerate() {
+            let _ = writeln!(
+                s,
+                "| {} | {} | {} | {}/{} | {} |",
+                p.task,
+                k + 1,
+                text.replace('|', "\\|"),
+                p.reached[k],
+                p.episodes,
+                p.active_at_end[k]
+            );
+        }
+        let _ = writeln!(
+            s,
+            "| {} | end | (plan finished) | | {} |",
+            p.task,
+            p.active_at_end[p.subgoals.len()]
+        );
+    }
+    s
+}
+
+/// The evaluation report (`sadp-tui eval`); `progress` may be empty (a robot without subgoal
+/// predicates).
+pub fn eval_report(
+    prov: &Provenance,
+    model: &str,
+    tasks: &[TaskSuccess],
+    progress: &[SubgoalProgress],
+) -> String {
     let mut s = String::from("# Task success (paper Table I)\n\n");
     s.push_str(&prov.markdown());
     s.push_str("\n## Table I (success %, mean ± std over seeds)\n\n");
     s.push_str(&table1(model, tasks));
     s.push_str("\n## Per seed\n\n");
     s.push_str(&seed_table(tasks));
+    if !progress.is_empty() {
+        s.push_str(
+            "\n## Where episodes got to\n\nReached: the simulator's completion predicate of \
+             the subgoal held, every earlier one having held before it (checked every step, \
+             whatever the policy's active subgoal). Active at the end: the policy's subgoal when \
+             the episode ended. Reached ≫ active means a missed switch; active ≫ reached, an \
+             early one.\n\n",
+        );
+        s.push_str(&progress_table(progress));
+    }
     s
 }

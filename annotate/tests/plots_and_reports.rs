@@ -189,3 +189,34 @@ fn reports_name_bundle_dataset_and_seeds() {
         assert!(r.contains(needle), "missing {needle:?} in\n{r}");
     }
 }
+
+#[test]
+fn subgoal_progress_counts_episodes_in_order_and_names_the_bottleneck() {
+    use sadp_annotate::{SubgoalProgress, progress_table};
+    let mut p = SubgoalProgress::new(
+        "put_item_in_drawer",
+        vec!["open | pull".into(), "grasp".into(), "place".into()],
+    );
+    // 4 episodes: stuck before subgoal 1, two stuck before subgoal 2, one finished.
+    p.add(0, 0);
+    p.add(1, 1);
+    p.add(1, 2);
+    p.add(3, 9);
+    assert_eq!(p.reached, vec![3, 1, 1]);
+    assert_eq!(p.active_at_end, vec![1, 1, 1, 1]);
+    assert_eq!(p.episodes, 4);
+    // Subgoal 2 lost 2 episodes, subgoal 1 lost 1: the bottleneck is subgoal 2 (index 1).
+    assert_eq!(p.bottleneck(), Some((1, 2)));
+    let table = progress_table(std::slice::from_ref(&p));
+    assert!(
+        table.contains("| put_item_in_drawer | 1 | open \\| pull | 3/4 | 1 |"),
+        "{table}"
+    );
+    assert!(
+        table.contains("| put_item_in_drawer | end | (plan finished) | | 1 |"),
+        "{table}"
+    );
+    let mut all = SubgoalProgress::new("t", vec!["a".into()]);
+    all.add(1, 1);
+    assert_eq!(all.bottleneck(), None);
+}

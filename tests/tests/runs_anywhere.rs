@@ -135,6 +135,16 @@ fn eval_leaves_the_folder_empty_and_rust_log_prints_log_lines() {
     );
     let report = ws.data().join("reports/eval/eval.md");
     assert!(report.is_file(), "the report goes under the store");
+    // The simulator's subgoal predicates say where each episode got to (two steps: not far).
+    let text = std::fs::read_to_string(&report).expect("report");
+    assert!(
+        text.contains("## Where episodes got to") && text.contains("| open_drawer | 1 | "),
+        "{text}"
+    );
+    assert!(
+        text.contains("| open_drawer | end | (plan finished) | | 0 |"),
+        "{text}"
+    );
     let log = String::from_utf8_lossy(&out.stderr);
     assert!(
         log.lines()

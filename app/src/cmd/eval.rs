@@ -14,7 +14,7 @@ use std::sync::{Arc, Mutex};
 use anyhow::{Context, Result, bail};
 use indicatif::{ProgressBar, ProgressStyle};
 
-use sadp_annotate::{Provenance, SeedSuccess, TaskSuccess, eval_report, table1};
+use sadp_annotate::{Provenance, SeedSuccess, SubgoalProgress, TaskSuccess, eval_report, table1};
 use sadp_core::{Action as RobotAction, Observation, SteppedClock, Subgoal, TaskId};
 use sadp_robot::{ApplyReport, Robot, RobotError, RobotStatus, SceneSpec, SuccessJudge};
 use sadp_sim::SimRobot;
@@ -162,6 +162,16 @@ impl Judge for SharedSim {
     }
 }
 
+/// Advances `reached` (subgoals whose predicate held, in plan order) as far as the judge allows.
+fn advance(judge: &mut dyn Judge, subgoals: &[Subgoal], reached: &mut usize) -> Result<()> {
+    while let Some(sg) = subgoals.get(*reached)
+        && judge.subgoal_complete(sg)?
+    {
+        *reached += 1;
+    }
+    Ok(())
+}
+
 /// The bundle that ran a task.
 #[derive(Debug, Clone)]
 struct TaskBundle {
@@ -225,6 +235,9 @@ pub(crate) fn run(global: &GlobalArgs, args: EvalArgs) -> Result<()> {
             .unwrap_or_else(|_| ProgressStyle::default_bar()),
     );
     let mut results = Vec::with_capacity(tasks.len());
+    // Subgoal predicates exist on the simulator only (a remote judge says the task, not a subgoal).
+    let track = robot_kind == RobotKind::Sim;
+    let mut progress = Vec::with_capacity(tasks.len());
     let mut refused = 0u32;
     for (&task, bundle) in tasks.iter().zip(&bundles) {
         if rollout.policy_dir().as_ref() != Some(&bundle.dir) {
@@ -237,6 +250,8 @@ pub(crate) fn run(global: &GlobalArgs, args: EvalArgs) -> Result<()> {
         let plan = sadp_planner::plan_for_task(task, task.instruction())
             .with_context(|| format!("the built-in plan of {}", task.name()))?;
         let mut seeds = Vec::with_capacity(args.seeds.len());
+        let texts = plan.subgoals.iter().map(|s| s.text.clone()).collect();
+        let mut reach = SubgoalProgress::new(task.name(), texts);
         for &seed in &args.seeds {
             bar.set_message(format!("{} seed {seed}", task.name()));
             let mut successes = 0;
@@ -251,7 +266,11 @@ pub(crate) fn run(global: &GlobalArgs, args: EvalArgs) -> Result<()> {
                 } else {
                     rollout.set_tau(bundle_tau);
                 }
+                let mut reached = 0;
                 for _ in 0..args.max_steps {
+                    if track {
+                        advance(judge.as_mut(), &plan.subgoals, &mut reached)?;
+                    }
                     if rollout.is_done() {
                         break;
                     }
@@ -281,6 +300,10 @@ pub(crate) fn run(global: &GlobalArgs, args: EvalArgs) -> Result<()> {
                         break;
                     }
                 }
+                if track {
+                    advance(judge.as_mut(), &plan.subgoals, &mut reached)?;
+                    reach.add(reached, rollout.subgoal());
+                }
                 if task_succeeded(judge.as_mut())? {
                     successes += 1;
                 }
@@ -296,9 +319,23 @@ pub(crate) fn run(global: &GlobalArgs, args: EvalArgs) -> Result<()> {
             task: task.name().to_owned(),
             seeds,
         });
+        if track {
+            progress.push(reach);
+        }
     }
     bar.finish_with_message("done");
     print!("{}", table1(&args.model, &results));
+    for p in &progress {
+        if let Some((k, lost)) = p.bottleneck() {
+            println!(
+                "{}: {lost} of {} episodes stopped before subgoal {} ({:?})",
+                p.task,
+                p.episodes,
+                k + 1,
+                p.subgoals[k]
+            );
+        }
+    }
     let prov = Provenance {
         bundle: bundles_text(&tasks, &bundles),
         dataset: format!("simulator scenes, {} episodes per seed", args.episodes),
@@ -317,11 +354,18 @@ pub(crate) fn run(global: &GlobalArgs, args: EvalArgs) -> Result<()> {
     std::fs::create_dir_all(&out)
         .with_context(|| format!("creating the report folder {}", out.display()))?;
     let path = out.join("eval.md");
-    std::fs::write(&path, eval_report(&prov, &args.model, &results))
+    std::fs::write(&path, eval_report(&prov, &args.model, &results, &progress))
         .with_context(|| format!("writing {}", path.display()))?;
     println!("report: {}", path.display());
     if let Some(json) = &args.json {
-        let value = results_json(&args, robot_kind.name(), &bundles, refused, &results);
+        let value = results_json(
+            &args,
+            robot_kind.name(),
+            &bundles,
+            refused,
+            &results,
+            &progress,
+        );
         write_json(json, &value)?;
         println!("json: {}", json.display());
     }
@@ -349,13 +393,33 @@ fn results_json(
     bundles: &[TaskBundle],
     refused: u32,
     results: &[TaskSuccess],
+    progress: &[SubgoalProgress],
 ) -> serde_json::Value {
     let tasks: Vec<serde_json::Value> = results
         .iter()
         .zip(bundles)
         .map(|(t, b)| {
             let (mean, std) = t.mean_std();
+            let subgoals = progress.iter().find(|p| p.task == t.task).map(|p| {
+                p.subgoals
+                    .iter()
+                    .enumerate()
+                    .map(|(k, text)| {
+                        serde_json::json!({
+                            "subgoal": text,
+                            "reached": p.reached[k],
+                            "active_at_end": p.active_at_end[k],
+                        })
+                    })
+                    .collect::<Vec<_>>()
+            });
+            let finished = progress
+                .iter()
+                .find(|p| p.task == t.task)
+                .map(|p| p.active_at_end[p.subgoals.len()]);
             serde_json::json!({
+                "subgoals": subgoals,
+                "plan_finished": finished,
                 "task": t.task,
                 "policy": b.dir.display().to_string(),
                 "bundle_id": b.policy.id,
@@ -468,7 +532,20 @@ mod tests {
                 hash: "abc".into(),
             },
         };
-        let v = results_json(&e, "sim", std::slice::from_ref(&bundle), 2, &results);
+        let mut reach = SubgoalProgress::new("open_drawer", vec!["grasp".into(), "pull".into()]);
+        reach.add(2, 2);
+        reach.add(1, 2);
+        let v = results_json(
+            &e,
+            "sim",
+            std::slice::from_ref(&bundle),
+            2,
+            &results,
+            std::slice::from_ref(&reach),
+        );
+        assert_eq!(v["tasks"][0]["subgoals"][0]["reached"], 2);
+        assert_eq!(v["tasks"][0]["subgoals"][1]["reached"], 1);
+        assert_eq!(v["tasks"][0]["plan_finished"], 2);
         assert_eq!(v["bundle_hash"], "abc");
         assert_eq!(v["tasks"][0]["policy"], "policies/open_drawer");
         assert_eq!(v["tasks"][0]["bundle_hash"], "abc");
