@@ -70,9 +70,11 @@ DEFAULTS: dict = {
     "lambda_dataset": "task",
     # Models trained already that stand for a (variant, seed) without retraining: an entry with `task`
     # is a per-task bundle (per_task protocol), one without a multi-task bundle (multi_task protocol).
-    # `run` says where it was trained; `wall_s` may give its training wall time.
+    # `run` says where it was trained; `wall_s` may give its training wall time. An `optional` entry
+    # whose bundle is not there is skipped (the unit is trained): policies/default is no longer
+    # shipped (`make default-policy` makes it).
     "existing": [
-        {"variant": "sadp", "seed": 0, "bundle": "policies/default", "run": "target/dp2/run"},
+        {"variant": "sadp", "seed": 0, "bundle": "policies/default", "run": "target/dp2/run", "optional": True},
         *({"variant": "sadp", "seed": 0, "task": t, "bundle": f"policies/{t}", "run": "scripts/task-policies.sh"}
           for t in ALL_TASKS),
     ],

@@ -92,6 +92,8 @@ class Runner:
         want = task if per_task(self.cfg) else None
         for e in self.cfg["existing"]:
             if e.get("variant") == variant and int(e.get("seed", 0)) == seed and e.get("task") == want:
+                if e.get("optional") and not (ROOT / e["bundle"] / "policy.json").is_file():
+                    return None
                 return e
         return None
 

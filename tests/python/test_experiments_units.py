@@ -358,6 +358,17 @@ def test_missing_existing_bundle_says_ship_it(tmp_path):
         runner.Runner(cfg, a).do_train(units["train-sadp-s0-open_drawer"], lambda u: None)
 
 
+def test_an_optional_existing_bundle_that_is_not_there_is_trained_instead(tmp_path):
+    a = args(tmp_path, text=TINY_TASK.replace("existing = []\n", "") +
+             '[[existing]]\nvariant = "sadp"\nseed = 0\ntask = "open_drawer"\nbundle = "policies/no_such_task"\n'
+             'optional = true\n')
+    r = runner.Runner(plan.load_config(a.config), a)
+    assert r.existing_for("sadp", 0, "open_drawer") is None
+    # The multi-task default entry is optional: no policies/default is shipped any more.
+    entry = [e for e in plan.load_config(None)["existing"] if e["bundle"] == "policies/default"]
+    assert entry and entry[0]["optional"] is True
+
+
 def test_results_are_committed_and_old_ones_still_read(tmp_path):
     a = cli.parser().parse_args(["--work", str(tmp_path / "work")])
     r = runner.Runner(plan.load_config(None), a)

@@ -21,10 +21,16 @@ save_episode
 quit
 "#;
 
-/// The shipped multi-task bundle (format_version 1, absolute actions).
+/// A shipped per-task bundle (part of the repository), the copy source of the test's bundles:
+/// copied as `policies/default` it stands for the multi-task fallback.
 fn shipped() -> Option<PathBuf> {
-    let dir = workspace_root().join("policies").join("default");
-    dir.join("policy.json").is_file().then_some(dir)
+    let dir = workspace_root().join("policies").join("put_rubbish_in_bin");
+    assert!(
+        dir.join("policy.json").is_file(),
+        "{}: the shipped bundle is missing from the checkout",
+        dir.display()
+    );
+    Some(dir)
 }
 
 /// An asset folder (`--assets`): `models/` linked to the workspace's (the text encoder) and an
@@ -200,20 +206,20 @@ fn a_bundle_that_cannot_load_fails_the_headless_run_with_one_line() {
     let onnx = truncated.join("denoiser.onnx");
     let bytes = std::fs::read(&onnx).expect("denoiser");
     std::fs::write(&onnx, &bytes[..bytes.len() / 2]).expect("truncate");
-    // A policy.json whose action dimension does not fit its (absolute) actions.
+    // A policy.json whose action dimension does not fit its (relative: 7) actions.
     let wrong_dim = ws.dir.path().join("wrong-dim");
     copy_bundle(&default, &wrong_dim);
     let json = wrong_dim.join("policy.json");
     let mut v: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(&json).expect("json")).expect("json");
-    v["dims"]["action"] = 7.into();
+    v["dims"]["action"] = 8.into();
     std::fs::write(&json, v.to_string()).expect("json");
 
     for (dir, names) in [
         (&truncated, ["denoiser.onnx", "not a usable ONNX graph"]),
         (
             &wrong_dim,
-            ["policy.json", "field `dims.action`: expected 8"],
+            ["policy.json", "field `dims.action`: expected 7"],
         ),
     ] {
         let dir_s = dir.display().to_string();
@@ -238,7 +244,7 @@ fn a_bundle_that_cannot_load_fails_the_headless_run_with_one_line() {
         &["--policy", &wrong_dim.display().to_string()],
     );
     assert!(
-        failure_line(&out).contains("found 7"),
+        failure_line(&out).contains("found 8"),
         "{}",
         failure_line(&out)
     );

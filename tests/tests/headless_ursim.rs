@@ -345,7 +345,7 @@ fn emulator_killed_mid_rollout_is_reported_and_the_episode_is_saved() {
 
 #[test]
 fn the_shipped_policy_drives_ursim_like_the_simulator() {
-    let policy = workspace_root().join("policies").join("default");
+    let policy = workspace_root().join("policies").join("put_rubbish_in_bin");
     if !policy.join("policy.json").is_file() {
         eprintln!("skipped: no shipped policy at {}", policy.display());
         return;
@@ -391,7 +391,7 @@ fn the_shipped_policy_drives_ursim_like_the_simulator() {
 
 #[test]
 fn eval_on_ursim_is_judged_by_the_embedded_scene() {
-    let policy = workspace_root().join("policies").join("default");
+    let policy = workspace_root().join("policies").join("put_rubbish_in_bin");
     if !policy.join("policy.json").is_file() {
         eprintln!("skipped: no shipped policy at {}", policy.display());
         return;
@@ -454,7 +454,7 @@ fn sigterm_mid_run_stops_the_arm_and_registers_the_episode() {
     let script = "set_task \"put the rubbish in the bin\"\nplan\nplan_accept\nstep 4\n\
                   step 100000\nsave_episode\nquit\n";
     // The shipped policy moves the arm when it is there; scripted hold steps otherwise.
-    let policy = workspace_root().join("policies").join("default");
+    let policy = workspace_root().join("policies").join("put_rubbish_in_bin");
     let mut cmd = if policy.join("policy.json").is_file() {
         emu.with_env(tui_command_with(
             &ws,
