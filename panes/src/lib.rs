@@ -7,6 +7,7 @@
 
 pub mod annotation;
 pub mod episodes;
+pub mod event_log;
 pub mod perception;
 pub mod plan;
 pub mod queue;

@@ -8,6 +8,7 @@ use ratatui::widgets::Widget;
 
 use crate::annotation::AnnotationState;
 use crate::episodes::EpisodesState;
+use crate::event_log::{EventLog, LogView};
 use crate::perception::PerceptionState;
 use crate::plan::PlanState;
 use crate::queue::QueueState;
@@ -73,6 +74,9 @@ pub struct ScreenState {
     pub queue: QueueState,
     pub perception: PerceptionState,
     pub status: StatusState,
+    /// Every message so far (bounded), and whether its view is open over the current screen.
+    pub log: EventLog,
+    pub log_view: LogView,
 }
 
 /// Draws the whole screen.
@@ -84,6 +88,11 @@ pub fn render(state: &ScreenState, area: Rect, buf: &mut Buffer) {
     ])
     .areas(area);
     render_tabs(state.screen, tabs, buf);
+    if state.log_view.open {
+        crate::event_log::render(&state.log, &state.log_view, body, buf);
+        crate::status::render(&state.status, status, buf);
+        return;
+    }
     match state.screen {
         Screen::Plan => {
             let task_h = crate::task::height(&state.task, body.width);

@@ -416,6 +416,7 @@ fn status_line() {
     let err = StatusState {
         message: Some((Level::Error, "robot sim: connection lost".into())),
         help: "s step · r run · space pause".into(),
+        ..StatusState::default()
     };
     insta::assert_snapshot!(
         "status_error",
@@ -424,6 +425,7 @@ fn status_line() {
     let hint = StatusState {
         message: Some((Level::Info, "plan with 4 subgoals".into())),
         help: "a accept".into(),
+        ..StatusState::default()
     };
     insta::assert_snapshot!(
         "status_info",
@@ -572,4 +574,98 @@ fn perception_pane() {
     let text = draw(80, 6, |a, b| sadp_panes::perception::render(&sim, a, b));
     assert!(text.contains("no camera pipeline"), "{text}");
     insta::assert_snapshot!("perception_no_camera", text);
+}
+
+fn event_log() -> sadp_panes::event_log::EventLog {
+    let mut log = sadp_panes::event_log::EventLog::with_capacity(6);
+    log.push("16:20:01", Level::Info, "dropped first");
+    log.push("16:20:02", Level::Info, "plan with 4 subgoals: review, edit, then accept (a)");
+    log.push("16:20:05", Level::Info, "ur5e reset to put_rubbish_in_bin seed 0, recording");
+    log.push(
+        "16:20:09",
+        Level::Error,
+        "step 22: applying the action: ur5e: link: no RTDE state for 612 ms (late threshold \
+         500 ms): the controller stopped answering; R recovers once it is back",
+    );
+    log.push("16:20:09", Level::Info, "stopped by an error after 22 steps");
+    log.push("16:20:12", Level::Warn, "E-STOP: arm stopped; R recovers, then x resets");
+    log.push("16:20:15", Level::Info, "recover: ur5e recovered: ready (nothing moved; x resets)");
+    log
+}
+
+#[test]
+fn event_log_view() {
+    use sadp_panes::event_log::{LogView, render};
+    let log = event_log();
+    let newest = LogView {
+        open: true,
+        ..LogView::default()
+    };
+    insta::assert_snapshot!(
+        "event_log_newest",
+        draw(64, 12, |a, b| render(&log, &newest, a, b))
+    );
+    // Scrolled up three messages; a short view cuts the oldest one in it at its top.
+    let back = LogView {
+        back: 3,
+        ..newest
+    };
+    insta::assert_snapshot!(
+        "event_log_scrolled",
+        draw(64, 6, |a, b| render(&log, &back, a, b))
+    );
+    let errors = LogView {
+        errors_only: true,
+        ..newest
+    };
+    insta::assert_snapshot!(
+        "event_log_errors_only",
+        draw(64, 8, |a, b| render(&log, &errors, a, b))
+    );
+    // Home: the oldest kept message at the top, the view filled downwards.
+    let home = LogView {
+        back: 99,
+        ..newest
+    };
+    insta::assert_snapshot!(
+        "event_log_oldest",
+        draw(64, 8, |a, b| render(&log, &home, a, b))
+    );
+    let empty = sadp_panes::event_log::EventLog::default();
+    insta::assert_snapshot!(
+        "event_log_empty",
+        draw(40, 4, |a, b| render(&empty, &errors, a, b))
+    );
+}
+
+#[test]
+fn status_line_hints_at_the_event_log() {
+    let state = StatusState {
+        message: Some((
+            Level::Info,
+            "recover: ur5e recovered: ready (nothing moved; x resets) and a long tail".into(),
+        )),
+        help: "s step".into(),
+        log_hint: "l log: 6 more, 1 error(s)".into(),
+    };
+    insta::assert_snapshot!(
+        "status_log_hint",
+        draw(60, 2, |a, b| sadp_panes::status::render(&state, a, b))
+    );
+}
+
+#[test]
+fn the_log_opens_over_any_screen() {
+    let mut state = ScreenState {
+        screen: Screen::Rollout,
+        rollout: rollout_state(),
+        log: event_log(),
+        ..ScreenState::default()
+    };
+    state.log_view.open = true;
+    state.status.help = "↑ log_up · ↓ log_down · e log_errors_only · esc close_log".into();
+    insta::assert_snapshot!(
+        "screen_log_open",
+        draw(80, 14, |a, b| sadp_panes::screen::render(&state, a, b))
+    );
 }

@@ -15,7 +15,7 @@ mod store;
 
 pub use hash::{sha256_file, sha256_path};
 pub use store::{
-    BundleRecord, EPISODES_DIR, EpisodeId, EpisodeRecord, EpisodeStatus, ExportId, ExportRecord,
+    BundleRecord, EPISODES_DIR, EpisodeId, Holder, LOCK_FILE, WriterLock, EpisodeRecord, EpisodeStatus, ExportId, ExportRecord,
     LabelRevision, QueueEntry, QueueEntryId, QueueState, Registered, Registration, ReviewEvent,
     ReviewState, RevisionId, STORE_FILE, Store, StoreError,
 };

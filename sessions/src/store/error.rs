@@ -23,6 +23,17 @@ pub enum StoreError {
         found: u32,
         supported: u32,
     },
+    /// Another process holds the data folder's writer lock (`WriterLock`); nothing was done.
+    #[error(
+        "data folder {} is in use by another sadp-tui ({holder}){}; let it finish or quit it, \
+         then try again (metrics, eval and train may run beside it)",
+        dir.display(),
+        holder.doing()
+    )]
+    InUse {
+        dir: PathBuf,
+        holder: super::lock::Holder,
+    },
     /// SQLite failed.
     #[error("store {}: {source}", path.display())]
     Sqlite {

@@ -6,6 +6,7 @@ mod bundles;
 mod episodes;
 mod error;
 mod labels;
+mod lock;
 mod queue;
 mod schema;
 
@@ -21,6 +22,7 @@ pub use episodes::{
 };
 pub use error::StoreError;
 pub use labels::{LabelRevision, RevisionId};
+pub use lock::{Holder, LOCK_FILE, WriterLock};
 pub use queue::{ExportId, ExportRecord, QueueEntry, QueueEntryId, QueueState};
 
 /// File name of the store inside the data folder.
