@@ -13,8 +13,10 @@ use sadp_panes::Screen;
 /// Which part of the app handles an action.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub(crate) enum Scope {
-    /// Quit, screen switching, snapshots, the status line.
+    /// Quit, screen switching, snapshots, the status line, opening the event log.
     Global,
+    /// Scrolling and filtering the open event log.
+    Log,
     /// Text input (instruction, reword, filter).
     Input,
     Plan,
@@ -68,8 +70,24 @@ pub(crate) enum Action {
     PrevScreen,
     /// Headless: write the screen as text to `<snapshots>/<name>.txt`.
     Snapshot(String),
-    /// Clears the status message.
+    /// Clears the status message (the event log keeps it).
     Dismiss,
+    /// Opens the event log over the current screen, or closes it.
+    ToggleLog,
+
+    // ── the event log (open over any screen) ──
+    CloseLog,
+    /// Scrolls one message older / newer.
+    LogUp,
+    LogDown,
+    /// Scrolls a page of messages older / newer.
+    LogPageUp,
+    LogPageDown,
+    /// The oldest / the newest message.
+    LogHome,
+    LogEnd,
+    /// Shows only the errors, or everything again.
+    LogErrorsOnly,
 
     // ── text input (task, reword, filter) ──
     /// Starts typing the instruction.
@@ -217,7 +235,16 @@ impl Action {
             | A::NextScreen
             | A::PrevScreen
             | A::Snapshot(_)
-            | A::Dismiss => Scope::Global,
+            | A::Dismiss
+            | A::ToggleLog => Scope::Global,
+            A::CloseLog
+            | A::LogUp
+            | A::LogDown
+            | A::LogPageUp
+            | A::LogPageDown
+            | A::LogHome
+            | A::LogEnd
+            | A::LogErrorsOnly => Scope::Log,
             A::InputSubmit | A::InputCancel | A::InputBackspace | A::InputChar(_) => Scope::Input,
             A::EditTask
             | A::SetTask(_)

@@ -95,23 +95,20 @@ fn settle(
     Ok(())
 }
 
-/// Prints each new status message to stderr and remembers errors.
+/// Prints each new message of the event log to stderr and remembers the errors.
 fn check_status(app: &mut AppState, outcome: &mut Outcome, line: usize) {
-    if app.message_seq == outcome.seen {
-        return;
-    }
-    outcome.seen = app.message_seq;
-    if let Some((level, text)) = app.ui.status.message.clone() {
-        let tag = match level {
+    for entry in app.ui.log.since(outcome.seen) {
+        let tag = match entry.level {
             Level::Info => "info",
             Level::Warn => "warning",
             Level::Error => "error",
         };
-        eprintln!("[line {line}] {tag}: {text}");
-        if level == Level::Error {
-            outcome.errors.push(format!("line {line}: {text}"));
+        eprintln!("[line {line}] {tag}: {}", entry.text);
+        if entry.level == Level::Error {
+            outcome.errors.push(format!("line {line}: {}", entry.text));
         }
     }
+    outcome.seen = app.ui.log.last_seq();
 }
 
 /// A file-name-safe form of `name` (snapshot and report files).

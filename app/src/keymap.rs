@@ -11,9 +11,10 @@ use crate::action::Action;
 const DEFAULTS: &str = include_str!("default_keymap.toml");
 
 /// The sections of a keymap (one per input mode).
-pub(crate) const MODES: [&str; 9] = [
+pub(crate) const MODES: [&str; 10] = [
     "global",
     "text",
+    "log",
     "plan",
     "rollout",
     "teleop",
@@ -219,6 +220,15 @@ impl Keymap {
         find(mode).or_else(|| find("global"))
     }
 
+    /// The label of the first key bound to `action` in `mode` (for hints such as the status
+    /// line's `l log`).
+    pub(crate) fn key_for(&self, mode: &str, action: &Action) -> Option<String> {
+        self.mode(mode)
+            .iter()
+            .find(|(_, a)| a == action)
+            .map(|(k, _)| k.label())
+    }
+
     /// The help line of a mode: `key action` pairs from the bindings.
     pub(crate) fn help(&self, mode: &str) -> String {
         let mut parts: Vec<String> = self
@@ -278,6 +288,38 @@ mod tests {
             map.lookup("annotate", ev(KeyCode::Char('L'), KeyModifiers::SHIFT)),
             Some(Action::Cursor(10))
         );
+    }
+
+    /// The event log opens with the same key from every screen (no screen binds it to
+    /// something else), and recover, unlock and e-stop work while it is open.
+    #[test]
+    fn the_log_key_is_free_on_every_screen_and_the_log_view_can_recover() {
+        let map = Keymap::defaults().unwrap();
+        let none = KeyModifiers::NONE;
+        for mode in MODES.iter().filter(|m| !matches!(**m, "text")) {
+            assert_eq!(
+                map.lookup(mode, ev(KeyCode::Char('l'), none)),
+                Some(Action::ToggleLog),
+                "[{mode}]"
+            );
+        }
+        assert_eq!(map.key_for("global", &Action::ToggleLog).as_deref(), Some("l"));
+        assert_eq!(
+            map.lookup("log", ev(KeyCode::Char('R'), none)),
+            Some(Action::Recover)
+        );
+        assert_eq!(
+            map.lookup("log", ev(KeyCode::Char('U'), none)),
+            Some(Action::UnlockProtectiveStop)
+        );
+        assert_eq!(
+            map.lookup("log", ev(KeyCode::Char('!'), none)),
+            Some(Action::Estop)
+        );
+        assert_eq!(map.lookup("log", ev(KeyCode::Home, none)), Some(Action::LogHome));
+        assert_eq!(map.lookup("log", ev(KeyCode::Esc, none)), Some(Action::CloseLog));
+        let help = map.help("log");
+        assert!(help.contains("e log_errors_only"), "{help}");
     }
 
     #[test]

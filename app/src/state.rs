@@ -84,8 +84,6 @@ pub(crate) struct AppState {
     pub(crate) quit: bool,
     /// A snapshot the runner should write after the workers settle.
     pub(crate) snapshot: Option<String>,
-    /// Counts status messages (headless prints each once).
-    pub(crate) message_seq: u64,
     /// The camera pipeline's picks as last listed: object → its cluster (None: lost).
     pub(crate) picks: std::collections::BTreeMap<String, Option<usize>>,
     /// The twist held on the gamepad (or set by a script's `twist`).
@@ -125,7 +123,6 @@ impl AppState {
             pending: 0,
             quit: false,
             snapshot: None,
-            message_seq: 0,
             picks: Default::default(),
             stick_twist: [0.0; 6],
             exit_on_idle: None,
@@ -134,10 +131,14 @@ impl AppState {
         app
     }
 
-    /// The keymap section that applies now: `text` while typing, else the screen's name.
+    /// The keymap section that applies now: `text` while typing, `log` while the event log is
+    /// open, else the screen's name.
     pub(crate) fn mode(&self) -> &'static str {
         if self.input.is_some() {
             return "text";
+        }
+        if self.ui.log_view.open {
+            return "log";
         }
         crate::action::screen_name(self.ui.screen)
     }
@@ -154,18 +155,43 @@ impl AppState {
     }
 
     pub(crate) fn info(&mut self, text: impl Into<String>) {
-        self.ui.status.message = Some((Level::Info, text.into()));
-        self.message_seq += 1;
+        self.message(Level::Info, text.into());
     }
 
     pub(crate) fn warn(&mut self, text: impl Into<String>) {
-        self.ui.status.message = Some((Level::Warn, text.into()));
-        self.message_seq += 1;
+        self.message(Level::Warn, text.into());
     }
 
     pub(crate) fn error(&mut self, text: impl Into<String>) {
-        self.ui.status.message = Some((Level::Error, text.into()));
-        self.message_seq += 1;
+        self.message(Level::Error, text.into());
+    }
+
+    /// Shows a message on the status line and keeps it, whole, in the event log (headless
+    /// prints each entry of the log, the TUI writes each to its log file).
+    fn message(&mut self, level: Level, text: String) {
+        self.ui
+            .log
+            .push(crate::time::time_of_day_now(), level, text.clone());
+        self.ui.status.message = Some((level, text));
+        self.refresh_log_hint();
+    }
+
+    /// The status line's hint that the event log holds more than the message it shows.
+    pub(crate) fn refresh_log_hint(&mut self) {
+        let log = &self.ui.log;
+        let more = (log.len() as u64 + log.dropped()).saturating_sub(1);
+        self.ui.status.log_hint = if more == 0 || self.ui.log_view.open {
+            String::new()
+        } else {
+            let key = self
+                .keymap
+                .key_for("global", &crate::action::Action::ToggleLog)
+                .unwrap_or_else(|| "toggle_log".into());
+            match log.errors() {
+                0 => format!("{key} log: {more} more"),
+                n => format!("{key} log: {more} more, {n} error(s)"),
+            }
+        };
     }
 
     /// Sends a command to the robot worker (counted until answered).

@@ -11,6 +11,14 @@ pub(crate) fn rfc3339_now() -> String {
     rfc3339(secs)
 }
 
+/// The time of day now, UTC (`16:20:31`), as the event log shows it.
+pub(crate) fn time_of_day_now() -> String {
+    let secs = SystemTime::now()
+        .duration_since(UNIX_EPOCH)
+        .map_or(0, |d| d.as_secs());
+    rfc3339(secs)[11..19].to_owned()
+}
+
 /// Seconds since the epoch as RFC 3339 UTC.
 pub(crate) fn rfc3339(secs: u64) -> String {
     let (days, rem) = (secs / 86_400, secs % 86_400);

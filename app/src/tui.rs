@@ -88,19 +88,17 @@ fn event_loop(
     Ok(())
 }
 
-/// Writes a new status-line message to the log (the TUI's log file), once.
+/// Writes each new message of the event log to the log (the TUI's log file), once.
 fn log_status(app: &AppState, logged: &mut u64) {
-    if app.message_seq == *logged {
-        return;
-    }
-    *logged = app.message_seq;
-    if let Some((level, text)) = &app.ui.status.message {
-        match level {
+    for entry in app.ui.log.since(*logged) {
+        let text = &entry.text;
+        match entry.level {
             Level::Info => tracing::info!("{text}"),
             Level::Warn => tracing::warn!("{text}"),
             Level::Error => tracing::error!("{text}"),
         }
     }
+    *logged = app.ui.log.last_seq();
 }
 
 fn dispatch(app: &mut AppState, action: Action) {

@@ -29,6 +29,7 @@ pub(crate) struct ExportArgs {
 
 pub(crate) fn run(global: &GlobalArgs, args: ExportArgs) -> Result<()> {
     let data_dir = global.data_dir();
+    let _lock = super::lock_data_folder(global, "export")?;
     let store =
         Store::open(&data_dir).with_context(|| format!("store in {}", data_dir.display()))?;
     let encoder: Box<dyn TextEncoder> = match args.test_encoder {

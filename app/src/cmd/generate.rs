@@ -48,6 +48,7 @@ pub(crate) struct GenerateArgs {
 
 pub(crate) fn run(global: &GlobalArgs, args: GenerateArgs) -> anyhow::Result<()> {
     let task: TaskId = args.task.parse()?;
+    let _lock = super::lock_data_folder(global, "generate")?;
     if args.episodes == 0 {
         bail!("--episodes must be at least 1");
     }

@@ -12,6 +12,21 @@ pub(crate) mod train;
 pub(crate) mod warm_start;
 pub(crate) mod workstation;
 
+/// Takes the data folder's writer lock for `command` (one writer per data folder, docs/
+/// RELIABILITY.md): the workstation, `generate`, `review` and `export` hold it while they run;
+/// `metrics`, `eval`, `train`, `calibrate` and `setup` run beside a writer without it. A second
+/// writer is refused with one line naming the holder; the kernel drops the lock when the
+/// process ends, however it ends.
+pub(crate) fn lock_data_folder(
+    global: &crate::config::GlobalArgs,
+    command: &str,
+) -> anyhow::Result<sadp_sessions::WriterLock> {
+    Ok(sadp_sessions::WriterLock::acquire(
+        &global.data_dir(),
+        command,
+    )?)
+}
+
 /// The folder a report goes to: `--out DIR`, else `<data folder>/reports/<kind>` (never the
 /// working directory).
 pub(crate) fn report_dir(

@@ -26,6 +26,7 @@ pub(crate) struct ReviewArgs {
 
 pub(crate) fn run(global: &GlobalArgs, args: ReviewArgs) -> anyhow::Result<()> {
     let dir = global.data_dir();
+    let _lock = super::lock_data_folder(global, "review")?;
     let store =
         Store::open(&dir).with_context(|| format!("opening the store in {}", dir.display()))?;
     let task = match &args.task {

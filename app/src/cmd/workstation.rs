@@ -22,6 +22,16 @@ use crate::state::{AppState, Settings, Workers};
 use crate::workers::robot::{self as robot_worker, RobotCmd};
 
 pub(crate) fn run(global: &GlobalArgs) -> Result<()> {
+    // The workstation records, registers and recovers episode files: one per data folder. Taken
+    // before anything is read, so a refused second one has done nothing.
+    let _lock = crate::cmd::lock_data_folder(
+        global,
+        if global.headless {
+            "a headless script"
+        } else {
+            "the TUI"
+        },
+    )?;
     let script = match (&global.headless, &global.script) {
         (true, Some(path)) => {
             let text = std::fs::read_to_string(path)

@@ -1,4 +1,4 @@
-//! Global actions (quit, screens, snapshots, the status line) and text input.
+//! Global actions (quit, screens, snapshots, the status line, the event log) and text input.
 
 use sadp_panes::Screen;
 
@@ -39,6 +39,10 @@ impl AppState {
             }
             Action::Dismiss => {
                 self.ui.status.message = None;
+                None
+            }
+            Action::ToggleLog => {
+                self.set_log_open(!self.ui.log_view.open);
                 None
             }
             other => misrouted(&other),

@@ -7,6 +7,7 @@ mod annotate;
 mod episodes;
 mod events;
 mod global;
+mod log;
 mod perception;
 #[cfg(test)]
 mod perception_tests;
@@ -32,6 +33,7 @@ impl AppState {
         let follow = match action.scope() {
             Scope::Global => self.update_global(action),
             Scope::Input => self.update_input(action),
+            Scope::Log => self.update_log(action),
             Scope::Plan => self.update_plan(action),
             Scope::Rollout => self.update_rollout(action),
             Scope::Teleop => self.update_teleop(action),

@@ -33,10 +33,15 @@ impl AppState {
                 None
             }
             Action::Recover => {
+                self.info("recover: clearing the stop or fault, nothing moves");
                 self.robot(RobotCmd::Recover(Recovery::default()));
                 None
             }
             Action::UnlockProtectiveStop => {
+                self.info(
+                    "recover and unlock: clearing the stop and unlocking a protective stop, \
+                     nothing moves",
+                );
                 self.robot(RobotCmd::Recover(Recovery {
                     unlock_protective_stop: true,
                 }));

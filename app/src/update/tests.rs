@@ -334,3 +334,105 @@ fn the_judges_verdict_is_shown_when_the_run_ends() {
     run(&mut app, Action::Reset);
     assert_eq!(app.ui.rollout.judged, None);
 }
+
+/// The status line shows only the latest message; the event log keeps an error's whole cause
+/// after a later notice has replaced it, and opens over the screen with it.
+#[test]
+fn an_errors_cause_survives_a_later_info_message_in_the_log() {
+    let (mut app, _rx) = app();
+    run(&mut app, Action::Screen(Screen::Rollout));
+    let cause = "step 22: applying the action: ur5e: link: no RTDE state for 612 ms (late \
+                 threshold 500 ms): reading the RTDE state: Connection reset by peer (os error \
+                 104)";
+    event(&mut app, Event::WorkerError(cause.into()));
+    event(
+        &mut app,
+        Event::RunStopped("stopped by an error after 22 steps".into()),
+    );
+    let (level, text) = app.ui.status.message.clone().unwrap();
+    assert_eq!((level, text.as_str()), (Level::Info, "stopped by an error after 22 steps"));
+    assert!(
+        app.ui.status.log_hint.starts_with("l log: ") && app.ui.status.log_hint.contains("1 error"),
+        "{}",
+        app.ui.status.log_hint
+    );
+    let errors: Vec<_> = app.ui.log.shown(true).iter().map(|e| e.text.clone()).collect();
+    assert_eq!(errors, [cause], "the whole cause, not cut");
+    // The log key from the rollout screen opens the view; its keys drive it.
+    let key = crate::keymap::Key::parse("l").unwrap();
+    let open = app.keymap.lookup(app.mode(), key).unwrap();
+    run(&mut app, open);
+    assert_eq!(app.mode(), "log");
+    assert!(app.ui.status.help.contains("e log_errors_only"), "{}", app.ui.status.help);
+    let screen = crate::view::screen_text(&app, (100, 30));
+    assert!(screen.contains("Event log"), "{screen}");
+    assert!(screen.contains("Connection reset by peer"), "wrapped, not cut:\n{screen}");
+    run(&mut app, Action::LogErrorsOnly);
+    run(&mut app, Action::LogHome);
+    assert_eq!(app.ui.log_view.back, 0, "one error: nothing to scroll");
+    run(&mut app, Action::CloseLog);
+    assert_eq!(app.mode(), "rollout");
+}
+
+/// The log is bounded: the oldest messages go, counted, and the status line says how many more
+/// there are; scrolling stops at the oldest kept message.
+#[test]
+fn the_event_log_keeps_the_newest_thousand_messages_and_scrolls_within_them() {
+    let (mut app, _rx) = app();
+    let n = sadp_panes::event_log::CAPACITY + 5;
+    for i in 0..n {
+        app.info(format!("message {i}"));
+    }
+    let log = &app.ui.log;
+    assert_eq!(log.len(), sadp_panes::event_log::CAPACITY);
+    assert_eq!(log.dropped(), 5);
+    assert_eq!(log.entries().next().unwrap().text, "message 5");
+    assert_eq!(log.entries().last().unwrap().text, format!("message {}", n - 1));
+    assert_eq!(
+        app.ui.status.log_hint,
+        format!("l log: {} more", sadp_panes::event_log::CAPACITY as u64 + log.dropped() - 1)
+    );
+    run(&mut app, Action::ToggleLog);
+    assert!(app.ui.status.log_hint.is_empty(), "no hint while the log is open");
+    run(&mut app, Action::LogPageUp);
+    assert_eq!(app.ui.log_view.back, 10);
+    run(&mut app, Action::LogUp);
+    run(&mut app, Action::LogDown);
+    run(&mut app, Action::LogDown);
+    assert_eq!(app.ui.log_view.back, 9);
+    run(&mut app, Action::LogHome);
+    assert_eq!(app.ui.log_view.back, sadp_panes::event_log::CAPACITY - 1);
+    run(&mut app, Action::LogUp);
+    assert_eq!(app.ui.log_view.back, sadp_panes::event_log::CAPACITY - 1);
+    let screen = crate::view::screen_text(&app, (100, 30));
+    assert!(screen.contains("message 5 "), "the oldest kept at the top:\n{screen}");
+    run(&mut app, Action::LogEnd);
+    assert_eq!(app.ui.log_view.back, 0);
+    run(&mut app, Action::ToggleLog);
+    assert!(!app.ui.log_view.open);
+}
+
+/// Recover and unlock say in the log what was asked and what the robot did.
+#[test]
+fn recover_and_unlock_say_in_the_log_what_they_did() {
+    let (mut app, rx) = app();
+    run(&mut app, Action::Recover);
+    run(&mut app, Action::UnlockProtectiveStop);
+    let unlocks: Vec<bool> = rx
+        .try_iter()
+        .map(|cmd| match cmd {
+            crate::workers::robot::RobotCmd::Recover(r) => r.unlock_protective_stop,
+            _ => panic!("only recoveries were asked for"),
+        })
+        .collect();
+    assert_eq!(unlocks, [false, true]);
+    event(
+        &mut app,
+        Event::Recovered("recover and unlock: sim recovered, protective stop unlocked".into()),
+    );
+    let texts: Vec<_> = app.ui.log.entries().map(|e| e.text.clone()).collect();
+    let n = texts.len();
+    assert!(texts[n - 3].starts_with("recover: clearing the stop"), "{texts:?}");
+    assert!(texts[n - 2].starts_with("recover and unlock: clearing"), "{texts:?}");
+    assert!(texts[n - 1].contains("protective stop unlocked"), "{texts:?}");
+}

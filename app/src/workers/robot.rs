@@ -264,16 +264,28 @@ fn handle(rollout: &mut Rollout, cmd: RobotCmd, send: &dyn Fn(Event, bool)) {
             ),
             Err(e) => send(Event::WorkerError(format!("e-stop: {e:#}")), true),
         },
-        RobotCmd::Recover(recovery) => match rollout.recover(recovery) {
-            Ok(()) => send(
-                Event::Recovered(format!(
-                    "{} recovered: ready (nothing moved; x resets)",
-                    rollout.robot_kind()
-                )),
-                true,
-            ),
-            Err(e) => send(Event::WorkerError(format!("{e:#}")), true),
-        },
+        RobotCmd::Recover(recovery) => {
+            let what = if recovery.unlock_protective_stop {
+                "recover and unlock"
+            } else {
+                "recover"
+            };
+            match rollout.recover(recovery) {
+                Ok(()) => send(
+                    Event::Recovered(format!(
+                        "{what}: {} recovered{}: ready (nothing moved; x resets)",
+                        rollout.robot_kind(),
+                        if recovery.unlock_protective_stop {
+                            ", protective stop unlocked"
+                        } else {
+                            ""
+                        }
+                    )),
+                    true,
+                ),
+                Err(e) => send(Event::WorkerError(format!("{what} failed: {e:#}")), true),
+            }
+        }
         RobotCmd::ForceSwitch => {
             rollout.force_switch();
             send(
