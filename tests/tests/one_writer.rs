@@ -77,7 +77,7 @@ fn refused_line(out: &Output, ws: &Workspace, pid: u32) -> String {
 fn a_second_writer_is_refused_and_the_folder_opens_again_after_a_sigkill() {
     let ws = Workspace::new();
     // A store with one recorded episode, so "nothing lost" has something to lose.
-    let gen = tui(
+    let generated = tui(
         &ws.data(),
         &[
             "generate",
@@ -90,7 +90,7 @@ fn a_second_writer_is_refused_and_the_folder_opens_again_after_a_sigkill() {
             "--quiet",
         ],
     );
-    assert_ok(&gen);
+    assert_ok(&generated);
     let before = Store::open(&ws.data()).expect("store").episodes().expect("episodes");
     assert_eq!(before.len(), 1);
     let files_before = ws.episode_files();
