@@ -127,6 +127,19 @@ fn task_entry_steps_and_quit_in_tmux() {
     );
     // The help line is generated from the keymap.
     assert!(stepped.contains("s step_once"), "{stepped}");
+    // The status line says the event log holds more; `l` opens it over the screen with every
+    // message so far, `e` keeps the errors (none here), esc closes it.
+    assert!(stepped.contains("l log: "), "{stepped}");
+    tmux.keys(&["l"]);
+    let log = tmux.wait_for("the event log", limit, |s| s.contains("Event log"));
+    assert!(log.contains("plan with 4 subgoals"), "{log}");
+    assert!(log.contains("e log_errors_only"), "{log}");
+    tmux.keys(&["e"]);
+    tmux.wait_for("only errors", limit, |s| s.contains("no errors"));
+    tmux.keys(&["Escape"]);
+    tmux.wait_for("the rollout screen again", limit, |s| {
+        s.contains("Rollout [") && !s.contains("Event log")
+    });
     tmux.keys(&["q"]);
     let exited = tmux.wait_for("exit", limit, |s| s.contains("sadp-tui-exited-"));
     assert!(exited.contains("sadp-tui-exited-0"), "{exited}");
