@@ -74,6 +74,9 @@ pub(crate) enum Action {
     Dismiss,
     /// Opens the event log over the current screen, or closes it.
     ToggleLog,
+    /// The terminal's size changed (columns, rows): the event log scrolls within it.
+    #[serde(skip)]
+    Resize(u16, u16),
 
     // ── the event log (open over any screen) ──
     CloseLog,
@@ -236,7 +239,8 @@ impl Action {
             | A::PrevScreen
             | A::Snapshot(_)
             | A::Dismiss
-            | A::ToggleLog => Scope::Global,
+            | A::ToggleLog
+            | A::Resize(..) => Scope::Global,
             A::CloseLog
             | A::LogUp
             | A::LogDown

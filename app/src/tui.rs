@@ -44,6 +44,9 @@ fn event_loop(
 ) -> Result<()> {
     let mut last_teleop = Instant::now();
     let mut logged = 0;
+    if let Ok(size) = terminal.size() {
+        dispatch(app, Action::Resize(size.width, size.height));
+    }
     while !app.quit {
         terminal
             .draw(|f| crate::view::draw(app, f.area(), f.buffer_mut()))
@@ -51,9 +54,15 @@ fn event_loop(
         let deadline = Instant::now() + FRAME;
         // Keys first, so input is handled within one frame whatever the workers do.
         while event::poll(deadline.saturating_duration_since(Instant::now()))? {
-            if let Event::Key(key) = event::read()?
-                && key.kind != KeyEventKind::Release
-            {
+            let key = match event::read()? {
+                Event::Key(key) => key,
+                Event::Resize(w, h) => {
+                    dispatch(app, Action::Resize(w, h));
+                    continue;
+                }
+                _ => continue,
+            };
+            if key.kind != KeyEventKind::Release {
                 let action = match app.keymap.lookup(app.mode(), Key::from_event(&key)) {
                     Some(a) => Some(a),
                     None if app.mode() == "text" => match key.code {

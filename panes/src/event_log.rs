@@ -180,6 +180,28 @@ pub fn render(log: &EventLog, view: &LogView, area: Rect, buf: &mut Buffer) {
     Paragraph::new(lines).render(inner, buf);
 }
 
+/// The largest useful `back` for a view over `area`: where the oldest shown message is at the top
+/// of a full view (scrolling further up would change nothing). 0 when everything fits.
+pub fn max_back(log: &EventLog, errors_only: bool, area: Rect) -> usize {
+    let inner = Block::bordered().inner(area);
+    let (rows, width) = (inner.height as usize, inner.width as usize);
+    let shown = log.shown(errors_only);
+    if rows == 0 || width == 0 {
+        return shown.len().saturating_sub(1);
+    }
+    let mut used = 0;
+    for (i, entry) in shown.iter().enumerate() {
+        used += entry_lines(entry, width).len();
+        if used >= rows {
+            // Anchored here (or just above, when this one would be cut) the view starts at the
+            // oldest message.
+            let top = if used == rows { i } else { i.saturating_sub(1) };
+            return shown.len() - 1 - top;
+        }
+    }
+    0
+}
+
 fn title(log: &EventLog, view: &LogView, shown: usize, back: usize) -> String {
     let mut t = format!(" Event log · {} · errors {}", log.len(), log.errors());
     if log.dropped() > 0 {

@@ -79,14 +79,25 @@ pub struct ScreenState {
     pub log_view: LogView,
 }
 
-/// Draws the whole screen.
-pub fn render(state: &ScreenState, area: Rect, buf: &mut Buffer) {
-    let [tabs, body, status] = Layout::vertical([
+/// The tab bar, the body (a tab's panes, or the event log) and the status line of `area`.
+fn layout(area: Rect) -> [Rect; 3] {
+    Layout::vertical([
         Constraint::Length(1),
         Constraint::Min(3),
         Constraint::Length(2),
     ])
-    .areas(area);
+    .areas(area)
+}
+
+/// How far the event log can scroll up on a screen of `area` (see [`crate::event_log::max_back`]).
+pub fn log_max_back(state: &ScreenState, area: Rect) -> usize {
+    let [_, body, _] = layout(area);
+    crate::event_log::max_back(&state.log, state.log_view.errors_only, body)
+}
+
+/// Draws the whole screen.
+pub fn render(state: &ScreenState, area: Rect, buf: &mut Buffer) {
+    let [tabs, body, status] = layout(area);
     render_tabs(state.screen, tabs, buf);
     if state.log_view.open {
         crate::event_log::render(&state.log, &state.log_view, body, buf);

@@ -669,3 +669,31 @@ fn the_log_opens_over_any_screen() {
         draw(80, 14, |a, b| sadp_panes::screen::render(&state, a, b))
     );
 }
+
+/// Scrolled to the oldest message (`max_back`), the view is the one any further scroll would
+/// show, and one message down moves it: no key press that changes nothing.
+#[test]
+fn the_log_scrolls_up_to_the_oldest_message_and_no_further() {
+    use sadp_panes::event_log::{LogView, max_back, render};
+    let log = event_log();
+    for (w, h) in [(64, 8), (64, 12), (40, 6), (100, 30)] {
+        let area = Rect::new(0, 0, w, h);
+        let max = max_back(&log, false, area);
+        let at = |back| {
+            let view = LogView {
+                open: true,
+                back,
+                ..LogView::default()
+            };
+            let text = draw(w, h, |a, b| render(&log, &view, a, b));
+            // The title says how far back the view is; compare the messages.
+            text.lines().skip(1).collect::<Vec<_>>().join("\n")
+        };
+        assert_eq!(at(max), at(99), "{w}x{h}: max_back {max} shows the oldest");
+        if max > 0 {
+            assert_ne!(at(max - 1), at(max), "{w}x{h}: one down from the top moves");
+        } else {
+            assert_eq!(at(0), at(99), "{w}x{h}: everything fits");
+        }
+    }
+}

@@ -45,6 +45,10 @@ impl AppState {
                 self.set_log_open(!self.ui.log_view.open);
                 None
             }
+            Action::Resize(w, h) => {
+                self.screen_size = (w, h);
+                None
+            }
             other => misrouted(&other),
         }
     }

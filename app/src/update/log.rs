@@ -10,13 +10,11 @@ const PAGE: usize = 10;
 
 impl AppState {
     pub(super) fn update_log(&mut self, action: Action) -> Option<Action> {
+        let (w, h) = self.screen_size;
+        // Further up than the oldest message at the top of the view changes nothing: each key
+        // moves what is seen.
+        let last = sadp_panes::screen::log_max_back(&self.ui, ratatui::layout::Rect::new(0, 0, w, h));
         let view = &mut self.ui.log_view;
-        let last = self
-            .ui
-            .log
-            .shown(view.errors_only)
-            .len()
-            .saturating_sub(1);
         match action {
             Action::CloseLog => self.set_log_open(false),
             Action::LogUp => view.back = (view.back + 1).min(last),

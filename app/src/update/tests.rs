@@ -400,12 +400,17 @@ fn the_event_log_keeps_the_newest_thousand_messages_and_scrolls_within_them() {
     run(&mut app, Action::LogDown);
     run(&mut app, Action::LogDown);
     assert_eq!(app.ui.log_view.back, 9);
+    // Home: the oldest kept message at the top of the (100 × 30) screen; further up changes
+    // nothing, one down moves the view.
     run(&mut app, Action::LogHome);
-    assert_eq!(app.ui.log_view.back, sadp_panes::event_log::CAPACITY - 1);
-    run(&mut app, Action::LogUp);
-    assert_eq!(app.ui.log_view.back, sadp_panes::event_log::CAPACITY - 1);
+    let top = app.ui.log_view.back;
     let screen = crate::view::screen_text(&app, (100, 30));
-    assert!(screen.contains("message 5 "), "the oldest kept at the top:\n{screen}");
+    assert!(screen.contains(" message 5 "), "{screen}");
+    run(&mut app, Action::LogUp);
+    assert_eq!(app.ui.log_view.back, top);
+    run(&mut app, Action::LogDown);
+    assert_eq!(app.ui.log_view.back, top - 1);
+    assert!(!crate::view::screen_text(&app, (100, 30)).contains(" message 5 "));
     run(&mut app, Action::LogEnd);
     assert_eq!(app.ui.log_view.back, 0);
     run(&mut app, Action::ToggleLog);
