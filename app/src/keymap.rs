@@ -303,7 +303,10 @@ mod tests {
                 "[{mode}]"
             );
         }
-        assert_eq!(map.key_for("global", &Action::ToggleLog).as_deref(), Some("l"));
+        assert_eq!(
+            map.key_for("global", &Action::ToggleLog).as_deref(),
+            Some("l")
+        );
         assert_eq!(
             map.lookup("log", ev(KeyCode::Char('R'), none)),
             Some(Action::Recover)
@@ -316,8 +319,14 @@ mod tests {
             map.lookup("log", ev(KeyCode::Char('!'), none)),
             Some(Action::Estop)
         );
-        assert_eq!(map.lookup("log", ev(KeyCode::Home, none)), Some(Action::LogHome));
-        assert_eq!(map.lookup("log", ev(KeyCode::Esc, none)), Some(Action::CloseLog));
+        assert_eq!(
+            map.lookup("log", ev(KeyCode::Home, none)),
+            Some(Action::LogHome)
+        );
+        assert_eq!(
+            map.lookup("log", ev(KeyCode::Esc, none)),
+            Some(Action::CloseLog)
+        );
         let help = map.help("log");
         assert!(help.contains("e log_errors_only"), "{help}");
     }

@@ -579,17 +579,37 @@ fn perception_pane() {
 fn event_log() -> sadp_panes::event_log::EventLog {
     let mut log = sadp_panes::event_log::EventLog::with_capacity(6);
     log.push("16:20:01", Level::Info, "dropped first");
-    log.push("16:20:02", Level::Info, "plan with 4 subgoals: review, edit, then accept (a)");
-    log.push("16:20:05", Level::Info, "ur5e reset to put_rubbish_in_bin seed 0, recording");
+    log.push(
+        "16:20:02",
+        Level::Info,
+        "plan with 4 subgoals: review, edit, then accept (a)",
+    );
+    log.push(
+        "16:20:05",
+        Level::Info,
+        "ur5e reset to put_rubbish_in_bin seed 0, recording",
+    );
     log.push(
         "16:20:09",
         Level::Error,
         "step 22: applying the action: ur5e: link: no RTDE state for 612 ms (late threshold \
          500 ms): the controller stopped answering; R recovers once it is back",
     );
-    log.push("16:20:09", Level::Info, "stopped by an error after 22 steps");
-    log.push("16:20:12", Level::Warn, "E-STOP: arm stopped; R recovers, then x resets");
-    log.push("16:20:15", Level::Info, "recover: ur5e recovered: ready (nothing moved; x resets)");
+    log.push(
+        "16:20:09",
+        Level::Info,
+        "stopped by an error after 22 steps",
+    );
+    log.push(
+        "16:20:12",
+        Level::Warn,
+        "E-STOP: arm stopped; R recovers, then x resets",
+    );
+    log.push(
+        "16:20:15",
+        Level::Info,
+        "recover: ur5e recovered: ready (nothing moved; x resets)",
+    );
     log
 }
 
@@ -606,10 +626,7 @@ fn event_log_view() {
         draw(64, 12, |a, b| render(&log, &newest, a, b))
     );
     // Scrolled up three messages; a short view cuts the oldest one in it at its top.
-    let back = LogView {
-        back: 3,
-        ..newest
-    };
+    let back = LogView { back: 3, ..newest };
     insta::assert_snapshot!(
         "event_log_scrolled",
         draw(64, 6, |a, b| render(&log, &back, a, b))
@@ -623,10 +640,7 @@ fn event_log_view() {
         draw(64, 8, |a, b| render(&log, &errors, a, b))
     );
     // Home: the oldest kept message at the top, the view filled downwards.
-    let home = LogView {
-        back: 99,
-        ..newest
-    };
+    let home = LogView { back: 99, ..newest };
     insta::assert_snapshot!(
         "event_log_oldest",
         draw(64, 8, |a, b| render(&log, &home, a, b))

@@ -15,9 +15,9 @@ mod store;
 
 pub use hash::{sha256_file, sha256_path};
 pub use store::{
-    BundleRecord, EPISODES_DIR, EpisodeId, Holder, LOCK_FILE, WriterLock, EpisodeRecord, EpisodeStatus, ExportId, ExportRecord,
-    LabelRevision, QueueEntry, QueueEntryId, QueueState, Registered, Registration, ReviewEvent,
-    ReviewState, RevisionId, STORE_FILE, Store, StoreError,
+    BundleRecord, EPISODES_DIR, EpisodeId, EpisodeRecord, EpisodeStatus, ExportId, ExportRecord,
+    Holder, LOCK_FILE, LabelRevision, QueueEntry, QueueEntryId, QueueState, Registered,
+    Registration, ReviewEvent, ReviewState, RevisionId, STORE_FILE, Store, StoreError, WriterLock,
 };
 
 mod export;

@@ -53,7 +53,11 @@ fn hold(ws: &Workspace) -> Holder {
     let want = format!("pid={}\n", holder.0.id());
     let deadline = Instant::now() + Duration::from_secs(60);
     while !std::fs::read_to_string(&lock).is_ok_and(|t| t.contains(&want)) {
-        assert!(Instant::now() < deadline, "the holder never took {}", lock.display());
+        assert!(
+            Instant::now() < deadline,
+            "the holder never took {}",
+            lock.display()
+        );
         std::thread::sleep(Duration::from_millis(20));
     }
     holder
@@ -91,7 +95,10 @@ fn a_second_writer_is_refused_and_the_folder_opens_again_after_a_sigkill() {
         ],
     );
     assert_ok(&generated);
-    let before = Store::open(&ws.data()).expect("store").episodes().expect("episodes");
+    let before = Store::open(&ws.data())
+        .expect("store")
+        .episodes()
+        .expect("episodes");
     assert_eq!(before.len(), 1);
     let files_before = ws.episode_files();
 
@@ -102,19 +109,34 @@ fn a_second_writer_is_refused_and_the_folder_opens_again_after_a_sigkill() {
     std::fs::write(&script, "quit\n").expect("script");
     let second_tui = tui(
         &ws.data(),
-        &["--headless", "--no-policy", "--script", script.to_str().expect("utf-8")],
+        &[
+            "--headless",
+            "--no-policy",
+            "--script",
+            script.to_str().expect("utf-8"),
+        ],
     );
     refused_line(&second_tui, &ws, pid);
     let second_gen = tui(
         &ws.data(),
-        &["generate", "--task", "put_rubbish_in_bin", "--episodes", "1", "--quiet"],
+        &[
+            "generate",
+            "--task",
+            "put_rubbish_in_bin",
+            "--episodes",
+            "1",
+            "--quiet",
+        ],
     );
     refused_line(&second_gen, &ws, pid);
     let review = tui(&ws.data(), &["review", "--accept-unreviewed", "--queue"]);
     refused_line(&review, &ws, pid);
     // Nothing was written by the refused ones.
     assert_eq!(ws.episode_files(), files_before);
-    let during = Store::open(&ws.data()).expect("store").episodes().expect("episodes");
+    let during = Store::open(&ws.data())
+        .expect("store")
+        .episodes()
+        .expect("episodes");
     assert_eq!(during, before, "the store is as it was");
 
     // SIGKILL: no handler runs, the kernel drops the lock.
@@ -122,9 +144,15 @@ fn a_second_writer_is_refused_and_the_folder_opens_again_after_a_sigkill() {
     holder.0.wait().expect("reap the holder");
     let review = tui(&ws.data(), &["review", "--accept-unreviewed", "--queue"]);
     assert_ok(&review);
-    let after = Store::open(&ws.data()).expect("store").episodes().expect("episodes");
+    let after = Store::open(&ws.data())
+        .expect("store")
+        .episodes()
+        .expect("episodes");
     assert_eq!(after.len(), 1);
     assert_eq!(after[0].review.as_str(), "accepted");
     let lock = std::fs::read_to_string(ws.data().join(LOCK_FILE)).expect("lock file");
-    assert!(lock.contains("command=review"), "the last writer named itself: {lock}");
+    assert!(
+        lock.contains("command=review"),
+        "the last writer named itself: {lock}"
+    );
 }

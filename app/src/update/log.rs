@@ -13,7 +13,8 @@ impl AppState {
         let (w, h) = self.screen_size;
         // Further up than the oldest message at the top of the view changes nothing: each key
         // moves what is seen.
-        let last = sadp_panes::screen::log_max_back(&self.ui, ratatui::layout::Rect::new(0, 0, w, h));
+        let last =
+            sadp_panes::screen::log_max_back(&self.ui, ratatui::layout::Rect::new(0, 0, w, h));
         let view = &mut self.ui.log_view;
         match action {
             Action::CloseLog => self.set_log_open(false),

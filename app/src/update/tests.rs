@@ -350,23 +350,39 @@ fn an_errors_cause_survives_a_later_info_message_in_the_log() {
         Event::RunStopped("stopped by an error after 22 steps".into()),
     );
     let (level, text) = app.ui.status.message.clone().unwrap();
-    assert_eq!((level, text.as_str()), (Level::Info, "stopped by an error after 22 steps"));
+    assert_eq!(
+        (level, text.as_str()),
+        (Level::Info, "stopped by an error after 22 steps")
+    );
     assert!(
         app.ui.status.log_hint.starts_with("l log: ") && app.ui.status.log_hint.contains("1 error"),
         "{}",
         app.ui.status.log_hint
     );
-    let errors: Vec<_> = app.ui.log.shown(true).iter().map(|e| e.text.clone()).collect();
+    let errors: Vec<_> = app
+        .ui
+        .log
+        .shown(true)
+        .iter()
+        .map(|e| e.text.clone())
+        .collect();
     assert_eq!(errors, [cause], "the whole cause, not cut");
     // The log key from the rollout screen opens the view; its keys drive it.
     let key = crate::keymap::Key::parse("l").unwrap();
     let open = app.keymap.lookup(app.mode(), key).unwrap();
     run(&mut app, open);
     assert_eq!(app.mode(), "log");
-    assert!(app.ui.status.help.contains("e log_errors_only"), "{}", app.ui.status.help);
+    assert!(
+        app.ui.status.help.contains("e log_errors_only"),
+        "{}",
+        app.ui.status.help
+    );
     let screen = crate::view::screen_text(&app, (100, 30));
     assert!(screen.contains("Event log"), "{screen}");
-    assert!(screen.contains("Connection reset by peer"), "wrapped, not cut:\n{screen}");
+    assert!(
+        screen.contains("Connection reset by peer"),
+        "wrapped, not cut:\n{screen}"
+    );
     run(&mut app, Action::LogErrorsOnly);
     run(&mut app, Action::LogHome);
     assert_eq!(app.ui.log_view.back, 0, "one error: nothing to scroll");
@@ -387,13 +403,22 @@ fn the_event_log_keeps_the_newest_thousand_messages_and_scrolls_within_them() {
     assert_eq!(log.len(), sadp_panes::event_log::CAPACITY);
     assert_eq!(log.dropped(), 5);
     assert_eq!(log.entries().next().unwrap().text, "message 5");
-    assert_eq!(log.entries().last().unwrap().text, format!("message {}", n - 1));
+    assert_eq!(
+        log.entries().last().unwrap().text,
+        format!("message {}", n - 1)
+    );
     assert_eq!(
         app.ui.status.log_hint,
-        format!("l log: {} more", sadp_panes::event_log::CAPACITY as u64 + log.dropped() - 1)
+        format!(
+            "l log: {} more",
+            sadp_panes::event_log::CAPACITY as u64 + log.dropped() - 1
+        )
     );
     run(&mut app, Action::ToggleLog);
-    assert!(app.ui.status.log_hint.is_empty(), "no hint while the log is open");
+    assert!(
+        app.ui.status.log_hint.is_empty(),
+        "no hint while the log is open"
+    );
     run(&mut app, Action::LogPageUp);
     assert_eq!(app.ui.log_view.back, 10);
     run(&mut app, Action::LogUp);
@@ -437,7 +462,16 @@ fn recover_and_unlock_say_in_the_log_what_they_did() {
     );
     let texts: Vec<_> = app.ui.log.entries().map(|e| e.text.clone()).collect();
     let n = texts.len();
-    assert!(texts[n - 3].starts_with("recover: clearing the stop"), "{texts:?}");
-    assert!(texts[n - 2].starts_with("recover and unlock: clearing"), "{texts:?}");
-    assert!(texts[n - 1].contains("protective stop unlocked"), "{texts:?}");
+    assert!(
+        texts[n - 3].starts_with("recover: clearing the stop"),
+        "{texts:?}"
+    );
+    assert!(
+        texts[n - 2].starts_with("recover and unlock: clearing"),
+        "{texts:?}"
+    );
+    assert!(
+        texts[n - 1].contains("protective stop unlocked"),
+        "{texts:?}"
+    );
 }

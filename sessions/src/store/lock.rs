@@ -145,7 +145,10 @@ mod tests {
         drop(first);
         let again = WriterLock::acquire(&data, "review").unwrap();
         let text = std::fs::read_to_string(again.path()).unwrap();
-        assert!(text.contains("command=review\n") && !text.contains("generate"), "{text}");
+        assert!(
+            text.contains("command=review\n") && !text.contains("generate"),
+            "{text}"
+        );
     }
 
     #[test]
