@@ -1,6 +1,8 @@
 //! The store (DESIGN.md §4.4): one SQLite file in the data folder, in WAL mode with a busy
 //! timeout so that the TUI and a training job can use it at once. Every write is one
-//! `BEGIN IMMEDIATE` transaction; validation happens before it starts.
+//! `BEGIN IMMEDIATE` transaction; validation happens before it starts. Processes that register
+//! episodes or change labels and the queue hold the data folder's [`WriterLock`] (one writer per
+//! folder); opening the store does not take it.
 
 mod bundles;
 mod episodes;
