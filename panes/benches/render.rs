@@ -1,5 +1,6 @@
 //! Rendering budget (DESIGN.md §6: a frame renders in ≤ 1 ms): the rollout pane, and the whole
-//! rollout screen, with a full p_t history, into a 120×40 buffer.
+//! rollout screen, with a full p_t history, into a 120×40 buffer; the event log open over the
+//! screen with 1000 messages.
 
 use criterion::{Criterion, criterion_group, criterion_main};
 use ratatui::buffer::Buffer;
@@ -65,6 +66,35 @@ fn bench(c: &mut Criterion) {
             buf.reset();
             sadp_panes::screen::render(std::hint::black_box(&screen), area, &mut buf);
         })
+    });
+    // The event log open over the screen: a full log (1000 messages, every fifth a long error
+    // that wraps over several lines), scrolled half-way, and its scroll limit.
+    let mut log_screen = ScreenState::default();
+    for i in 0..sadp_panes::event_log::CAPACITY {
+        let (level, text) = if i % 5 == 0 {
+            (
+                sadp_panes::status::Level::Error,
+                format!(
+                    "step {i}: applying the action: ur5e: link: no RTDE state for 612 ms (late \
+                     threshold 500 ms): reading the RTDE state: Connection reset by peer (os \
+                     error 104); R recovers once the controller answers again"
+                ),
+            )
+        } else {
+            (sadp_panes::status::Level::Info, format!("message {i}"))
+        };
+        log_screen.log.push("16:20:31", level, text);
+    }
+    log_screen.log_view.open = true;
+    log_screen.log_view.back = 500;
+    c.bench_function("event_log_1000_screen_120x40", |b| {
+        b.iter(|| {
+            buf.reset();
+            sadp_panes::screen::render(std::hint::black_box(&log_screen), area, &mut buf);
+        })
+    });
+    c.bench_function("event_log_1000_max_back_120x40", |b| {
+        b.iter(|| sadp_panes::screen::log_max_back(std::hint::black_box(&log_screen), area))
     });
 }
 

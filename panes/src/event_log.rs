@@ -78,7 +78,9 @@ impl EventLog {
 
     /// The kept messages newer than `seq` (what a reader that saw up to `seq` has not seen).
     pub fn since(&self, seq: u64) -> impl Iterator<Item = &LogEntry> {
-        self.entries.iter().filter(move |e| e.seq > seq)
+        // Numbers are consecutive: the newest `last_seq - seq` entries (those still kept).
+        let new = self.last_seq.saturating_sub(seq).min(self.entries.len() as u64) as usize;
+        self.entries.range(self.entries.len() - new..)
     }
 
     /// The number of the latest message (0: none yet).
@@ -268,5 +270,7 @@ mod tests {
         assert_eq!(log.last_seq(), 5);
         let new: Vec<_> = log.since(3).map(|e| e.text.as_str()).collect();
         assert_eq!(new, ["m3", "m4"]);
+        assert_eq!(log.since(0).count(), 3, "dropped ones are gone");
+        assert_eq!(log.since(5).count(), 0);
     }
 }
