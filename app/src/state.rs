@@ -90,7 +90,8 @@ pub(crate) struct AppState {
     pub(crate) stick_twist: [f32; 6],
     /// A signal asked the app to exit (its name): it quits once every worker has answered.
     pub(crate) exit_on_idle: Option<String>,
-    /// The terminal's columns and rows (headless: the snapshot size), for scrolling the log.
+    /// The terminal's columns and rows (headless: the snapshot size; `Action::Resize` sets it),
+    /// for scrolling the log.
     pub(crate) screen_size: (u16, u16),
 }
 
@@ -128,7 +129,7 @@ impl AppState {
             picks: Default::default(),
             stick_twist: [0.0; 6],
             exit_on_idle: None,
-            screen_size: crate::view::SNAPSHOT_SIZE,
+            screen_size: (0, 0),
         };
         app.refresh_help();
         app

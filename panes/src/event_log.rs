@@ -79,7 +79,10 @@ impl EventLog {
     /// The kept messages newer than `seq` (what a reader that saw up to `seq` has not seen).
     pub fn since(&self, seq: u64) -> impl Iterator<Item = &LogEntry> {
         // Numbers are consecutive: the newest `last_seq - seq` entries (those still kept).
-        let new = self.last_seq.saturating_sub(seq).min(self.entries.len() as u64) as usize;
+        let new = self
+            .last_seq
+            .saturating_sub(seq)
+            .min(self.entries.len() as u64) as usize;
         self.entries.range(self.entries.len() - new..)
     }
 

@@ -46,6 +46,11 @@ pub(crate) fn run(global: &GlobalArgs) -> Result<()> {
     };
     let headless = script.is_some();
     let (mut app, reports, threads) = build(global, headless)?;
+    if headless {
+        // Snapshots are drawn at this size (the TUI reports its terminal's).
+        let (w, h) = crate::view::SNAPSHOT_SIZE;
+        app.update(Action::Resize(w, h))?;
+    }
     watch_signals(
         app.workers.stop.clone(),
         app.workers.reports.clone(),

@@ -395,6 +395,7 @@ fn an_errors_cause_survives_a_later_info_message_in_the_log() {
 #[test]
 fn the_event_log_keeps_the_newest_thousand_messages_and_scrolls_within_them() {
     let (mut app, _rx) = app();
+    run(&mut app, Action::Resize(100, 30));
     let n = sadp_panes::event_log::CAPACITY + 5;
     for i in 0..n {
         app.info(format!("message {i}"));
