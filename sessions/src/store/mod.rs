@@ -1,11 +1,14 @@
 //! The store (DESIGN.md §4.4): one SQLite file in the data folder, in WAL mode with a busy
 //! timeout so that the TUI and a training job can use it at once. Every write is one
-//! `BEGIN IMMEDIATE` transaction; validation happens before it starts.
+//! `BEGIN IMMEDIATE` transaction; validation happens before it starts. Processes that register
+//! episodes or change labels and the queue hold the data folder's [`WriterLock`] (one writer per
+//! folder); opening the store does not take it.
 
 mod bundles;
 mod episodes;
 mod error;
 mod labels;
+mod lock;
 mod queue;
 mod schema;
 
@@ -21,6 +24,7 @@ pub use episodes::{
 };
 pub use error::StoreError;
 pub use labels::{LabelRevision, RevisionId};
+pub use lock::{Holder, LOCK_FILE, WriterLock};
 pub use queue::{ExportId, ExportRecord, QueueEntry, QueueEntryId, QueueState};
 
 /// File name of the store inside the data folder.
