@@ -5,21 +5,21 @@
 //! clock. Success is the simulator's task predicate after the episode (the switcher finished or
 //! `--max-steps` reached). Oracle switching (`--switch oracle`) disables the predicted switch
 //! (tau 0: no score is below it) and forces the switch when the simulator's completion predicate
-//! of the active subgoal holds, i.e. the "Oracle Transition" ablation.
+//! of the active subgoal holds and the arm has come to rest ([`super::judge::OracleSwitch`]),
+//! i.e. the "Oracle Transition" ablation.
 
 use std::collections::HashMap;
 use std::path::PathBuf;
-use std::sync::{Arc, Mutex};
+use std::sync::Arc;
 
 use anyhow::{Context, Result, bail};
 use indicatif::{ProgressBar, ProgressStyle};
 
 use sadp_annotate::{Provenance, SeedSuccess, SubgoalProgress, TaskSuccess, eval_report, table1};
-use sadp_core::{Action as RobotAction, Observation, SteppedClock, Subgoal, TaskId};
-use sadp_robot::{ApplyReport, Robot, RobotError, RobotStatus, SceneSpec, SuccessJudge};
-use sadp_sim::SimRobot;
-use sadp_ursim::RemoteScenePoints;
+use sadp_core::{SteppedClock, TaskId};
+use sadp_robot::SceneSpec;
 
+use super::judge::{OracleSwitch, advance, open_judged, task_succeeded};
 use crate::config::GlobalArgs;
 use crate::policy_choice::{bundles_line, choose};
 use crate::policy_runner::PolicyRunner;
@@ -32,7 +32,7 @@ use crate::rollout::{Drive, Rollout, Ticker};
 pub(crate) enum SwitchArg {
     /// p_t < tau (the bundle's continuation head).
     Predicted,
-    /// The simulator's completion predicate of the active subgoal.
+    /// The simulator's completion predicate of the active subgoal, once the arm is at rest.
     Oracle,
 }
 
@@ -71,105 +71,6 @@ pub(crate) struct EvalArgs {
     /// successes, mean and std), for scripts such as scripts/experiments.py.
     #[arg(long, value_name = "FILE")]
     pub(crate) json: Option<PathBuf>,
-}
-
-/// What judges a rollout: a [`SuccessJudge`] that sees the same scene as the rollout's robot
-/// and, for oracle switching, the simulator's primitive-completion predicate.
-trait Judge: SuccessJudge {
-    fn subgoal_complete(&mut self, subgoal: &Subgoal) -> Result<bool>;
-}
-
-/// The judge's verdict on the whole task; a judge that cannot tell is an error that says why.
-fn task_succeeded(judge: &mut dyn Judge) -> Result<bool> {
-    judge.task_success()?.with_context(
-        || "the controller cannot judge task success: run sadp-ursim with --scene TASK",
-    )
-}
-
-/// A robot for the rollout loop plus the judge that sees the same scene.
-fn open_judged(kind: RobotKind) -> Result<(Box<dyn Robot>, Box<dyn Judge>)> {
-    match kind {
-        RobotKind::Sim => {
-            let sim = SharedSim(Arc::new(Mutex::new(crate::robots::sim())));
-            Ok((Box::new(sim.clone()), Box::new(sim)))
-        }
-        // A real arm has no success predicate; `sadp-ursim --scene` judges its embedded world.
-        RobotKind::Ur5e => {
-            let (cfg, base, _) = crate::wiring::ur5e::from_vars(|k| std::env::var(k).ok())?;
-            let control = std::net::SocketAddr::new(cfg.host, base.wrapping_add(6));
-            let robot = crate::robots::connect(kind).context("--robot ur5e")?.robot;
-            let judge = RemoteScenePoints::new(control, cfg.connect_timeout);
-            Ok((robot, Box::new(judge)))
-        }
-        RobotKind::Kinematic => bail!(
-            "robot {:?} has no success predicate: eval runs on the simulator (--robot sim) \
-             or on sadp-ursim --scene (--robot ur5e)",
-            kind.name()
-        ),
-    }
-}
-
-/// `sadp-ursim --scene`'s embedded simulator judges the task over its control channel.
-impl Judge for RemoteScenePoints {
-    fn subgoal_complete(&mut self, _: &Subgoal) -> Result<bool> {
-        bail!("oracle switching needs the simulator's subgoal predicates (--robot sim)")
-    }
-}
-
-/// The simulator shared by the rollout loop (as its `Robot`) and the judge.
-#[derive(Clone)]
-struct SharedSim(Arc<Mutex<SimRobot>>);
-
-impl SharedSim {
-    fn lock(&self) -> std::sync::MutexGuard<'_, SimRobot> {
-        self.0.lock().unwrap_or_else(|e| e.into_inner())
-    }
-}
-
-impl Robot for SharedSim {
-    fn kind(&self) -> &str {
-        "sim"
-    }
-    fn reset(&mut self, scene: SceneSpec) -> Result<Observation, RobotError> {
-        self.lock().reset(scene)
-    }
-    fn set_target_objects(&mut self, names: &[String]) -> Result<(), RobotError> {
-        self.lock().set_target_objects(names)
-    }
-    fn observe(&mut self) -> Result<Observation, RobotError> {
-        self.lock().observe()
-    }
-    fn apply(&mut self, action: &RobotAction) -> Result<ApplyReport, RobotError> {
-        self.lock().apply(action)
-    }
-    fn stop(&mut self) -> Result<(), RobotError> {
-        self.lock().stop()
-    }
-    fn status(&self) -> RobotStatus {
-        self.lock().status()
-    }
-}
-
-impl SuccessJudge for SharedSim {
-    fn task_success(&mut self) -> Result<Option<bool>, RobotError> {
-        SuccessJudge::task_success(&mut *self.lock())
-    }
-}
-
-impl Judge for SharedSim {
-    fn subgoal_complete(&mut self, subgoal: &Subgoal) -> Result<bool> {
-        Ok(self.lock().primitive_complete(subgoal))
-    }
-}
-
-/// Advances `reached` (subgoals whose predicate held, in plan order) as far as the judge allows.
-fn advance(judge: &mut dyn Judge, subgoals: &[Subgoal], reached: &mut usize) -> Result<()> {
-    while let Some(sg) = subgoals.get(*reached)
-        && judge.subgoal_complete(sg)?
-    {
-        *reached += 1;
-    }
-    Ok(())
 }
 
 /// The bundle that ran a task.
@@ -267,6 +168,7 @@ pub(crate) fn run(global: &GlobalArgs, args: EvalArgs) -> Result<()> {
                     rollout.set_tau(bundle_tau);
                 }
                 let mut reached = 0;
+                let mut oracle = OracleSwitch::default();
                 for _ in 0..args.max_steps {
                     if track {
                         advance(judge.as_mut(), &plan.subgoals, &mut reached)?;
@@ -276,9 +178,11 @@ pub(crate) fn run(global: &GlobalArgs, args: EvalArgs) -> Result<()> {
                     }
                     if args.switch == SwitchArg::Oracle
                         && let Some(sg) = plan.subgoals.get(rollout.subgoal())
-                        && judge.subgoal_complete(sg)?
                     {
-                        rollout.force_switch();
+                        let holds = judge.subgoal_complete(sg)?;
+                        if oracle.update(holds, rollout.tcp().map(|p| p.position)) {
+                            rollout.force_switch();
+                        }
                     }
                     if let Err(err) = rollout.step(Drive::Policy) {
                         // The robot refused the policy's action (unreachable target, limits):

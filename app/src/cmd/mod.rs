@@ -4,6 +4,7 @@ pub(crate) mod calibrate;
 pub(crate) mod eval;
 pub(crate) mod export;
 pub(crate) mod generate;
+pub(crate) mod judge;
 pub(crate) mod metrics;
 pub(crate) mod predict;
 pub(crate) mod review;

@@ -1,0 +1,198 @@
+//! What judges an evaluation rollout (`sadp-tui eval`): a [`SuccessJudge`] that sees the same
+//! scene as the rollout's robot (the simulator, or `sadp-ursim --scene` over its control channel),
+//! the simulator's subgoal predicates for the oracle switch and the progress table, and the
+//! oracle's switch rule.
+
+use std::sync::{Arc, Mutex};
+
+use anyhow::{Context, Result, bail};
+
+use sadp_core::{Action as RobotAction, Observation, Subgoal};
+use sadp_robot::{ApplyReport, Robot, RobotError, RobotStatus, SceneSpec, SuccessJudge};
+use sadp_sim::SimRobot;
+use sadp_ursim::RemoteScenePoints;
+
+use crate::robots::RobotKind;
+
+/// What judges a rollout: a [`SuccessJudge`] that sees the same scene as the rollout's robot
+/// and, for oracle switching, the simulator's primitive-completion predicate.
+pub(crate) trait Judge: SuccessJudge {
+    fn subgoal_complete(&mut self, subgoal: &Subgoal) -> Result<bool>;
+}
+
+/// The judge's verdict on the whole task; a judge that cannot tell is an error that says why.
+pub(crate) fn task_succeeded(judge: &mut dyn Judge) -> Result<bool> {
+    judge.task_success()?.with_context(
+        || "the controller cannot judge task success: run sadp-ursim with --scene TASK",
+    )
+}
+
+/// A robot for the rollout loop plus the judge that sees the same scene.
+pub(crate) fn open_judged(kind: RobotKind) -> Result<(Box<dyn Robot>, Box<dyn Judge>)> {
+    match kind {
+        RobotKind::Sim => {
+            let sim = SharedSim(Arc::new(Mutex::new(crate::robots::sim())));
+            Ok((Box::new(sim.clone()), Box::new(sim)))
+        }
+        // A real arm has no success predicate; `sadp-ursim --scene` judges its embedded world.
+        RobotKind::Ur5e => {
+            let (cfg, base, _) = crate::wiring::ur5e::from_vars(|k| std::env::var(k).ok())?;
+            let control = std::net::SocketAddr::new(cfg.host, base.wrapping_add(6));
+            let robot = crate::robots::connect(kind).context("--robot ur5e")?.robot;
+            let judge = RemoteScenePoints::new(control, cfg.connect_timeout);
+            Ok((robot, Box::new(judge)))
+        }
+        RobotKind::Kinematic => bail!(
+            "robot {:?} has no success predicate: eval runs on the simulator (--robot sim) \
+             or on sadp-ursim --scene (--robot ur5e)",
+            kind.name()
+        ),
+    }
+}
+
+/// `sadp-ursim --scene`'s embedded simulator judges the task over its control channel.
+impl Judge for RemoteScenePoints {
+    fn subgoal_complete(&mut self, _: &Subgoal) -> Result<bool> {
+        bail!("oracle switching needs the simulator's subgoal predicates (--robot sim)")
+    }
+}
+
+/// The simulator shared by the rollout loop (as its `Robot`) and the judge.
+#[derive(Clone)]
+struct SharedSim(Arc<Mutex<SimRobot>>);
+
+impl SharedSim {
+    fn lock(&self) -> std::sync::MutexGuard<'_, SimRobot> {
+        self.0.lock().unwrap_or_else(|e| e.into_inner())
+    }
+}
+
+impl Robot for SharedSim {
+    fn kind(&self) -> &str {
+        "sim"
+    }
+    fn reset(&mut self, scene: SceneSpec) -> Result<Observation, RobotError> {
+        self.lock().reset(scene)
+    }
+    fn set_target_objects(&mut self, names: &[String]) -> Result<(), RobotError> {
+        self.lock().set_target_objects(names)
+    }
+    fn observe(&mut self) -> Result<Observation, RobotError> {
+        self.lock().observe()
+    }
+    fn apply(&mut self, action: &RobotAction) -> Result<ApplyReport, RobotError> {
+        self.lock().apply(action)
+    }
+    fn stop(&mut self) -> Result<(), RobotError> {
+        self.lock().stop()
+    }
+    fn status(&self) -> RobotStatus {
+        self.lock().status()
+    }
+}
+
+impl SuccessJudge for SharedSim {
+    fn task_success(&mut self) -> Result<Option<bool>, RobotError> {
+        SuccessJudge::task_success(&mut *self.lock())
+    }
+}
+
+impl Judge for SharedSim {
+    fn subgoal_complete(&mut self, subgoal: &Subgoal) -> Result<bool> {
+        Ok(self.lock().primitive_complete(subgoal))
+    }
+}
+
+/// Advances `reached` (subgoals whose predicate held, in plan order) as far as the judge allows.
+pub(crate) fn advance(
+    judge: &mut dyn Judge,
+    subgoals: &[Subgoal],
+    reached: &mut usize,
+) -> Result<()> {
+    while let Some(sg) = subgoals.get(*reached)
+        && judge.subgoal_complete(sg)?
+    {
+        *reached += 1;
+    }
+    Ok(())
+}
+
+/// A commanded TCP step shorter than this counts as the arm at rest (m). The scripted
+/// demonstrations move 1.5–2.4 cm per step and dwell (≈ 0) on each waypoint.
+pub(crate) const ORACLE_REST_M: f64 = 0.002;
+/// Steps a completion predicate may hold with the arm still moving before the oracle switches.
+pub(crate) const ORACLE_MAX_WAIT: u32 = 5;
+
+/// The oracle's switch rule. A demonstration's segment ends when its scripted motion is done
+/// *and* the subgoal's predicate holds (executor/src/run.rs), and the predicates are looser than
+/// the motions (an approach holds 6 cm from its target, a push as soon as the block touches the
+/// target zone): switching the moment a predicate holds cuts the motion short (ToyInBoxClose's
+/// lid push then never starts from behind the lid). So the oracle switches once the predicate
+/// holds and the commanded TCP has come to rest (a step under [`ORACLE_REST_M`]), or the
+/// predicate has held for [`ORACLE_MAX_WAIT`] steps.
+#[derive(Debug, Default)]
+pub(crate) struct OracleSwitch {
+    held: u32,
+    last: Option<[f64; 3]>,
+}
+
+impl OracleSwitch {
+    /// Called before every step with whether the active subgoal's predicate holds and the last
+    /// commanded TCP position; true when the oracle switches now.
+    pub(crate) fn update(&mut self, holds: bool, tcp: Option<[f64; 3]>) -> bool {
+        let moved = match (self.last, tcp) {
+            (Some(a), Some(b)) => {
+                Some(((a[0] - b[0]).powi(2) + (a[1] - b[1]).powi(2) + (a[2] - b[2]).powi(2)).sqrt())
+            }
+            _ => None,
+        };
+        self.last = tcp;
+        if !holds {
+            self.held = 0;
+            return false;
+        }
+        self.held += 1;
+        let switch = moved.is_some_and(|m| m < ORACLE_REST_M) || self.held >= ORACLE_MAX_WAIT;
+        if switch {
+            self.held = 0;
+        }
+        switch
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_oracle_waits_for_the_arm_to_rest_or_the_predicate_to_hold_long_enough() {
+        let mut o = OracleSwitch::default();
+        // Predicate false: never, whatever the arm does.
+        assert!(!o.update(false, Some([0.0, 0.0, 0.0])));
+        assert!(!o.update(false, Some([0.0, 0.0, 0.0])));
+        // Holds while the arm still moves 1 cm per step: waits...
+        assert!(!o.update(true, Some([0.01, 0.0, 0.0])));
+        assert!(!o.update(true, Some([0.02, 0.0, 0.0])));
+        // ...and switches on the first step at rest.
+        assert!(o.update(true, Some([0.0205, 0.0, 0.0])));
+        // A new subgoal: the count starts again; a predicate that holds for ORACLE_MAX_WAIT
+        // steps of motion switches on the last of them.
+        let mut x = 0.1;
+        for k in 1..=ORACLE_MAX_WAIT {
+            x += 0.01;
+            assert_eq!(
+                o.update(true, Some([x, 0.0, 0.0])),
+                k == ORACLE_MAX_WAIT,
+                "step {k}"
+            );
+        }
+        // A predicate that stops holding resets the wait.
+        let mut o = OracleSwitch::default();
+        assert!(!o.update(true, Some([0.0, 0.0, 0.0])));
+        assert!(!o.update(false, Some([0.0, 0.0, 0.0])));
+        assert!(!o.update(true, Some([0.05, 0.0, 0.0])));
+        // No TCP yet (the first step): only the wait counts.
+        let mut o = OracleSwitch::default();
+        assert!(!o.update(true, None));
+    }
+}
