@@ -16,7 +16,7 @@ export HF_HUB_OFFLINE := 1
 export TRANSFORMERS_OFFLINE := 1
 TEXT_ENCODER := models/text-encoder
 
-.PHONY: default-policy task-policies experiments setup apt venv text-encoder run test test-rust test-python bench bench-policy fuzz fmt clippy install
+.PHONY: default-policy task-policies experiments setup apt venv text-encoder run test test-rust test-python bench bench-policy bench-fsync fuzz soak fmt clippy install
 
 setup: apt venv text-encoder
 
@@ -79,6 +79,18 @@ FUZZ_CASES ?= 1000000
 fuzz:
 	PROPTEST_CASES=$(FUZZ_CASES) cargo test --workspace --test episode_fuzz --test manifest_fuzz --test plan_fuzz -- --nocapture
 	PROPTEST_CASES=$(FUZZ_CASES) cargo test --workspace --bins script_fuzz -- --nocapture
+
+# The SIGKILL soak (outside `make test`): SOAK_KILLS headless rollouts on one sadp-ursim, each
+# killed with SIGKILL at a random time; stop latency from the emulator's state, frames lost
+# against the killed run's durable count; figures (name=value): docs/RELIABILITY.md.
+SOAK_KILLS ?= 100
+soak:
+	SADP_SOAK_KILLS=$(SOAK_KILLS) cargo test --workspace --test sigkill_soak -- --ignored --nocapture
+
+# The episode writer with and without its per-chunk fsync (steps/s, MB/s, p99 step write);
+# figures: docs/PERFORMANCE.md. Dev profile (dependencies at opt-level 3), like the tests.
+bench-fsync:
+	cargo bench --workspace --bench episode_fsync --profile dev
 
 fmt:
 	cargo fmt --all

@@ -233,3 +233,35 @@ fn recorder_memory_does_not_hold_the_episode() {
     );
     w.finish(None).unwrap();
 }
+
+#[test]
+fn durable_frames_count_synced_chunks_and_stay_zero_without_the_sync() {
+    let dir = tempfile::tempdir().unwrap();
+    for sync_chunks in [true, false] {
+        let path = dir.path().join(format!("sync-{sync_chunks}.mcap"));
+        let options = WriterOptions {
+            chunk_size: 64 * 1024,
+            sync_chunks,
+            ..WriterOptions::default()
+        };
+        let mut w = EpisodeWriter::create_with_options(&path, &common::meta(4), options).unwrap();
+        let mut durable = Vec::new();
+        for i in 0..100 {
+            w.write_step(&common::step(4, i, 512, false)).unwrap();
+            durable.push(w.frames_durable());
+        }
+        if sync_chunks {
+            // 100 steps of 512 points (~600 kB) close several 64 kB chunks: the count rises
+            // at each, never past the steps written.
+            assert!(durable.windows(2).all(|d| d[0] <= d[1]), "{durable:?}");
+            assert!(durable.iter().enumerate().all(|(i, &d)| d as usize <= i + 1));
+            assert!(durable[99] >= 80, "{durable:?}");
+        } else {
+            assert!(durable.iter().all(|&d| d == 0), "nothing is promised: {durable:?}");
+        }
+        // Either way the chunks reach the file and the finished episode holds every step.
+        let finished = w.finish(None).unwrap();
+        assert_eq!(finished.n_frames, 100);
+        assert_eq!(EpisodeReader::open(&path).unwrap().n_frames(), 100);
+    }
+}

@@ -1,9 +1,13 @@
 //! End-to-end tests live in `tests/tests/*.rs`; this library holds their shared helpers: the
-//! `sadp-tui` and `sadp-ursim` binaries (built once per test run) and running headless scripts in a fresh data folder.
+//! `sadp-tui` and `sadp-ursim` binaries (built once per test run), running headless scripts in a
+//! fresh data folder, the emulator and its control port ([`ursim`]) and tmux ([`tmux`]).
 
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
 use std::sync::OnceLock;
+
+pub mod tmux;
+pub mod ursim;
 
 /// The workspace root (the folder holding the root Cargo.toml).
 pub fn workspace_root() -> PathBuf {

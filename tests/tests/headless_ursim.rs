@@ -5,14 +5,14 @@
 //! so far saved, and a SIGTERM mid-run stops the arm and registers the episode before sadp-tui
 //! exits. Every emulator and workstation process is killed by a guard, even on failure.
 
-use std::io::{BufRead, BufReader, Write};
-use std::net::{TcpListener, TcpStream};
+use std::io::{BufRead, BufReader};
 use std::path::{Path, PathBuf};
-use std::process::{Child, ChildStderr, Command, Output, Stdio};
+use std::process::{ChildStderr, Command, Output, Stdio};
 use std::time::{Duration, Instant};
 
 use sadp_core::FrameSource;
-use sadp_e2e::{Workspace, assert_ok, sadp_tui, sadp_ursim, workspace_root};
+use sadp_e2e::ursim::{Emulator, Killed};
+use sadp_e2e::{Workspace, assert_ok, sadp_tui, workspace_root};
 use sadp_sessions::{EpisodeReader, StepRecord, Store};
 
 /// Rollout (scripted hold steps, no policy bundle), then a teleop demonstration that moves the
@@ -35,81 +35,13 @@ teleop_finish
 quit
 "#;
 
-/// Child processes die with the test, pass or fail.
-struct Killed(Child);
-
-impl Drop for Killed {
-    fn drop(&mut self) {
-        let _ = self.0.kill();
-        let _ = self.0.wait();
-    }
+/// `sadp-tui` headless against `emu`, with `script` in `ws`.
+fn tui(emu: &Emulator, ws: &Workspace, name: &str, script: &str) -> Command {
+    emu.with_env(tui_command(ws, name, script, "ur5e"))
 }
 
-/// A running `sadp-ursim --scene put_rubbish_in_bin --seed 0 --powered` and its port base.
-struct Emulator {
-    child: Killed,
-    base: u16,
-}
-
-impl Emulator {
-    /// Starts the emulator on the first port base whose 7 ports are free (another test or
-    /// process may take one between the check and the bind: then the next base is tried).
-    fn start() -> Emulator {
-        let first = 20_000 + (std::process::id() % 2_000) as u16 * 16;
-        for attempt in 0..40u16 {
-            let base = first.wrapping_add(attempt * 8);
-            if !(1024..60_000).contains(&base) || !ports_free(base) {
-                continue;
-            }
-            let mut child = Killed(
-                Command::new(sadp_ursim())
-                    .args(["--port-base", &base.to_string(), "--powered"])
-                    .args(["--scene", "put_rubbish_in_bin", "--seed", "0"])
-                    .stdout(Stdio::piped())
-                    .stderr(Stdio::piped())
-                    .spawn()
-                    .expect("spawn sadp-ursim"),
-            );
-            let mut line = String::new();
-            if let Some(out) = child.0.stdout.take() {
-                let _ = BufReader::new(out).read_line(&mut line);
-            }
-            if line.starts_with("sadp-ursim listening") {
-                assert!(line.contains("scene put_rubbish_in_bin seed 0"), "{line}");
-                return Emulator { child, base };
-            }
-            // It exited (a port was taken after all): try the next base.
-            let _ = child.0.wait();
-        }
-        panic!("no free port base for sadp-ursim");
-    }
-
-    fn kill(&mut self) {
-        let _ = self.child.0.kill();
-        let _ = self.child.0.wait();
-    }
-
-    /// `sadp-tui` headless against this emulator, with `script` in `ws`.
-    fn tui(&self, ws: &Workspace, name: &str, script: &str) -> Command {
-        self.with_env(tui_command(ws, name, script, "ur5e"))
-    }
-
-    fn with_env(&self, mut cmd: Command) -> Command {
-        cmd.env("SADP_UR_HOST", "127.0.0.1")
-            .env("SADP_UR_PORT_BASE", self.base.to_string())
-            .env("SADP_UR_POINTS", "ursim")
-            .env("SADP_UR_LATE_MS", LATE_MS);
-        cmd
-    }
-}
-
-/// RTDE lateness threshold for these runs: the emulator and `sadp-tui` share a loaded 2-core CI
-/// machine, where a 100 ms gap between packages happens without any fault. The 100 ms default and
-/// its fault path are tested on their own (`sadp-ur5e`'s `late_packages_*` tests).
-pub(crate) const LATE_MS: &str = "1000";
-
-fn ports_free(base: u16) -> bool {
-    (0..7).all(|i| TcpListener::bind(("127.0.0.1", base + i)).is_ok())
+fn start() -> Emulator {
+    Emulator::start(20_000)
 }
 
 /// The headless command `Workspace::run_script` builds, for any robot and environment.
@@ -186,9 +118,9 @@ fn worst_point_gap(a: &StepRecord, b: &StepRecord) -> f64 {
 
 #[test]
 fn rollout_and_teleop_on_ursim_run_as_on_the_simulator() {
-    let emu = Emulator::start();
+    let emu = start();
     let ws = Workspace::new();
-    let out = output(emu.tui(&ws, "ursim", SCRIPT));
+    let out = output(tui(&emu, &ws, "ursim", SCRIPT));
     assert_ok(&out);
     let (rollout, teleop, files) = episodes(&ws);
 
@@ -294,11 +226,11 @@ fn read_until(stderr: &mut BufReader<ChildStderr>, marker: &str) -> String {
 
 #[test]
 fn emulator_killed_mid_rollout_is_reported_and_the_episode_is_saved() {
-    let mut emu = Emulator::start();
+    let mut emu = start();
     let ws = Workspace::new();
     let script = "set_task \"put the rubbish in the bin\"\nplan\nplan_accept\nstep 4\n\
                   step 100000\nsave_episode\nquit\n";
-    let mut cmd = emu.tui(&ws, "killed", script);
+    let mut cmd = tui(&emu, &ws, "killed", script);
     cmd.stdout(Stdio::null()).stderr(Stdio::piped());
     let mut tui = Killed(cmd.spawn().expect("spawn sadp-tui"));
     let mut stderr = BufReader::new(tui.0.stderr.take().expect("stderr"));
@@ -350,7 +282,7 @@ fn the_shipped_policy_drives_ursim_like_the_simulator() {
         eprintln!("skipped: no shipped policy at {}", policy.display());
         return;
     }
-    let emu = Emulator::start();
+    let emu = start();
     let ws = Workspace::new();
     let script = "set_task \"put the rubbish in the bin\"\nplan\nplan_accept\nstep 12\n\
                   save_episode\nquit\n";
@@ -396,7 +328,7 @@ fn eval_on_ursim_is_judged_by_the_embedded_scene() {
         eprintln!("skipped: no shipped policy at {}", policy.display());
         return;
     }
-    let emu = Emulator::start();
+    let emu = start();
     let ws = Workspace::new();
     let json = ws.dir.path().join("eval.json");
     let mut cmd = Command::new(sadp_tui());
@@ -425,31 +357,9 @@ fn eval_on_ursim_is_judged_by_the_embedded_scene() {
     assert!(seed["successes"].as_u64().is_some_and(|s| s <= 1), "{v}");
 }
 
-/// One `status` request on the emulator's control channel (port base + 6).
-fn emulator_status(base: u16) -> String {
-    let mut s = TcpStream::connect(("127.0.0.1", base + 6)).expect("control port");
-    s.set_read_timeout(Some(Duration::from_secs(5)))
-        .expect("timeout");
-    s.write_all(b"status\n").expect("status request");
-    let mut line = String::new();
-    BufReader::new(s)
-        .read_line(&mut line)
-        .expect("status answer");
-    line
-}
-
-/// The joints of a `status` line.
-fn status_q(status: &str) -> String {
-    let at = status.find(" q=").expect("q in status") + 3;
-    let end = status[at..]
-        .find(" last_stop")
-        .map_or(status.len(), |e| at + e);
-    status[at..end].to_owned()
-}
-
 #[test]
 fn sigterm_mid_run_stops_the_arm_and_registers_the_episode() {
-    let emu = Emulator::start();
+    let emu = start();
     let ws = Workspace::new();
     let script = "set_task \"put the rubbish in the bin\"\nplan\nplan_accept\nstep 4\n\
                   step 100000\nsave_episode\nquit\n";
@@ -464,7 +374,7 @@ fn sigterm_mid_run_stops_the_arm_and_registers_the_episode() {
             Some(&policy),
         ))
     } else {
-        emu.tui(&ws, "sigterm", script)
+        tui(&emu, &ws, "sigterm", script)
     };
     cmd.stdout(Stdio::null()).stderr(Stdio::piped());
     let mut tui = Killed(cmd.spawn().expect("spawn sadp-tui"));
@@ -472,8 +382,8 @@ fn sigterm_mid_run_stops_the_arm_and_registers_the_episode() {
     let before = read_until(&mut stderr, "ran 4 steps");
     assert!(before.contains("ran 4 steps"), "{before}");
     // Line 5's long run is going on the controller.
-    let running = emulator_status(emu.base);
-    assert!(running.contains("program_running=true"), "{running}");
+    let running = emu.control().status();
+    assert!(running.program_running, "{}", running.raw);
     let pid = tui.0.id().to_string();
     let kill = Command::new("kill").args(["-TERM", &pid]).status();
     assert!(kill.is_ok_and(|s| s.success()), "kill -TERM {pid}");
@@ -501,12 +411,12 @@ fn sigterm_mid_run_stops_the_arm_and_registers_the_episode() {
     assert!(!log.contains("exiting now"), "{log}");
 
     // The arm: the program was stopped from the dashboard and the joints are at rest.
-    let stopped = emulator_status(emu.base);
-    assert!(stopped.contains("program_running=false"), "{stopped}");
-    assert!(stopped.contains("stopped from the dashboard"), "{stopped}");
+    let stopped = emu.control().status();
+    assert!(!stopped.program_running, "{}", stopped.raw);
+    assert!(stopped.raw.contains("stopped from the dashboard"), "{}", stopped.raw);
     std::thread::sleep(Duration::from_millis(200));
-    let later = emulator_status(emu.base);
-    assert_eq!(status_q(&stopped), status_q(&later), "joints at rest");
+    let later = emu.control().status();
+    assert_eq!(stopped.q, later.q, "joints at rest");
 
     // The episode: closed and registered with every frame recorded.
     let files = ws.episode_files();

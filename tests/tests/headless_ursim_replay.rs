@@ -6,14 +6,12 @@
 //! the emulator's embedded scene); the picks are recorded in the episode. Processes are killed by a guard, pass or fail.
 
 use std::collections::HashSet;
-use std::io::{BufRead, BufReader};
-use std::net::TcpListener;
-
-use std::process::{Child, Command, Stdio};
+use std::process::Command;
 use std::sync::Arc;
 
 use sadp_core::{SystemClock, TaskId};
-use sadp_e2e::{Workspace, assert_ok, sadp_tui, sadp_ursim, workspace_root};
+use sadp_e2e::ursim::Emulator;
+use sadp_e2e::{Workspace, assert_ok, sadp_tui, workspace_root};
 use sadp_perception::{
     CameraPose, CameraTargetPoints, PerceptionConfig, Playback, ReplayCamera, read_sequence,
     record_sequence, segment_frame,
@@ -21,45 +19,6 @@ use sadp_perception::{
 use sadp_robot::{Robot, SceneSpec};
 use sadp_sessions::EpisodeReader;
 use sadp_sim::{SimConfig, SimRobot};
-
-struct Killed(Child);
-
-impl Drop for Killed {
-    fn drop(&mut self) {
-        let _ = self.0.kill();
-        let _ = self.0.wait();
-    }
-}
-
-/// `sadp-ursim --scene put_rubbish_in_bin --seed 0 --powered` on a free port base.
-fn emulator() -> (Killed, u16) {
-    let first = 30_000 + (std::process::id() % 1_500) as u16 * 16;
-    for attempt in 0..40u16 {
-        let base = first.wrapping_add(attempt * 8);
-        let free = (0..7).all(|i| TcpListener::bind(("127.0.0.1", base + i)).is_ok());
-        if !(1024..60_000).contains(&base) || !free {
-            continue;
-        }
-        let mut child = Killed(
-            Command::new(sadp_ursim())
-                .args(["--port-base", &base.to_string(), "--powered"])
-                .args(["--scene", "put_rubbish_in_bin", "--seed", "0"])
-                .stdout(Stdio::piped())
-                .stderr(Stdio::piped())
-                .spawn()
-                .expect("spawn sadp-ursim"),
-        );
-        let mut line = String::new();
-        if let Some(out) = child.0.stdout.take() {
-            let _ = BufReader::new(out).read_line(&mut line);
-        }
-        if line.starts_with("sadp-ursim listening") {
-            return (child, base);
-        }
-        let _ = child.0.wait();
-    }
-    panic!("no free port base for sadp-ursim");
-}
 
 fn key(p: [f32; 3]) -> [u32; 3] {
     p.map(f32::to_bits)
@@ -113,7 +72,7 @@ fn replayed_sequence_drives_a_headless_rollout_on_ursim() {
         }
     }
 
-    let (_emu, base) = emulator();
+    let emu = Emulator::start(30_000);
     let script = ws.dir.path().join("replay.script");
     std::fs::write(
         &script,
@@ -123,22 +82,20 @@ fn replayed_sequence_drives_a_headless_rollout_on_ursim() {
         ),
     )
     .expect("write script");
-    let out = Command::new(sadp_tui())
-        .arg("--store")
+    let mut cmd = Command::new(sadp_tui());
+    cmd.arg("--store")
         .arg(ws.data())
         .args(["--headless", "--script"])
         .arg(&script)
         .arg("--snapshots")
         .arg(ws.snapshots())
         .args(["--robot", "ur5e", "--no-policy"])
-        .env("SADP_UR_HOST", "127.0.0.1")
-        .env("SADP_UR_PORT_BASE", base.to_string())
+        .current_dir(workspace_root());
+    // The emulator's ports and lateness threshold; the target points from the replay instead.
+    let out = emu
+        .with_env(cmd)
         .env("SADP_UR_POINTS", format!("replay:{}", seq.display()))
         .env("SADP_UR_PICK", format!("rubbish={rubbish}"))
-        // A loaded 2-core CI machine leaves 100 ms gaps between packages without any fault; the
-        // 100 ms default and its fault path are tested on their own in the UR5e driver's tests.
-        .env("SADP_UR_LATE_MS", "1000")
-        .current_dir(workspace_root())
         .output()
         .expect("run sadp-tui");
     assert_ok(&out);

@@ -1,99 +1,11 @@
 //! The real binary in a real terminal: tmux runs `sadp-tui`, the test types like an operator
 //! (send-keys) and reads the screen (capture-pane). Task entry → plan → accept → a few steps →
 //! quit.
-//!
-//! A terminal program gives no signal when it has redrawn, so this test polls capture-pane until
-//! the expected text appears (bounded by a deadline); it never sleeps for a fixed time to assume
-//! something happened.
 
-use std::process::Command;
-use std::time::{Duration, Instant};
+use std::time::Duration;
 
+use sadp_e2e::tmux::Tmux;
 use sadp_e2e::{Workspace, sadp_tui};
-
-struct Tmux {
-    session: String,
-}
-
-impl Tmux {
-    fn start(cmd: &str) -> Self {
-        let session = format!("sadp-e2e-{}", std::process::id());
-        let status = Command::new("tmux")
-            .args([
-                "new-session",
-                "-d",
-                "-s",
-                &session,
-                "-x",
-                "120",
-                "-y",
-                "36",
-                cmd,
-            ])
-            .status()
-            .expect("tmux is installed (make setup installs it)");
-        assert!(status.success(), "tmux new-session failed");
-        Self { session }
-    }
-
-    fn keys(&self, keys: &[&str]) {
-        let mut args = vec!["send-keys", "-t", &self.session];
-        args.extend_from_slice(keys);
-        let status = Command::new("tmux")
-            .args(&args)
-            .status()
-            .expect("tmux send-keys");
-        assert!(status.success());
-    }
-
-    fn literal(&self, text: &str) {
-        let status = Command::new("tmux")
-            .args(["send-keys", "-t", &self.session, "-l", text])
-            .status()
-            .expect("tmux send-keys -l");
-        assert!(status.success());
-    }
-
-    fn screen(&self) -> String {
-        let out = Command::new("tmux")
-            .args(["capture-pane", "-p", "-t", &self.session])
-            .output()
-            .expect("tmux capture-pane");
-        String::from_utf8_lossy(&out.stdout).into_owned()
-    }
-
-    /// Polls the screen until `pred` holds; panics with the last screen after `limit`.
-    fn wait_for(&self, what: &str, limit: Duration, pred: impl Fn(&str) -> bool) -> String {
-        let deadline = Instant::now() + limit;
-        loop {
-            let s = self.screen();
-            if pred(&s) {
-                return s;
-            }
-            assert!(
-                Instant::now() < deadline,
-                "timed out waiting for {what}; screen:\n{s}"
-            );
-            std::thread::yield_now();
-            std::thread::sleep(Duration::from_millis(50));
-        }
-    }
-
-    fn alive(&self) -> bool {
-        Command::new("tmux")
-            .args(["has-session", "-t", &self.session])
-            .status()
-            .is_ok_and(|s| s.success())
-    }
-}
-
-impl Drop for Tmux {
-    fn drop(&mut self) {
-        let _ = Command::new("tmux")
-            .args(["kill-session", "-t", &self.session])
-            .status();
-    }
-}
 
 #[test]
 fn task_entry_steps_and_quit_in_tmux() {
@@ -104,7 +16,7 @@ fn task_entry_steps_and_quit_in_tmux() {
         bin.display(),
         ws.data().display()
     );
-    let tmux = Tmux::start(&cmd);
+    let tmux = Tmux::start("sim", &cmd);
     let limit = Duration::from_secs(30);
     let first = tmux.wait_for("the first screen", limit, |s| {
         s.contains("1:Plan") && s.contains("Task")

@@ -25,7 +25,15 @@ impl EpisodeSink for WriterSink {
             rgb: step.obs.rgb,
             frame: step.frame,
         };
-        self.0.write_step(&record).map_err(Into::into)
+        let step = record.frame.step;
+        self.0.write_step(&record)?;
+        // What a kill cannot take away (the SIGKILL soak reads these: `RUST_LOG=…sink=debug`).
+        tracing::debug!(
+            step,
+            durable = self.0.frames_durable(),
+            "step recorded"
+        );
+        Ok(())
     }
 
     fn write_event(&mut self, t: f64, text: &str, error: bool) -> Result<()> {

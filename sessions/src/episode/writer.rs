@@ -29,6 +29,10 @@ pub struct WriterOptions {
     pub chunk_duration: Duration,
     /// zstd compression level (0 = zstd default).
     pub compression_level: u32,
+    /// `fsync` each closed chunk (the default). Off, a closed chunk is only handed to the OS and
+    /// [`EpisodeWriter::frames_durable`] stays 0 until `finish`: for measuring what the sync
+    /// costs (`make bench-fsync`, docs/PERFORMANCE.md), never for recording on a robot.
+    pub sync_chunks: bool,
 }
 
 impl Default for WriterOptions {
@@ -37,6 +41,7 @@ impl Default for WriterOptions {
             chunk_size: 512 * 1024,
             chunk_duration: Duration::from_secs(1),
             compression_level: 1,
+            sync_chunks: true,
         }
     }
 }
@@ -237,10 +242,12 @@ impl EpisodeWriter {
         self.mcap
             .flush()
             .map_err(|e| EpisodeError::write(&self.path, e))?;
-        self.sync
-            .sync_data()
-            .map_err(|e| EpisodeError::io(&self.path, "cannot sync", e))?;
-        self.durable_steps = self.next_step;
+        if self.options.sync_chunks {
+            self.sync
+                .sync_data()
+                .map_err(|e| EpisodeError::io(&self.path, "cannot sync", e))?;
+            self.durable_steps = self.next_step;
+        }
         self.chunk_bytes = 0;
         self.chunk_start = None;
         Ok(())
