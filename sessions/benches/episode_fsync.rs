@@ -84,7 +84,8 @@ fn main() {
     };
     let n = number("--steps", 1000);
     let rounds = number("--rounds", 3);
-    let dir = arg("--dir").map_or_else(|| PathBuf::from(env!("CARGO_TARGET_TMPDIR")), PathBuf::from);
+    let dir =
+        arg("--dir").map_or_else(|| PathBuf::from(env!("CARGO_TARGET_TMPDIR")), PathBuf::from);
     std::fs::create_dir_all(&dir).unwrap();
     let dir = tempfile::tempdir_in(&dir).unwrap();
     println!("dir={}", dir.path().display());
@@ -102,7 +103,9 @@ fn main() {
             rgb: Some(RgbImage {
                 width: 320,
                 height: 240,
-                data: (0..320 * 240 * 3).map(|_| (g.next_u64() & 0xff) as u8).collect(),
+                data: (0..320 * 240 * 3)
+                    .map(|_| (g.next_u64() & 0xff) as u8)
+                    .collect(),
             }),
             ..s.clone()
         })

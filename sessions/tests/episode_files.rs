@@ -254,10 +254,18 @@ fn durable_frames_count_synced_chunks_and_stay_zero_without_the_sync() {
             // 100 steps of 512 points (~600 kB) close several 64 kB chunks: the count rises
             // at each, never past the steps written.
             assert!(durable.windows(2).all(|d| d[0] <= d[1]), "{durable:?}");
-            assert!(durable.iter().enumerate().all(|(i, &d)| d as usize <= i + 1));
+            assert!(
+                durable
+                    .iter()
+                    .enumerate()
+                    .all(|(i, &d)| d as usize <= i + 1)
+            );
             assert!(durable[99] >= 80, "{durable:?}");
         } else {
-            assert!(durable.iter().all(|&d| d == 0), "nothing is promised: {durable:?}");
+            assert!(
+                durable.iter().all(|&d| d == 0),
+                "nothing is promised: {durable:?}"
+            );
         }
         // Either way the chunks reach the file and the finished episode holds every step.
         let finished = w.finish(None).unwrap();

@@ -38,7 +38,9 @@ impl Emulator {
     /// offsets above it.
     pub fn start(first_base: u16) -> Emulator {
         const TRIES: u16 = 40;
-        let span = (60_000u16.saturating_sub(first_base) / 16).saturating_sub(TRIES).max(1);
+        let span = (60_000u16.saturating_sub(first_base) / 16)
+            .saturating_sub(TRIES)
+            .max(1);
         let first = first_base + (std::process::id() % u32::from(span)) as u16 * 16;
         for attempt in 0..TRIES {
             let base = first.wrapping_add(attempt * 8);
@@ -148,6 +150,24 @@ pub struct Status {
 }
 
 impl Status {
+    /// The joints as numbers (rad).
+    pub fn joints(&self) -> [f64; 6] {
+        let values: Vec<f64> = self
+            .q
+            .trim_matches(['[', ']'])
+            .split(',')
+            .map(|v| v.trim().parse().expect("a joint in status"))
+            .collect();
+        values.try_into().expect("six joints in status")
+    }
+
+    /// The fastest joint's mean speed (rad/s) from `earlier` to this status.
+    pub fn joint_speed_since(&self, earlier: &Status) -> f64 {
+        let dt = self.time - earlier.time;
+        let (a, b) = (earlier.joints(), self.joints());
+        (0..6).map(|i| (b[i] - a[i]).abs()).fold(0.0, f64::max) / dt.max(1e-3)
+    }
+
     fn parse(line: &str) -> Status {
         let field = |name: &str| {
             let at = line
@@ -236,6 +256,11 @@ mod tests {
         assert_eq!(s.time, 12.346);
         assert!(!s.program_running);
         assert_eq!(s.q, "[0.1, -1.5, 2.0, 0.0, 1.0, 0.5]");
-        assert!(s.last_stop.starts_with("RTDE input watchdog"), "{}", s.last_stop);
+        assert_eq!(s.joints(), [0.1, -1.5, 2.0, 0.0, 1.0, 0.5]);
+        assert!(
+            s.last_stop.starts_with("RTDE input watchdog"),
+            "{}",
+            s.last_stop
+        );
     }
 }

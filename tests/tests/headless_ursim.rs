@@ -413,7 +413,11 @@ fn sigterm_mid_run_stops_the_arm_and_registers_the_episode() {
     // The arm: the program was stopped from the dashboard and the joints are at rest.
     let stopped = emu.control().status();
     assert!(!stopped.program_running, "{}", stopped.raw);
-    assert!(stopped.raw.contains("stopped from the dashboard"), "{}", stopped.raw);
+    assert!(
+        stopped.raw.contains("stopped from the dashboard"),
+        "{}",
+        stopped.raw
+    );
     std::thread::sleep(Duration::from_millis(200));
     let later = emu.control().status();
     assert_eq!(stopped.q, later.q, "joints at rest");

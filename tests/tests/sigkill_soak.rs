@@ -30,7 +30,8 @@ use sadp_sessions::{EpisodeReader, EpisodeStatus, Store};
 
 /// The acceptance bound of issue 17: the program stopped within this long after the kill.
 const STOP_LIMIT_S: f64 = 0.150;
-const SCRIPT: &str = "set_task \"put the rubbish in the bin\"\nplan\nplan_accept\nstep 100000\nquit\n";
+const SCRIPT: &str =
+    "set_task \"put the rubbish in the bin\"\nplan\nplan_accept\nstep 100000\nquit\n";
 /// The killed run's log filter: its status lines and each recorded step's durable count.
 const LOG: &str = "warn,sadp_tui=info,sadp_tui::workers::sink=debug";
 
@@ -112,12 +113,26 @@ impl Figures {
         };
         add("stop", &ms(|k| k.stop_s), "_ms", 0);
         add("rest", &ms(|k| k.rest_s), "_ms", 0);
-        add("frames_lost", &frames(|k| k.written.saturating_sub(k.recovered)), "", 0);
-        add("in_flight", &frames(|k| k.written - k.durable.min(k.written)), "", 0);
+        add(
+            "frames_lost",
+            &frames(|k| k.written.saturating_sub(k.recovered)),
+            "",
+            0,
+        );
+        add(
+            "in_flight",
+            &frames(|k| k.written - k.durable.min(k.written)),
+            "",
+            0,
+        );
         add("frames_recorded", &frames(|k| k.written), "", 0);
         out.push((
             "frames_recovered_total".to_owned(),
-            self.kills.iter().map(|k| u64::from(k.recovered)).sum::<u64>().to_string(),
+            self.kills
+                .iter()
+                .map(|k| u64::from(k.recovered))
+                .sum::<u64>()
+                .to_string(),
         ));
         out.push(("violations".to_owned(), self.violations.len().to_string()));
         out
@@ -269,7 +284,10 @@ fn kill_once(
     };
     let stop_s = stopped - pre.time;
     if stop_s > STOP_LIMIT_S {
-        problems.push(format!("program stopped {:.0} ms after the kill", stop_s * 1e3));
+        problems.push(format!(
+            "program stopped {:.0} ms after the kill",
+            stop_s * 1e3
+        ));
     }
     if !last.last_stop.contains("watchdog") {
         problems.push(format!("stopped by {:?}, not the watchdog", last.last_stop));
@@ -294,12 +312,19 @@ fn kill_once(
     let recovered = reader.n_frames() as u32;
     let steps = reader.read_steps().map_err(|e| format!("read: {e}"))?;
     if steps.len() as u32 != recovered
-        || steps.iter().enumerate().any(|(i, s)| s.frame.step != i as u32)
+        || steps
+            .iter()
+            .enumerate()
+            .any(|(i, s)| s.frame.step != i as u32)
     {
-        problems.push(format!("{recovered} frames recovered but the steps read differ"));
+        problems.push(format!(
+            "{recovered} frames recovered but the steps read differ"
+        ));
     }
     if recovered < durable {
-        problems.push(format!("{recovered} frames recovered, {durable} were durable"));
+        problems.push(format!(
+            "{recovered} frames recovered, {durable} were durable"
+        ));
     }
     // The kill may fall between a step's write and its log line: one more than logged.
     if recovered > written + 1 {

@@ -28,11 +28,7 @@ impl EpisodeSink for WriterSink {
         let step = record.frame.step;
         self.0.write_step(&record)?;
         // What a kill cannot take away (the SIGKILL soak reads these: `RUST_LOG=…sink=debug`).
-        tracing::debug!(
-            step,
-            durable = self.0.frames_durable(),
-            "step recorded"
-        );
+        tracing::debug!(step, durable = self.0.frames_durable(), "step recorded");
         Ok(())
     }
 
