@@ -1,6 +1,6 @@
 //! The SIGKILL soak (`make soak`, outside `make test`): N times (`SADP_SOAK_KILLS`, default 100)
 //! a headless `sadp-tui --robot ur5e` rollout against one real `sadp-ursim` on loopback is killed
-//! with SIGKILL at a random moment (uniform in `SADP_SOAK_MAX_RUN_MS`, default 3000, after its
+//! with SIGKILL at a random moment (uniform in `SADP_SOAK_MAX_RUN_MS`, default 6000, after its
 //! first recorded step; seed `SADP_SOAK_SEED`). Each time:
 //!
 //! - the emulator's own state (its control port's `status`, polled as fast as it answers) gives
@@ -45,7 +45,7 @@ fn sigkill_soak() {
         })
     };
     let kills = var("SADP_SOAK_KILLS", 100);
-    let max_run = Duration::from_millis(var("SADP_SOAK_MAX_RUN_MS", 3000));
+    let max_run = Duration::from_millis(var("SADP_SOAK_MAX_RUN_MS", 6000));
     let seed = var("SADP_SOAK_SEED", 17);
     let figures = soak(kills, max_run, seed);
     for (name, value) in figures.lines() {
@@ -126,6 +126,7 @@ impl Figures {
             0,
         );
         add("frames_recorded", &frames(|k| k.written), "", 0);
+        add("frames_durable", &frames(|k| k.durable), "", 0);
         out.push((
             "frames_recovered_total".to_owned(),
             self.kills
