@@ -74,10 +74,10 @@ bench-policy: venv
 	$(PY) policy/scripts/bench_policy.py --source $(POLICY_BENCH_SOURCE) --threads 1
 
 # The parsers' fuzz targets, a million cases each (outside `make test`, which runs 256 of each);
-# counts and times: docs/RELIABILITY.md. RTDE's own target is robot/ur5e/tests/protocol_fuzz.rs.
+# counts and times: docs/RELIABILITY.md (RTDE: robot/ur5e/tests/protocol_fuzz.rs, 4000 in `make test`).
 FUZZ_CASES ?= 1000000
 fuzz:
-	PROPTEST_CASES=$(FUZZ_CASES) cargo test --workspace --test episode_fuzz --test manifest_fuzz --test plan_fuzz -- --nocapture
+	PROPTEST_CASES=$(FUZZ_CASES) cargo test --workspace --test episode_fuzz --test manifest_fuzz --test plan_fuzz --test protocol_fuzz -- --nocapture
 	PROPTEST_CASES=$(FUZZ_CASES) cargo test --workspace --bins script_fuzz -- --nocapture
 
 # The SIGKILL soak (outside `make test`): SOAK_KILLS headless rollouts on one sadp-ursim, each

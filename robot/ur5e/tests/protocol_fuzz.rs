@@ -6,6 +6,14 @@ use proptest::prelude::*;
 use sadp_ur5e::fields::{FieldType, Value};
 use sadp_ur5e::protocol::{Direction, Packet, unpack};
 
+/// 4000 cases per target in `make test`; `PROPTEST_CASES` (e.g. `make fuzz`'s million) wins.
+fn cases() -> u32 {
+    std::env::var("PROPTEST_CASES")
+        .ok()
+        .and_then(|v| v.parse().ok())
+        .unwrap_or(4000)
+}
+
 fn dir() -> impl Strategy<Value = Direction> {
     prop_oneof![
         Just(Direction::ToController),
@@ -14,7 +22,7 @@ fn dir() -> impl Strategy<Value = Direction> {
 }
 
 proptest! {
-    #![proptest_config(ProptestConfig { cases: 4000, ..ProptestConfig::default() })]
+    #![proptest_config(ProptestConfig { cases: cases(), ..ProptestConfig::default() })]
 
     #[test]
     fn arbitrary_bytes_never_panic(d in dir(), bytes in proptest::collection::vec(any::<u8>(), 0..300)) {
