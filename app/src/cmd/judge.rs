@@ -120,8 +120,9 @@ pub(crate) fn advance(
 /// A commanded TCP step shorter than this counts as the arm at rest (m). The scripted
 /// demonstrations move 1.5–2.4 cm per step and dwell (≈ 0) on each waypoint.
 pub(crate) const ORACLE_REST_M: f64 = 0.002;
-/// Steps a completion predicate may hold with the arm still moving before the oracle switches.
-pub(crate) const ORACLE_MAX_WAIT: u32 = 5;
+/// Steps a completion predicate may hold with the arm still moving before the oracle switches
+/// (5 was too few: ToyInBoxClose 5 % oracle, 60 % with 20; a demonstration always ends at rest).
+pub(crate) const ORACLE_MAX_WAIT: u32 = 20;
 
 /// The oracle's switch rule. A demonstration's segment ends when its scripted motion is done
 /// *and* the subgoal's predicate holds (executor/src/run.rs), and the predicates are looser than
