@@ -80,8 +80,9 @@ def fit_head_on(policy: SADPPolicy, data: TrainingSet, epochs: int = DEFAULT_HEA
                 loss = focal_loss(head(x).squeeze(-1), y)
                 loss.backward()
                 opt.step()
-                if not math.isfinite(float(loss)):
-                    raise SadpTrainError(f"head loss became {float(loss)} at epoch {epoch}; try a lower --lr")
+                value = float(loss.detach())
+                if not math.isfinite(value):
+                    raise SadpTrainError(f"head loss became {value} at epoch {epoch}; try a lower --lr")
     finally:
         for q, r in zip(params, needs):
             q.requires_grad_(r)
