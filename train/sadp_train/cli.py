@@ -106,12 +106,13 @@ def _parser() -> argparse.ArgumentParser:
 
     up = sub.add_parser(
         "upgrade-bundle",
-        help="turn a format-2 bundle into a format-3 one (FiLM hoisting), fresh parity fixtures",
+        help="turn a format-2 or 3 bundle into a format-3 one with the current graphs, fresh parity fixtures",
         description="Rebuild the network of SRC (policy.json + weights.safetensors), export the "
-        "format-3 graphs (encoder.onnx with film_cond, film_step.onnx, denoiser.onnx on FiLM inputs) "
-        "and fresh parity fixtures on the raw inputs of SRC's fixtures, into OUT. SRC is not changed.",
+        "format-3 graphs (encoder.onnx with film_cond, film_step.onnx, the dense denoiser.onnx on FiLM inputs) "
+        "and fresh parity fixtures on the raw inputs of SRC's fixtures, into OUT. Tau and the provenance are "
+        "kept (plus an upgraded_from note). SRC is not changed.",
     )
-    up.add_argument("src", type=Path, help="format-2 bundle folder")
+    up.add_argument("src", type=Path, help="format-2 or format-3 bundle folder")
     up.add_argument("out", type=Path, help="new bundle folder (replaced if it exists)")
     up.add_argument("--precision", choices=("fp32", "int8"), default="fp32", help="denoiser weights (fp32)")
     return p

@@ -36,6 +36,7 @@ from torch import nn
 
 from sadp_train import __version__
 from sadp_train.actions import TCP, action_names, compose
+from sadp_train.dense_unet import DenseUnet1D
 from sadp_train.errors import ExportError
 from sadp_train.model import ModelConfig, SADPPolicy, n_parameters
 from sadp_train.normalizer import MinMax
@@ -99,14 +100,16 @@ class FilmStepGraph(nn.Module):
 
 
 class DenoiserGraph(nn.Module):
-    """(sample [B,H,A], film [B,F]) -> eps [B,H,A], film = film_step[t] + film_cond."""
+    """(sample [B,H,A], film [B,F]) -> eps [B,H,A], film = film_step[t] + film_cond: the U-Net's
+    `forward_film` with every convolution a Gemm over the fixed horizon (dense_unet.py: 152
+    ONNX Runtime nodes per call instead of 220 for the per-task network)."""
 
     def __init__(self, policy: SADPPolicy) -> None:
         super().__init__()
-        self.den = policy.denoiser
+        self.den = DenseUnet1D(policy.denoiser, policy.cfg.horizon)
 
     def forward(self, sample, film):
-        return self.den.forward_film(sample, film)
+        return self.den(sample, film)
 
 
 def encoder_io(cfg: ModelConfig) -> tuple[list[str], list[str]]:
@@ -493,10 +496,13 @@ def policy_from_bundle(folder: Path) -> tuple[SADPPolicy, dict]:
 
 
 def upgrade_bundle(src: Path, out: Path, precision: str = "fp32") -> dict:
-    """`sadp-train upgrade-bundle SRC OUT`: the format-3 bundle of a format-2 bundle, rebuilt from
-    its weights.safetensors (float16 EMA weights) and policy.json, with fresh parity fixtures on
-    the raw inputs and noise of SRC's fixtures. SRC is not changed; the other files of SRC
-    (gate.json, loss curves) are copied. Returns how far the new references are from SRC's."""
+    """`sadp-train upgrade-bundle SRC OUT`: the format-3 bundle of a format-2 or format-3 bundle,
+    its graphs exported again by this exporter (a format-3 SRC gets the current graphs, e.g. the
+    dense denoiser) from its weights.safetensors (float16 EMA weights) and policy.json, with fresh
+    parity fixtures on the raw inputs and noise of SRC's fixtures. Tau, the action space, the
+    normaliser and the provenance are kept (plus an `upgraded_from` note). SRC is not changed;
+    the other files of SRC (gate.json, loss curves) are copied. Returns how far the new
+    references are from SRC's."""
     from safetensors.numpy import load_file
 
     src, out = Path(src), Path(out)
@@ -507,11 +513,9 @@ def upgrade_bundle(src: Path, out: Path, precision: str = "fp32") -> dict:
         raise ExportError(f"{pj_path}: missing (not a policy bundle)")
     pj = json.loads(pj_path.read_text())
     fv = pj.get("format_version")
-    if fv == FORMAT_VERSION:
-        raise ExportError(f"{pj_path}: already format_version {FORMAT_VERSION}")
-    if fv != 2:
-        raise ExportError(f"{pj_path}: format_version {fv} cannot be upgraded (only 2: format 1 bundles carry no weights.safetensors; "
-                          "re-export them from their checkpoint with `sadp-train export`)")
+    if fv not in (2, FORMAT_VERSION):
+        raise ExportError(f"{pj_path}: format_version {fv} cannot be upgraded (only 2 and {FORMAT_VERSION}: format 1 bundles carry no "
+                          "weights.safetensors; re-export them from their checkpoint with `sadp-train export`)")
     fixtures = src / pj.get("parity", {}).get("fixtures", "parity.safetensors")
     if not fixtures.is_file():
         raise ExportError(f"{fixtures}: missing (upgrade-bundle needs the bundle's parity fixtures for their raw inputs)")
@@ -523,7 +527,8 @@ def upgrade_bundle(src: Path, out: Path, precision: str = "fp32") -> dict:
     prov = dict(pj.get("provenance", {}))
     tau_choice = prov.pop("tau_choice", f"{pj['tau']}: kept from the format-2 bundle")
     prov["upgraded_from"] = {"format_version": fv, "folder": str(src), "created": prov.get("created"), "git_revision": prov.get("git_revision"),
-                             "weights": "weights.safetensors (float16 EMA)"}
+                             "weights": "weights.safetensors (float16 EMA)",
+                             **({"upgraded_from": prov["upgraded_from"]} if "upgraded_from" in prov else {})}
     spec = BundleSpec(normaliser={k: MinMax.from_json(nz[k]) for k in ("points", "proprio", "action")}, action_space=pj["action_space"],
                       text_encoder=pj["text_encoder"], tau=pj["tau"], tau_choice=tau_choice, provenance=prov, raw=raw, noise=fx["noise"],
                       rows={k: old_parity[k] for k in ("dataset_rows", "source_rows") if k in old_parity})

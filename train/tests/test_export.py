@@ -176,8 +176,21 @@ def test_upgrade_bundle_rebuilds_format_3_from_the_weights(data512_rel, tmp_path
     for case in range(spec["cases"]):
         action, _, _ = runtime_step(out, new, case)
         np.testing.assert_allclose(action[0], new["action"][case], atol=spec["tolerance"]["action"]["atol"], rtol=spec["tolerance"]["action"]["rtol"])
-    # The CLI refuses an already-upgraded bundle and a folder that is not a bundle, in one line.
-    assert main(["upgrade-bundle", str(out), str(tmp_path / "v4")]) == 1
+    # A format-3 bundle gets the current graphs again: same weights, so the same references to
+    # float32 rounding; tau and the provenance are kept, with the upgrade chain noted.
+    assert main(["upgrade-bundle", str(out), str(tmp_path / "v3b")]) == 0
+    again = json.loads((tmp_path / "v3b" / "policy.json").read_text())
+    assert again["format_version"] == 3 and again["tau"] == pj["tau"]
+    assert again["provenance"]["upgraded_from"]["format_version"] == 3
+    assert again["provenance"]["upgraded_from"]["upgraded_from"]["format_version"] == 2
+    np.testing.assert_allclose(load_file(str(tmp_path / "v3b" / "parity.safetensors"))["action"], new["action"], atol=1e-5)
+    # The CLI refuses a format-1 bundle (no weights to rebuild from) and a folder that is not a
+    # bundle, in one line.
+    pj1 = dict(pj, format_version=1)
+    v1 = tmp_path / "v1"
+    v1.mkdir()
+    (v1 / "policy.json").write_text(json.dumps(pj1))
+    assert main(["upgrade-bundle", str(v1), str(tmp_path / "v4")]) == 1
     assert main(["upgrade-bundle", str(tmp_path / "nothing"), str(tmp_path / "v5")]) == 1
     assert not (tmp_path / "v4").exists() and not (tmp_path / "v5").exists()
 
