@@ -14,7 +14,8 @@ Same inputs and outputs as `ConditionalUnet1D.forward_film` (sample [B, H, A], f
 eps [B, H, A]; the matrices are built in float64 and stored in float32, so the graph agrees with
 the PyTorch network to float32 rounding (export.py checks it against `forward_film`).
 ONNX Runtime's optimiser turns the 352 exported nodes of the default per-task network (down_dims
-[32, 64]) into 220; this module exports 151 and ORT keeps them (docs/PERFORMANCE.md, #19).
+[32, 64]) into 220 per call; this module's graph has 152, which ORT keeps (docs/PERFORMANCE.md,
+#19).
 """
 
 from __future__ import annotations
@@ -61,10 +62,6 @@ class _Gemm(nn.Module):
         w, b = dense_affine(f, n_in)
         self.register_buffer("w", w.float())
         self.register_buffer("b", b.float())
-
-    @property
-    def n_out(self) -> int:
-        return self.w.shape[0]
 
     def forward(self, z: torch.Tensor) -> torch.Tensor:
         return F.linear(z, self.w, self.b)
