@@ -68,7 +68,8 @@ bench:
 # Policy runtime latency (Rust ORT vs PyTorch eager vs onnxruntime-Python, same weights) and heap
 # growth over 10,000 steps; a default-size bundle is built with the trainer's pipeline first.
 POLICY_BENCH_SOURCE ?= policies/close_drawer
-# One run on one set of weights (a format-3 copy of POLICY_BENCH_SOURCE; policies/ is not written):
+# One run on one set of weights (POLICY_BENCH_SOURCE re-exported by the current exporter into a
+# temporary folder; policies/ is not written):
 # Rust, onnxruntime-Python and PyTorch eager steps, the bytes/FLOPs floor and the ratios (name=value).
 bench-policy: venv
 	$(PY) policy/scripts/bench_policy.py --source $(POLICY_BENCH_SOURCE) --threads 1

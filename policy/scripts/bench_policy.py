@@ -5,9 +5,10 @@ lines (times in ms) a script can read. `make bench-policy` runs it.
     .venv/bin/python policy/scripts/bench_policy.py (--bundle DIR | --source BUNDLE) [--threads 1]
         [--steps 2000] [--py-steps 300] [--cargo-profile bench]
 
---source takes a format-2 bundle (e.g. policies/close_drawer), copies and upgrades it to format 3
-in a temporary folder (`sadp-train upgrade-bundle`; the source is never written) and benchmarks
-the copy; --bundle takes a bundle as it is (any format). `uptime` is printed before and after:
+--source takes a format-2 or format-3 bundle (e.g. policies/close_drawer) and re-exports its
+graphs from its weights with the current exporter into a temporary folder (`sadp-train
+upgrade-bundle`; the source is never written), then benchmarks the copy; --bundle takes a bundle
+as it is (any format: e.g. an older export, to compare graphs on the same weights). `uptime` is printed before and after:
 on a shared machine compare only figures of the same run.
 """
 
@@ -55,7 +56,7 @@ def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     g = ap.add_mutually_exclusive_group(required=True)
     g.add_argument("--bundle", type=Path, help="bundle to benchmark as it is")
-    g.add_argument("--source", type=Path, help="format-2 bundle: benchmark its format-3 upgrade (a temporary copy)")
+    g.add_argument("--source", type=Path, help="format-2 or 3 bundle: benchmark its graphs re-exported by the current exporter (a temporary copy)")
     ap.add_argument("--threads", type=int, default=1)
     ap.add_argument("--steps", type=int, default=2000, help="Rust steps")
     ap.add_argument("--py-steps", type=int, default=300, help="steps of each Python runtime")
