@@ -105,7 +105,8 @@ clippy:
 task-policies: setup
 	scripts/task-policies.sh $(TASKS)
 
-# The shipped default policy: 30 demonstrations per scene, export, `sadp` training (hours on CPU).
+# The multi-task policy (policies/default, no longer shipped; the fallback for a task without a
+# bundle of its own): 30 demonstrations per scene, export, `sadp` training (hours on CPU).
 #   make default-policy [EPOCHS=100] [MAX_STEPS=N]
 default-policy: setup
 	scripts/default-policy.sh $(EPOCHS) $(MAX_STEPS)

@@ -1,5 +1,5 @@
 #!/usr/bin/env bash
-# Reproduces the shipped default policy bundle (policies/default):
+# The multi-task policy bundle (policies/default; shipped until 2026-12-20, now made on demand):
 #   30 scripted demonstrations per simulator scene (all nine), accepted and queued, exported with
 #   the MiniLM text encoder, and the `sadp` variant trained on them.
 # Usage: scripts/default-policy.sh [EPOCHS] [MAX_STEPS]
