@@ -180,6 +180,15 @@ impl AppState {
         self.refresh_log_hint();
     }
 
+    /// Keeps a message in the event log only: the status line goes on showing what it shows
+    /// (an e-stop's confirmation must not give way to the stopped run's own report).
+    pub(crate) fn log_only(&mut self, level: Level, text: impl Into<String>) {
+        self.ui
+            .log
+            .push(crate::time::time_of_day_now(), level, text.into());
+        self.refresh_log_hint();
+    }
+
     /// The status line's hint that the event log holds more than the message it shows.
     pub(crate) fn refresh_log_hint(&mut self) {
         let log = &self.ui.log;

@@ -4,6 +4,7 @@
 use sadp_core::FrameSource;
 use sadp_panes::Screen;
 use sadp_panes::rollout::{PolicyLine, RunMode};
+use sadp_panes::status::Level;
 
 use crate::action::Action;
 use crate::report::{Event, PolicyReport};
@@ -59,15 +60,17 @@ impl AppState {
                 self.follow_perception();
             }
             Event::Perception(report) => self.on_perception(report),
+            Event::RunStopped(reason) if self.ui.rollout.mode == RunMode::EStopped => {
+                // The status line keeps the e-stop's confirmation (or its failure).
+                self.log_only(Level::Info, format!("run ended: {reason}"));
+            }
             Event::RunStopped(reason) => {
-                if self.ui.rollout.mode != RunMode::EStopped {
-                    self.ui.rollout.mode =
-                        if self.ui.rollout.active.is_none() && self.ui.rollout.n_subgoals > 0 {
-                            RunMode::Done
-                        } else {
-                            RunMode::Paused
-                        };
-                }
+                self.ui.rollout.mode =
+                    if self.ui.rollout.active.is_none() && self.ui.rollout.n_subgoals > 0 {
+                        RunMode::Done
+                    } else {
+                        RunMode::Paused
+                    };
                 match self.ui.rollout.judged {
                     Some(achieved) if self.ui.rollout.mode == RunMode::Done => self.info(format!(
                         "{reason}; judged: task {}",

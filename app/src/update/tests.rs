@@ -288,6 +288,19 @@ fn estop_calls_the_stop_handle_from_the_ui_thread_and_says_stopped_only_when_con
             assert!(text.contains("NOT confirmed"), "{text}");
             assert!(!text.contains("arm stopped"), "{text}");
         }
+        // The worker's report that the run ended comes after: it goes into the log, the status
+        // line keeps the stop's confirmation (or its failure), the pane stays e-stopped.
+        event(&mut app, Event::RunStopped("e-stop".into()));
+        assert_eq!(app.ui.status.message.clone().unwrap(), (level, text));
+        assert_eq!(app.ui.rollout.mode, sadp_panes::rollout::RunMode::EStopped);
+        let logged: Vec<_> = app
+            .ui
+            .log
+            .shown(false)
+            .iter()
+            .map(|e| e.text.clone())
+            .collect();
+        assert_eq!(logged.last().map(String::as_str), Some("run ended: e-stop"));
         // The worker still gets the e-stop (it ends the run and records the stop).
         let cmds: Vec<_> = rx.try_iter().collect();
         assert!(
