@@ -33,7 +33,7 @@ const SETTLE_STEPS: u32 = 15;
 
 /// A hold of a step report's action `[x, y, z, qx, qy, qz, qw, gripper]`.
 fn hold(a: [f32; 8]) -> Result<RobotAction> {
-    Ok(RobotAction::from_slice(&a.map(f64::from)).context("the last action as a hold")?)
+    RobotAction::from_slice(&a.map(f64::from)).context("the last action as a hold")
 }
 
 /// How the active subgoal advances during evaluation.
