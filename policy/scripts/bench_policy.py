@@ -67,7 +67,8 @@ def main() -> int:
     from bench_python import bench_python, flatten
 
     with tempfile.TemporaryDirectory(prefix="sadp-bench-") as tmp:
-        bundle = args.bundle
+        # Absolute: cargo runs the Rust bench from the policy crate's folder.
+        bundle = args.bundle.resolve() if args.bundle is not None else None
         if args.source is not None:
             from sadp_train.export import upgrade_bundle
 
