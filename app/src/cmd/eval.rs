@@ -16,25 +16,16 @@ use anyhow::{Context, Result, bail};
 use indicatif::{ProgressBar, ProgressStyle};
 
 use sadp_annotate::{Provenance, SeedSuccess, SubgoalProgress, TaskSuccess, eval_report, table1};
-use sadp_core::{Action as RobotAction, FrameSource, SteppedClock, TaskId};
+use sadp_core::{SteppedClock, TaskId};
 use sadp_robot::SceneSpec;
 
-use super::judge::{OracleSwitch, advance, open_judged, task_succeeded};
+use super::judge::{OracleSwitch, Settle, advance, open_judged, task_succeeded};
 use crate::config::GlobalArgs;
 use crate::policy_choice::{bundles_line, choose};
 use crate::policy_runner::PolicyRunner;
 use crate::rerun_log::RerunLog;
 use crate::robots::RobotKind;
-use crate::rollout::{Drive, Rollout, Ticker};
-
-/// Steps the scene may settle after the plan finished before success is judged (the scripted
-/// executor's SETTLE_STEPS).
-const SETTLE_STEPS: u32 = 15;
-
-/// A hold of a step report's action `[x, y, z, qx, qy, qz, qw, gripper]`.
-fn hold(a: [f32; 8]) -> Result<RobotAction> {
-    RobotAction::from_slice(&a.map(f64::from)).context("the last action as a hold")
-}
+use crate::rollout::{Rollout, Ticker};
 
 /// How the active subgoal advances during evaluation.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
@@ -178,27 +169,15 @@ pub(crate) fn run(global: &GlobalArgs, args: EvalArgs) -> Result<()> {
                 }
                 let mut reached = 0;
                 let mut oracle = OracleSwitch::default();
-                let mut last_action = None;
-                let mut settle = 0;
+                let mut settle = Settle::default();
                 for _ in 0..args.max_steps {
                     if track {
                         advance(judge.as_mut(), &plan.subgoals, &mut reached)?;
                     }
-                    // The plan finished early: the scene settles (a dropped object lands) with
-                    // the arm holding its last command, as a demonstration's last segment
-                    // waits for the task predicate (at most SETTLE_STEPS).
-                    let drive = if rollout.is_done() {
-                        let Some(action) = last_action else { break };
-                        if settle == SETTLE_STEPS || task_succeeded(judge.as_mut())? {
-                            break;
-                        }
-                        settle += 1;
-                        Drive::Manual {
-                            action: hold(action)?,
-                            source: FrameSource::Script,
-                        }
-                    } else {
-                        Drive::Policy
+                    let Some(drive) =
+                        settle.next(rollout.is_done(), || task_succeeded(judge.as_mut()))?
+                    else {
+                        break;
                     };
                     if args.switch == SwitchArg::Oracle
                         && let Some(sg) = plan.subgoals.get(rollout.subgoal())
@@ -210,7 +189,7 @@ pub(crate) fn run(global: &GlobalArgs, args: EvalArgs) -> Result<()> {
                     }
                     let step = rollout.step(drive);
                     if let Ok(report) = &step {
-                        last_action = Some(report.action);
+                        settle.stepped(report.action);
                     }
                     if let Err(err) = step {
                         // The robot refused the policy's action (unreachable target, limits):

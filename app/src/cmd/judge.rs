@@ -7,12 +7,13 @@ use std::sync::{Arc, Mutex};
 
 use anyhow::{Context, Result, bail};
 
-use sadp_core::{Action as RobotAction, Observation, Subgoal};
+use sadp_core::{Action as RobotAction, FrameSource, Observation, Subgoal};
 use sadp_robot::{ApplyReport, Robot, RobotError, RobotStatus, SceneSpec, SuccessJudge};
 use sadp_sim::SimRobot;
 use sadp_ursim::RemoteScenePoints;
 
 use crate::robots::RobotKind;
+use crate::rollout::Drive;
 
 /// What judges a rollout: a [`SuccessJudge`] that sees the same scene as the rollout's robot
 /// and, for oracle switching, the simulator's primitive-completion predicate.
@@ -161,9 +162,88 @@ impl OracleSwitch {
     }
 }
 
+/// Steps the scene may settle after the plan finished before success is judged (the scripted
+/// executor's SETTLE_STEPS).
+pub(crate) const SETTLE_STEPS: u32 = 15;
+
+/// What drives an evaluation step. Until the plan finishes, the policy. When it finishes before
+/// the step limit, the scene settles (a dropped object lands) with the arm holding its last
+/// command, as a demonstration's last segment waits for the task predicate: hold steps until the
+/// task is achieved or [`SETTLE_STEPS`] have run. Judging at once lost PutRubbishInBin's oracle
+/// episodes while the released rubbish was still falling (0 % → 80 %).
+#[derive(Debug, Default)]
+pub(crate) struct Settle {
+    last: Option<[f32; 8]>,
+    steps: u32,
+}
+
+impl Settle {
+    /// The drive of the next step, or None when the episode ends here. `achieved` is asked only
+    /// once the plan is done.
+    pub(crate) fn next(
+        &mut self,
+        plan_done: bool,
+        achieved: impl FnOnce() -> Result<bool>,
+    ) -> Result<Option<Drive>> {
+        if !plan_done {
+            return Ok(Some(Drive::Policy));
+        }
+        let Some(last) = self.last else {
+            return Ok(None);
+        };
+        if self.steps >= SETTLE_STEPS || achieved()? {
+            return Ok(None);
+        }
+        self.steps += 1;
+        let action =
+            RobotAction::from_slice(&last.map(f64::from)).context("the last action as a hold")?;
+        Ok(Some(Drive::Manual {
+            action,
+            source: FrameSource::Script,
+        }))
+    }
+
+    /// The action a step commanded (`StepReport::action`).
+    pub(crate) fn stepped(&mut self, action: [f32; 8]) {
+        self.last = Some(action);
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_finished_plan_holds_the_last_command_until_the_task_is_achieved_or_the_settle_ends() {
+        let mut s = Settle::default();
+        let never = || -> Result<bool> { panic!("asked before the plan is done") };
+        // Before the plan is done: the policy, and the task is not asked.
+        assert!(matches!(s.next(false, never).unwrap(), Some(Drive::Policy)));
+        // Done before any step: nothing to hold, the episode ends.
+        assert!(s.next(true, || Ok(false)).unwrap().is_none());
+        let a = [0.4, 0.1, 0.2, 1.0, 0.0, 0.0, 0.0, 1.0];
+        s.stepped(a);
+        // Done, not achieved: hold steps of exactly the last command, SETTLE_STEPS of them.
+        for k in 0..SETTLE_STEPS {
+            match s.next(true, || Ok(false)).unwrap() {
+                Some(Drive::Manual { action, source }) => {
+                    assert_eq!(source, FrameSource::Script);
+                    assert_eq!(action.to_array().map(|v| v as f32), a, "step {k}");
+                }
+                other => panic!("step {k}: {other:?}"),
+            }
+            s.stepped(a);
+        }
+        assert!(s.next(true, || Ok(false)).unwrap().is_none());
+        // Achieved: it ends at once.
+        let mut s = Settle::default();
+        s.stepped(a);
+        assert!(s.next(true, || Ok(true)).unwrap().is_none());
+        // A judge that fails is the evaluation's error.
+        let mut s = Settle::default();
+        s.stepped(a);
+        assert!(s.next(true, || anyhow::bail!("no judge")).is_err());
+    }
 
     #[test]
     fn the_oracle_waits_for_the_arm_to_rest_or_the_predicate_to_hold_long_enough() {
