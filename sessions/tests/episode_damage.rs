@@ -15,6 +15,11 @@ const SEED: u64 = 21;
 const STEPS: u32 = 200;
 const CHUNK: u64 = 64 * 1024;
 
+/// The chunk records (opcode 0x06) of the data section, as [`records`] gives them.
+fn chunk_records(bytes: &[u8]) -> Vec<(usize, u8, usize)> {
+    records(bytes).into_iter().filter(|r| r.1 == 0x06).collect()
+}
+
 /// Records of the data section: (offset, opcode, body length), up to the data end record.
 fn records(bytes: &[u8]) -> Vec<(usize, u8, usize)> {
     let mut out = Vec::new();
@@ -66,10 +71,7 @@ fn kept_steps(reader: &EpisodeReader) -> Vec<u32> {
 fn a_bit_flipped_chunk_is_skipped_and_the_frames_after_it_are_kept() {
     let dir = tempfile::tempdir().unwrap();
     let bytes = episode(dir.path());
-    let chunks: Vec<_> = records(&bytes)
-        .into_iter()
-        .filter(|r| r.1 == 0x06)
-        .collect();
+    let chunks = chunk_records(&bytes);
     assert!(chunks.len() >= 10, "{} chunks", chunks.len());
     let (offset, _, len) = chunks[chunks.len() / 2];
     let mut flipped = bytes.clone();
@@ -101,10 +103,7 @@ fn a_bit_flipped_chunk_is_skipped_and_the_frames_after_it_are_kept() {
 fn a_bit_flipped_length_field_loses_only_its_chunk() {
     let dir = tempfile::tempdir().unwrap();
     let bytes = episode(dir.path());
-    let chunks: Vec<_> = records(&bytes)
-        .into_iter()
-        .filter(|r| r.1 == 0x06)
-        .collect();
+    let chunks = chunk_records(&bytes);
     let (offset, _, _) = chunks[chunks.len() / 3];
     // The length's top byte (claims petabytes) and its lowest bit (off by one).
     for (byte, bit) in [(offset + 8, 0x40u8), (offset + 1, 0x01)] {

@@ -311,7 +311,8 @@ fn results_json(
         .zip(bundles)
         .map(|(t, b)| {
             let (mean, std) = t.mean_std();
-            let subgoals = progress.iter().find(|p| p.task == t.task).map(|p| {
+            let reach = progress.iter().find(|p| p.task == t.task);
+            let subgoals = reach.map(|p| {
                 p.subgoals
                     .iter()
                     .enumerate()
@@ -324,10 +325,7 @@ fn results_json(
                     })
                     .collect::<Vec<_>>()
             });
-            let finished = progress
-                .iter()
-                .find(|p| p.task == t.task)
-                .map(|p| p.active_at_end[p.subgoals.len()]);
+            let finished = reach.map(|p| p.active_at_end[p.subgoals.len()]);
             serde_json::json!({
                 "subgoals": subgoals,
                 "plan_finished": finished,
