@@ -173,11 +173,8 @@ impl AppState {
     /// Shows a message on the status line and keeps it, whole, in the event log (headless
     /// prints each entry of the log, the TUI writes each to its log file).
     fn message(&mut self, level: Level, text: String) {
-        self.ui
-            .log
-            .push(crate::time::time_of_day_now(), level, text.clone());
-        self.ui.status.message = Some((level, text));
-        self.refresh_log_hint();
+        self.ui.status.message = Some((level, text.clone()));
+        self.log_only(level, text);
     }
 
     /// Keeps a message in the event log only: the status line goes on showing what it shows
