@@ -12,6 +12,14 @@
 //!
 //! [`Demonstration::check`] verifies both; [`execute`] refuses (fails) a demonstration that breaks
 //! them, so `generate` never keeps one.
+//!
+//! Corrective demonstrations (DART, Laskey et al. 2017): with `ExecutorConfig::perturbation` > 0,
+//! each step that travels towards a waypoint with nothing held applies its command displaced by a
+//! random offset (uniform per axis, at most that many metres), while the frame records the
+//! undisplaced command. The next frame then observes the TCP off the scripted path and its action
+//! leads back to it, so a relative action (row 0 from the observed TCP) teaches the correction a
+//! policy needs once its own steps drift. Dwell steps (the gripper closing, settle) and steps that
+//! carry an object are never displaced.
 
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
@@ -39,8 +47,11 @@ pub struct ExecutorConfig {
     pub max_steps_per_subgoal: u32,
     /// Nominal TCP speed, metres per control step (randomised by ±20 % per episode).
     pub step_length: f64,
-    /// Seed of the randomisation (approach offsets, speed, clearance).
+    /// Seed of the randomisation (approach offsets, speed, clearance, perturbations).
     pub seed: u64,
+    /// Largest displacement (metres, per axis) of an applied travel command from the recorded
+    /// one; 0 records the scripted path exactly (see the module docs).
+    pub perturbation: f64,
 }
 
 impl Default for ExecutorConfig {
@@ -49,6 +60,7 @@ impl Default for ExecutorConfig {
             max_steps_per_subgoal: 80,
             step_length: 0.02,
             seed: 0,
+            perturbation: 0.0,
         }
     }
 }
@@ -105,6 +117,9 @@ pub fn execute(
         clearance: rng.random_range(0.10..0.14),
     };
     let speed = config.step_length * rng.random_range(0.8..1.2);
+    // Its own stream, so the scripted path of a seed does not depend on the perturbation.
+    let mut displace = ChaCha8Rng::seed_from_u64(config.seed ^ 0x5eed_da27);
+    let perturbation = config.perturbation.max(0.0);
     let mut steps = Vec::new();
     let mut segment_ends = Vec::new();
     let mut obs = scene.observe()?;
@@ -138,11 +153,19 @@ pub fn execute(
                     )),
                 });
             }
-            let (position, g) = cursor.advance(speed, gripper);
+            let (position, g, travelling) = cursor.advance(speed, gripper);
             gripper = g;
             let tcp = Pose::new(position, DOWN).map_err(|e| e.to_string())?;
             let action = Action::new(tcp, gripper).map_err(|e| e.to_string())?;
-            scene.apply(&action)?;
+            if perturbation > 0.0 && travelling && held.is_none() {
+                let displaced: [f64; 3] = std::array::from_fn(|i| {
+                    position[i] + displace.random_range(-perturbation..=perturbation)
+                });
+                let tcp = Pose::new(displaced, DOWN).map_err(|e| e.to_string())?;
+                scene.apply(&Action::new(tcp, gripper).map_err(|e| e.to_string())?)?;
+            } else {
+                scene.apply(&action)?;
+            }
             // The first step of a segment is always recorded (the segment is never empty).
             let first_of_segment = steps
                 .last()
@@ -283,13 +306,15 @@ struct Cursor {
 }
 
 impl Cursor {
-    /// The commanded position and gripper of the next step (holds the last waypoint when done).
-    fn advance(&mut self, speed: f64, gripper: f64) -> ([f64; 3], f64) {
+    /// The commanded position and gripper of the next step (holds the last waypoint when done),
+    /// and whether the step travels towards a waypoint (not a dwell).
+    fn advance(&mut self, speed: f64, gripper: f64) -> ([f64; 3], f64, bool) {
         let Some(wp) = self.path.get(self.next).copied() else {
             self.dwell += 1;
             return (
                 self.position,
                 self.path.last().map_or(gripper, |w| w.gripper),
+                false,
             );
         };
         let d: [f64; 3] = std::array::from_fn(|i| wp.position[i] - self.position[i]);
@@ -299,16 +324,16 @@ impl Cursor {
             for (p, v) in self.position.iter_mut().zip(d) {
                 *p += v * s;
             }
-            return (self.position, wp.gripper);
+            return (self.position, wp.gripper, true);
         }
         self.position = wp.position;
         if self.dwell < wp.dwell.max(SETTLE) {
             self.dwell += 1;
-            return (self.position, wp.gripper);
+            return (self.position, wp.gripper, false);
         }
         self.dwell = 0;
         self.next += 1;
-        (self.position, wp.gripper)
+        (self.position, wp.gripper, false)
     }
 
     /// Whether every waypoint has been reached and held.

@@ -70,3 +70,52 @@ fn every_family_keeps_at_least_28_of_30() {
     println!("{}", report.join("\n"));
     assert!(ok, "{}", report.join("\n"));
 }
+
+/// Corrective demonstrations: with a perturbation the scripted grasp still succeeds and keeps the
+/// data rules, the recorded commands are the scripted ones (the first segment's path starts where
+/// the unperturbed one does), and on travel steps the next frame observes the TCP off the previous
+/// recorded command by up to the perturbation (the offset the next action corrects); with 0 the
+/// demonstration is exactly the unperturbed one.
+#[test]
+fn a_perturbed_demonstration_observes_the_offset_and_records_the_scripted_command() {
+    let task = TaskId::OpenDrawer;
+    let plan = BuiltinPlanner::new().plan(task.instruction(), &[]).unwrap();
+    let demo = |seed: u64, perturbation: f64| {
+        let mut sim = SimRobot::default();
+        sim.reset(SceneSpec { task, seed }).unwrap();
+        sim.set_target_objects(&plan.objects).unwrap();
+        let config = ExecutorConfig {
+            seed,
+            perturbation,
+            ..ExecutorConfig::default()
+        };
+        execute(&mut sim, &plan, &config).unwrap()
+    };
+    let clean = demo(3, 0.0);
+    assert_eq!(clean, demo(3, 0.0), "the executor is deterministic");
+    let perturbed = demo(3, 0.008);
+    assert!(perturbed.success, "{:?}", perturbed.failure);
+    perturbed.check().unwrap();
+    assert_eq!(perturbed.steps[0].action, clean.steps[0].action);
+    // How far each observed TCP is from the command recorded on the frame before it.
+    let offsets = |d: &sadp_executor::Demonstration| -> Vec<f64> {
+        d.steps
+            .windows(2)
+            .filter(|w| w[0].subgoal_index == 0 && w[1].subgoal_index == 0)
+            .map(|w| {
+                let (c, o) = (
+                    w[0].action.tcp.position,
+                    w[1].observation.proprio.tcp.position,
+                );
+                (0..3).map(|i| (c[i] - o[i]).abs()).fold(0.0, f64::max)
+            })
+            .collect()
+    };
+    let (clean_off, perturbed_off) = (offsets(&clean), offsets(&perturbed));
+    let max = |v: &[f64]| v.iter().copied().fold(0.0, f64::max);
+    assert!(max(&clean_off) < 0.002, "clean: {clean_off:?}");
+    assert!(
+        max(&perturbed_off) > 0.004 && max(&perturbed_off) < 0.008 + 0.002,
+        "perturbed: {perturbed_off:?}"
+    );
+}

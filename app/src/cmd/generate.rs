@@ -41,6 +41,11 @@ pub(crate) struct GenerateArgs {
     /// Steps after which an unfinished subgoal fails the attempt.
     #[arg(long, default_value_t = 80)]
     max_steps_per_subgoal: u32,
+    /// Corrective demonstrations: displace each applied travel command (nothing held) by up to
+    /// this many metres per axis while recording the scripted one, so the next frame's action
+    /// leads back to the path (DART; docs/FORMATS.md, "Demonstration rules"). 0: the exact path.
+    #[arg(long, default_value_t = 0.0, value_name = "METRES")]
+    perturbation: f64,
     /// Hide the progress bar (the summary line is still printed).
     #[arg(long)]
     quiet: bool,
@@ -51,6 +56,12 @@ pub(crate) fn run(global: &GlobalArgs, args: GenerateArgs) -> anyhow::Result<()>
     let _lock = super::lock_data_folder(global, "generate")?;
     if args.episodes == 0 {
         bail!("--episodes must be at least 1");
+    }
+    if !(0.0..=0.05).contains(&args.perturbation) {
+        bail!(
+            "--perturbation {} m is outside 0..=0.05 m (a displacement per axis and step)",
+            args.perturbation
+        );
     }
     let instruction = args
         .instruction
@@ -98,6 +109,7 @@ pub(crate) fn run(global: &GlobalArgs, args: GenerateArgs) -> anyhow::Result<()>
         let config = ExecutorConfig {
             seed,
             max_steps_per_subgoal: args.max_steps_per_subgoal,
+            perturbation: args.perturbation,
             ..ExecutorConfig::default()
         };
         let demo = execute(&mut sim, &plan, &config)
