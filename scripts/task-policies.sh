@@ -9,8 +9,10 @@
 # Usage: scripts/task-policies.sh [--data-only] [TASK ...]      (default: all nine tasks)
 #   SADP_TASK_WORK      work folder   [${XDG_DATA_HOME:-~/.local/share}/sadp/task-policies]
 #   SADP_TASK_EPISODES  demonstrations per task [40]
-#   SADP_TASK_EPOCHS    training epochs per task [40] (the shipped bundles: 40, or 25 for the three
-#                       largest sets; each policy.json records its epochs and gate)
+#   SADP_TASK_EPOCHS    training epochs per task [100, the trainer's default] (the shipped bundles
+#                       are warm starts of earlier ones: docs/RESULTS.md lists each one's history;
+#                       each policy.json records its last run's epochs, init and gate)
+#   SADP_TASK_PERTURBATION  corrective demonstrations: `generate --perturbation` in metres [0]
 #   SADP_TASK_FIT_ARGS  extra arguments for `sadp-train fit`
 set -euo pipefail
 cd "$(dirname "$0")/.."
@@ -21,7 +23,8 @@ TASKS=("$@")
   close_drawer put_item_in_drawer sponge_in_plate toy_in_box_close toy_in_drawer_close)
 WORK=${SADP_TASK_WORK:-${XDG_DATA_HOME:-$HOME/.local/share}/sadp/task-policies}
 EPISODES=${SADP_TASK_EPISODES:-40}
-EPOCHS=${SADP_TASK_EPOCHS:-40}
+EPOCHS=${SADP_TASK_EPOCHS:-100}
+PERTURBATION=${SADP_TASK_PERTURBATION:-0}
 BIN=${SADP_TUI:-target/release/sadp-tui}
 [ -x "$BIN" ] || cargo build --release -p sadp-tui
 mkdir -p "$WORK"
@@ -29,7 +32,8 @@ for task in "${TASKS[@]}"; do
   dir="$WORK/$task"
   if [ ! -f "$dir/dataset/manifest.json" ]; then
     rm -rf "$dir/store" "$dir/dataset"
-    "$BIN" --store "$dir/store" generate --task "$task" --episodes "$EPISODES" --seed 0 --quiet
+    "$BIN" --store "$dir/store" generate --task "$task" --episodes "$EPISODES" --seed 0 --quiet \
+      --perturbation "$PERTURBATION"
     "$BIN" --store "$dir/store" review --accept-unreviewed --queue --author task-policies
     "$BIN" --store "$dir/store" export --out "$dir/dataset" --encoder models/text-encoder
   fi
