@@ -254,6 +254,12 @@ mod tests {
                     }
                 }
                 if !endless {
+                    // Read what is left of the request before closing: a socket closed with
+                    // unread input sends a reset, which can reach the client before the reply
+                    // ("connection reset by peer", seen once under load).
+                    let _ = s.shutdown(std::net::Shutdown::Write);
+                    let _ = s.set_read_timeout(Some(Duration::from_secs(2)));
+                    while matches!(std::io::Read::read(&mut s, &mut buf), Ok(n) if n > 0) {}
                     return;
                 }
             }
