@@ -155,14 +155,12 @@ pub fn execute(
             }
             let (position, g, travelling) = cursor.advance(speed, gripper);
             gripper = g;
-            let tcp = Pose::new(position, DOWN).map_err(|e| e.to_string())?;
-            let action = Action::new(tcp, gripper).map_err(|e| e.to_string())?;
+            let action = tool_down(position, gripper)?;
             if perturbation > 0.0 && travelling && held.is_none() {
                 let displaced: [f64; 3] = std::array::from_fn(|i| {
                     position[i] + displace.random_range(-perturbation..=perturbation)
                 });
-                let tcp = Pose::new(displaced, DOWN).map_err(|e| e.to_string())?;
-                scene.apply(&Action::new(tcp, gripper).map_err(|e| e.to_string())?)?;
+                scene.apply(&tool_down(displaced, gripper)?)?;
             } else {
                 scene.apply(&action)?;
             }
@@ -211,6 +209,12 @@ pub fn execute(
         demo.failure = Some(format!("breaks the demonstration rules: {broken}"));
     }
     Ok(demo)
+}
+
+/// The command of a TCP position with the gripper pointing down.
+fn tool_down(position: [f64; 3], gripper: f64) -> Result<Action, String> {
+    let tcp = Pose::new(position, DOWN).map_err(|e| e.to_string())?;
+    Action::new(tcp, gripper).map_err(|e| e.to_string())
 }
 
 /// Whether `obs` under `action` repeats the recorded frame `last` (nothing observable changed).

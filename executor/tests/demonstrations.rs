@@ -4,22 +4,30 @@
 
 #![allow(clippy::unwrap_used)] // test helpers outside #[test] fns
 
-use sadp_core::TaskId;
-use sadp_executor::{ExecutorConfig, execute};
+use sadp_core::{Plan, TaskId};
+use sadp_executor::{Demonstration, ExecutorConfig, execute};
 use sadp_planner::{BuiltinPlanner, Planner};
 use sadp_robot::{Robot, SceneSpec};
 use sadp_sim::SimRobot;
 
-fn run(task: TaskId, seed: u64) -> (bool, Option<String>) {
+/// The built-in plan of `task`, its demonstration in scene `seed` (executor seed `seed`) and the
+/// simulator it ran in.
+fn demonstrate(task: TaskId, seed: u64, perturbation: f64) -> (Plan, Demonstration, SimRobot) {
     let plan = BuiltinPlanner::new().plan(task.instruction(), &[]).unwrap();
     let mut sim = SimRobot::default();
     sim.reset(SceneSpec { task, seed }).unwrap();
     sim.set_target_objects(&plan.objects).unwrap();
     let config = ExecutorConfig {
         seed,
+        perturbation,
         ..ExecutorConfig::default()
     };
     let demo = execute(&mut sim, &plan, &config).unwrap();
+    (plan, demo, sim)
+}
+
+fn run(task: TaskId, seed: u64) -> (bool, Option<String>) {
+    let (plan, demo, sim) = demonstrate(task, seed, 0.0);
     if demo.success {
         let labels = demo.labels(&plan).unwrap();
         assert_eq!(labels.segments().len(), plan.subgoals.len());
@@ -78,19 +86,7 @@ fn every_family_keeps_at_least_28_of_30() {
 /// demonstration is exactly the unperturbed one.
 #[test]
 fn a_perturbed_demonstration_observes_the_offset_and_records_the_scripted_command() {
-    let task = TaskId::OpenDrawer;
-    let plan = BuiltinPlanner::new().plan(task.instruction(), &[]).unwrap();
-    let demo = |seed: u64, perturbation: f64| {
-        let mut sim = SimRobot::default();
-        sim.reset(SceneSpec { task, seed }).unwrap();
-        sim.set_target_objects(&plan.objects).unwrap();
-        let config = ExecutorConfig {
-            seed,
-            perturbation,
-            ..ExecutorConfig::default()
-        };
-        execute(&mut sim, &plan, &config).unwrap()
-    };
+    let demo = |seed: u64, perturbation: f64| demonstrate(TaskId::OpenDrawer, seed, perturbation).1;
     let clean = demo(3, 0.0);
     assert_eq!(clean, demo(3, 0.0), "the executor is deterministic");
     let perturbed = demo(3, 0.008);
@@ -98,7 +94,7 @@ fn a_perturbed_demonstration_observes_the_offset_and_records_the_scripted_comman
     perturbed.check().unwrap();
     assert_eq!(perturbed.steps[0].action, clean.steps[0].action);
     // How far each observed TCP is from the command recorded on the frame before it.
-    let offsets = |d: &sadp_executor::Demonstration| -> Vec<f64> {
+    let offsets = |d: &Demonstration| -> Vec<f64> {
         d.steps
             .windows(2)
             .filter(|w| w[0].subgoal_index == 0 && w[1].subgoal_index == 0)
