@@ -14,6 +14,10 @@ const REPORTED_CLAMP_M: f64 = 5e-4;
 /// The smallest rotation clamp the step report mentions (0.1°).
 const REPORTED_CLAMP_RAD: f64 = 0.1 * std::f64::consts::PI / 180.0;
 
+/// Scene objects no plan named before bundles recorded `observes` (2026-12-21): bundles
+/// without `observes` never saw their points.
+const UNNAMED_BEFORE_OBSERVES: [&str; 1] = ["cabinet"];
+
 /// One policy step as the rollout loop uses it.
 #[derive(Debug, Clone, PartialEq)]
 pub(crate) struct PolicyStep {
@@ -41,6 +45,25 @@ impl PolicyRunner {
             subgoals: Vec::new(),
             episode: 0,
         }
+    }
+
+    /// The objects whose points the bundle is given for `plan`: the plan's, refused in one line
+    /// when the bundle was trained on other objects. A bundle that does not say what it observed
+    /// was trained before the drawer tasks named their cabinet: it is given the objects it was
+    /// trained on, the plan's without [`UNNAMED_BEFORE_OBSERVES`].
+    pub(crate) fn target_objects(&self, plan: &Plan) -> Result<Vec<String>> {
+        let info = self.policy.info();
+        if info.observes.is_none() {
+            return Ok(plan
+                .objects
+                .iter()
+                .filter(|o| !UNNAMED_BEFORE_OBSERVES.contains(&o.as_str()))
+                .cloned()
+                .collect());
+        }
+        info.check_objects(&plan.objects)
+            .map_err(anyhow::Error::msg)?;
+        Ok(plan.objects.clone())
     }
 
     /// Starts an episode of `plan`: reseeds the policy's noise and keeps the plan's texts.

@@ -201,18 +201,22 @@ impl Rollout {
         scene: SceneSpec,
         sink: Option<Box<dyn EpisodeSink>>,
     ) -> Result<Option<PathBuf>> {
+        // A bundle that refuses the plan's objects refuses before the robot is touched.
+        let objects = match self.policy.as_ref() {
+            Some(p) => p.target_objects(&plan)?,
+            None => plan.objects.clone(),
+        };
         let previous = self.finish(None)?.map(|(path, _)| path);
         self.robot.reset(scene).with_context(|| {
             format!("resetting the robot to {} seed {}", scene.task, scene.seed)
         })?;
         self.robot
-            .set_target_objects(&plan.objects)
+            .set_target_objects(&objects)
             .context("naming the plan's objects as targets")?;
         let obs = self.robot.observe().context("first observation")?;
         obs.validate().context("first observation")?;
         if let Some(p) = self.policy.as_mut() {
-            p.begin(&plan)
-                .context("embedding the plan's texts for the policy")?;
+            p.begin(&plan).context("starting the policy on the plan")?;
         }
         self.history.clear();
         self.tcp = Some(obs.proprio.tcp);

@@ -23,18 +23,20 @@ pub enum TaskId {
 
 impl TaskId {
     /// The canonical objects of the task's scene, as plans name them and the simulator builds
-    /// them (docs/FORMATS.md): the plan contract's object vocabulary.
+    /// them (docs/FORMATS.md): the plan contract's object vocabulary. Their points are the
+    /// policy's target points, so each task lists a fixed reference: a drawer's opening is only
+    /// visible against its `cabinet` (without it, where "shut" is cannot be seen mid-push).
     pub fn scene_objects(self) -> &'static [&'static str] {
         match self {
             TaskId::PutRubbishInBin => &["rubbish", "bin"],
             TaskId::SlideBlockToTarget => &["block", "target"],
             TaskId::MeatOffGrill => &["meat", "grill"],
-            TaskId::OpenDrawer => &["drawer", "handle"],
-            TaskId::CloseDrawer => &["drawer", "handle"],
-            TaskId::PutItemInDrawer => &["item", "drawer", "handle"],
+            TaskId::OpenDrawer => &["drawer", "handle", "cabinet"],
+            TaskId::CloseDrawer => &["drawer", "handle", "cabinet"],
+            TaskId::PutItemInDrawer => &["item", "drawer", "handle", "cabinet"],
             TaskId::SpongeInPlate => &["sponge", "plate"],
             TaskId::ToyInBoxClose => &["toy", "box", "lid"],
-            TaskId::ToyInDrawerClose => &["toy", "drawer", "handle"],
+            TaskId::ToyInDrawerClose => &["toy", "drawer", "handle", "cabinet"],
         }
     }
 

@@ -9,9 +9,9 @@ use sadp_core::{Plan, Primitive, Subgoal, TaskId};
 use crate::PlanError;
 
 /// Every object name any task family uses, as the simulator names it.
-pub const OBJECT_NAMES: [&str; 14] = [
-    "rubbish", "bin", "block", "target", "meat", "grill", "plate", "drawer", "handle", "item",
-    "sponge", "toy", "box", "lid",
+pub const OBJECT_NAMES: [&str; 15] = [
+    "rubbish", "bin", "block", "target", "meat", "grill", "plate", "drawer", "handle", "cabinet",
+    "item", "sponge", "toy", "box", "lid",
 ];
 
 /// The objects of a task family's scene that its plan names, in plan order: the simulator's

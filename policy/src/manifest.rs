@@ -78,6 +78,41 @@ pub struct Manifest {
     pub encoder_inputs: Option<Vec<String>>,
     /// The denoiser's weights (`graphs.denoiser.precision`, format 3): `fp32` or `int8`.
     pub denoiser_precision: String,
+    /// The objects whose points the bundle was trained on, per task (`observes`; absent in
+    /// bundles trained before 2026-12-21).
+    pub observes: Option<Observes>,
+}
+
+/// `observes`: task name → the plan objects whose points its demonstrations recorded.
+pub type Observes = std::collections::BTreeMap<String, Vec<String>>;
+
+/// Whether a plan's `objects` (in any order) are those of one of the bundle's tasks; the refusal
+/// in one line otherwise.
+pub(crate) fn check_observed(
+    observes: &Observes,
+    bundle: &str,
+    objects: &[String],
+) -> Result<(), String> {
+    let sorted = |v: &[String]| {
+        let mut v = v.to_vec();
+        v.sort();
+        v
+    };
+    let want = sorted(objects);
+    if observes.values().any(|o| sorted(o) == want) {
+        return Ok(());
+    }
+    let seen: Vec<String> = observes
+        .iter()
+        .map(|(task, o)| format!("{task}: {}", o.join(", ")))
+        .collect();
+    Err(format!(
+        "bundle {bundle} was trained observing {}, but this plan's objects are {}: its target \
+         points would not be what it learned from; retrain it on demonstrations of this plan \
+         (docs/FORMATS.md, \"Which bundle runs\")",
+        seen.join("; "),
+        objects.join(", ")
+    ))
 }
 
 struct Doc<'a> {
@@ -442,6 +477,12 @@ impl Manifest {
                 ),
                 None => None,
             },
+            observes: match d.find(&["observes"]) {
+                Some(v) => Some(serde_json::from_value(v.clone()).map_err(|e| {
+                    d.err("observes", format!("expected {{task: [object, …]}}: {e}"))
+                })?),
+                None => None,
+            },
         })
     }
 
@@ -746,6 +787,31 @@ mod tests {
         assert!(m.hoisted_film() && m.denoiser_precision == "fp32");
         v["graphs"] = json!({"denoiser": {"precision": "int8"}});
         assert_eq!(parse(&v).unwrap().denoiser_precision, "int8");
+    }
+
+    #[test]
+    fn observes_names_the_objects_each_task_was_trained_on() {
+        let mut v = doc(3, 7);
+        v["action_space"] = relative_block();
+        assert!(
+            parse(&v).unwrap().observes.is_none(),
+            "older bundles do not say"
+        );
+        v["observes"] = json!({"close_drawer": ["drawer", "handle", "cabinet"]});
+        let observes = parse(&v).unwrap().observes.unwrap();
+        let objects = |o: &[&str]| o.iter().map(|s| s.to_string()).collect::<Vec<_>>();
+        // Any order of the same objects is the same observation.
+        assert!(check_observed(&observes, "b", &objects(&["cabinet", "drawer", "handle"])).is_ok());
+        let err = check_observed(&observes, "b", &objects(&["drawer", "handle"])).unwrap_err();
+        assert!(
+            err.contains("bundle b was trained observing close_drawer: drawer, handle, cabinet")
+                && err.contains("this plan's objects are drawer, handle")
+                && !err.contains('\n'),
+            "{err}"
+        );
+        v["observes"] = json!(["drawer"]);
+        let err = parse(&v).unwrap_err();
+        assert!(err.contains("observes"), "{err}");
         v["graphs"] = json!({"denoiser": {"precision": "bf16"}});
         let err = parse(&v).unwrap_err();
         assert!(err.contains("`graphs.denoiser.precision`"), "{err}");

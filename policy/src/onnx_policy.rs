@@ -146,6 +146,7 @@ impl OnnxPolicy {
             bundle_id,
             bundle_hash: b.hash.clone(),
             bundle_dir: dir.to_path_buf(),
+            observes: m.observes.clone(),
         };
         let (graphs, m) = Graphs::bind(dir, b, ddim.timesteps())?;
         let e = m.text_encoder.dim;

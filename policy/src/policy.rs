@@ -62,6 +62,8 @@ pub struct PolicyInfo {
     /// SHA-256 (hex) over policy.json, encoder.onnx and denoiser.onnx.
     pub bundle_hash: String,
     pub bundle_dir: PathBuf,
+    /// The objects whose points it was trained on, per task (None: the bundle does not say).
+    pub observes: Option<crate::manifest::Observes>,
 }
 
 impl PolicyInfo {
@@ -71,6 +73,16 @@ impl PolicyInfo {
             id: self.bundle_id.clone(),
             hash: self.bundle_hash.clone(),
         }
+    }
+
+    /// Refuses a plan whose objects the bundle was never trained to observe: the target points
+    /// would hold objects it never saw (or miss ones it relies on). A bundle that does not say
+    /// what it observed (trained before 2026-12-21) is not checked.
+    pub fn check_objects(&self, objects: &[String]) -> Result<(), String> {
+        let Some(observes) = &self.observes else {
+            return Ok(());
+        };
+        crate::manifest::check_observed(observes, &self.bundle_id, objects)
     }
 }
 

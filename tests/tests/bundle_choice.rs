@@ -249,3 +249,37 @@ fn a_bundle_that_cannot_load_fails_the_headless_run_with_one_line() {
         failure_line(&out)
     );
 }
+
+#[test]
+fn a_bundle_trained_on_other_objects_refuses_the_plan_in_one_line() {
+    let Some(default) = shipped() else {
+        eprintln!("skipped: no shipped policy");
+        return;
+    };
+    let ws = Workspace::new();
+    let with_observes = |name: &str, objects: &[&str]| {
+        let dir = ws.dir.path().join(name);
+        copy_bundle(&default, &dir);
+        let json = dir.join("policy.json");
+        let mut v: serde_json::Value =
+            serde_json::from_str(&std::fs::read_to_string(&json).expect("json")).expect("json");
+        v["observes"] = serde_json::json!({ "put_rubbish_in_bin": objects });
+        std::fs::write(&json, v.to_string()).expect("json");
+        dir.display().to_string()
+    };
+    // Trained on the rubbish's points alone: the plan's rubbish + bin points are refused.
+    let narrow = with_observes("narrow", &["rubbish"]);
+    let out = rollout(&ws, &workspace_root(), &["--policy", &narrow]);
+    assert_eq!(out.status.code(), Some(1), "{}", stderr(&out));
+    let line = failure_line(&out);
+    assert!(
+        line.contains("was trained observing put_rubbish_in_bin: rubbish, but this plan's objects are rubbish, bin"),
+        "{line}"
+    );
+    assert!(!stderr(&out).contains("ran 3 steps"), "{}", stderr(&out));
+    // The same objects in another order are the same observation: it runs.
+    let same = with_observes("same", &["bin", "rubbish"]);
+    let out = rollout(&ws, &workspace_root(), &["--policy", &same]);
+    assert_ok(&out);
+    assert!(stderr(&out).contains("ran 3 steps"), "{}", stderr(&out));
+}

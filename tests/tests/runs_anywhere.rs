@@ -160,6 +160,81 @@ fn eval_leaves_the_folder_empty_and_rust_log_prints_log_lines() {
 }
 
 #[test]
+fn eval_record_keeps_every_rollout_in_the_store_with_its_verdict() {
+    if !shipped_policy() {
+        eprintln!("skipped: no shipped policy or text encoder (make setup)");
+        return;
+    }
+    let ws = Workspace::new();
+    let cwd = empty_cwd(&ws);
+    let json = ws.dir.path().join("eval.json");
+    let json_s = json.display().to_string();
+    let eval = [
+        "eval",
+        "--task",
+        "close_drawer",
+        "--episodes",
+        "2",
+        "--seeds",
+        "3",
+        "--max-steps",
+        "4",
+        "--record",
+        "--json",
+        &json_s,
+    ];
+    let out = tui(&ws, &cwd, &eval, None);
+    assert_ok(&out);
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    // Four steps do not shut a drawer: both scenes failed, and the summary names them.
+    assert!(
+        stdout.contains("close_drawer: 2 of 2 failed, scenes 300000, 300001"),
+        "{stdout}"
+    );
+    assert!(stdout.contains("recorded: 2 episodes in "), "{stdout}");
+    let v: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&json).expect("json")).expect("json");
+    let episodes = v["tasks"][0]["episodes"]
+        .as_array()
+        .expect("episodes")
+        .clone();
+    assert_eq!(episodes.len(), 2, "{episodes:?}");
+    let store = sadp_sessions::Store::open(&ws.data()).expect("store");
+    let records = store.episodes().expect("episodes");
+    assert_eq!(records.len(), 2, "every rollout is registered");
+    for (e, scene) in episodes.iter().zip([300_000u64, 300_001]) {
+        assert_eq!(e["scene"], scene);
+        assert_eq!(e["success"], false);
+        assert_eq!(e["steps"], 4);
+        let file = Path::new(e["file"].as_str().expect("file"));
+        let rec = records
+            .iter()
+            .find(|r| r.path == file)
+            .unwrap_or_else(|| panic!("{} is not in the store", file.display()));
+        assert_eq!(rec.meta.seed, scene);
+        assert_eq!(rec.meta.success, Some(false), "the judge's verdict");
+        assert!(rec.meta.policy.is_some(), "the bundle that ran is named");
+        assert_eq!(rec.n_frames, 4);
+        let labels = store
+            .latest_labels(rec.id)
+            .expect("labels")
+            .expect("a revision");
+        assert_eq!(labels.labels.n_frames(), 4);
+        let steps = EpisodeReader::open(file)
+            .expect("mcap")
+            .read_steps()
+            .expect("steps");
+        assert!(
+            steps
+                .iter()
+                .all(|s| s.frame.source == FrameSource::Policy && s.frame.p_t.is_some()),
+            "policy frames with their continuation score"
+        );
+    }
+    assert_eq!(entries(&cwd), Vec::<String>::new());
+}
+
+#[test]
 fn an_empty_asset_folder_and_no_shipped_bundle_is_one_line() {
     // A bundle choice with nothing shipped in the --assets folder names where it looked.
     let ws = Workspace::new();

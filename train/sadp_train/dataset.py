@@ -75,6 +75,22 @@ def _episode_label(manifest: dict, ep: int) -> str:
     return f"episode {ep}"
 
 
+def observed_objects(manifest: dict) -> dict[str, list[str]] | None:
+    """Task -> the plan objects whose points its episodes recorded (the bundle's `observes`);
+    None for manifests exported before the episodes named them. Refuses a task whose episodes
+    observed different objects: one bundle cannot have learned both."""
+    out: dict[str, list[str]] = {}
+    for i, ep in enumerate(manifest.get("episodes") or []):
+        objects = ep.get("objects") if isinstance(ep, dict) else None
+        if not objects:
+            return None
+        task = str(ep.get("task", ""))
+        if out.setdefault(task, list(objects)) != list(objects):
+            raise DatasetError(f"{_episode_label(manifest, i)}: task {task} observes {', '.join(objects)}, "
+                               f"an earlier episode {', '.join(out[task])}: export them as separate training sets")
+    return out or None
+
+
 def _check_episodes(t: dict, manifest: dict) -> list[np.ndarray]:
     """Rows of each episode in frame order; refuses gaps and label sequences without a final 0."""
     episode, frame = t["episode"], t["frame"]
@@ -254,6 +270,7 @@ class TrainingSet:
                 f"{t['text_emb'].shape[1]} columns"
             )
         t, self.data_report = migrate(t, self.manifest)
+        self.observes = observed_objects(self.manifest)
         stored = t["points"].shape[1]
         if points is None and points_cap is not None and stored > points_cap:
             points = points_cap

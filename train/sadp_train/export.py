@@ -289,6 +289,7 @@ class BundleSpec:
     raw: dict[str, np.ndarray]
     noise: np.ndarray
     rows: dict = field(default_factory=dict)
+    observes: dict | None = None
 
 
 def write_bundle(policy: SADPPolicy, data, out: Path, provenance: dict, seed: int = 0, precision: str = "fp32") -> Path:
@@ -302,7 +303,8 @@ def write_bundle(policy: SADPPolicy, data, out: Path, provenance: dict, seed: in
     spec = BundleSpec(normaliser=data.normaliser, action_space=data.action_space,
                       text_encoder={"id": data.text_encoder.id, "dim": data.text_encoder.dim}, tau=tau, tau_choice=tau_choice,
                       provenance=provenance, raw=raw, noise=noise,
-                      rows={"dataset_rows": rows.tolist(), "source_rows": [int(data.raw["source_row"][r]) for r in rows]})
+                      rows={"dataset_rows": rows.tolist(), "source_rows": [int(data.raw["source_row"][r]) for r in rows]},
+                      observes=getattr(data, "observes", None))
     return write_bundle_spec(policy, spec, out, precision=precision)
 
 
@@ -428,6 +430,8 @@ def write_bundle_spec(policy: SADPPolicy, spec: BundleSpec, out: Path, precision
             "parity": {"fixtures": "parity.safetensors", "spec": "parity.json"},
             "weights": {"file": WEIGHTS, "dtype": "float16", "of": "EMA"},
         }
+        if spec.observes:
+            policy_json["observes"] = spec.observes
         weight_bytes = save_weights(policy, tmp / WEIGHTS)
         graph_files = ["encoder.onnx", GRAPHS["film_step"]["file"], GRAPHS["denoiser"]["file"]]
         policy_json["network"]["bytes"] = {**{g: (tmp / g).stat().st_size for g in graph_files}, WEIGHTS: weight_bytes}
@@ -531,7 +535,8 @@ def upgrade_bundle(src: Path, out: Path, precision: str = "fp32") -> dict:
                              **({"upgraded_from": prov["upgraded_from"]} if "upgraded_from" in prov else {})}
     spec = BundleSpec(normaliser={k: MinMax.from_json(nz[k]) for k in ("points", "proprio", "action")}, action_space=pj["action_space"],
                       text_encoder=pj["text_encoder"], tau=pj["tau"], tau_choice=tau_choice, provenance=prov, raw=raw, noise=fx["noise"],
-                      rows={k: old_parity[k] for k in ("dataset_rows", "source_rows") if k in old_parity})
+                      rows={k: old_parity[k] for k in ("dataset_rows", "source_rows") if k in old_parity},
+                      observes=pj.get("observes"))
     write_bundle_spec(policy, spec, out, precision=precision)
     for f in sorted(src.iterdir()):
         if f.is_file() and not (out / f.name).exists() and f.suffix != ".onnx":

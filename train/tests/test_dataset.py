@@ -130,3 +130,17 @@ def test_text_index_out_of_range_and_missing_files(small_set, tmp_path):
         TrainingSet(_rewrite(small_set, tmp_path / "b", edit_manifest=lambda m: {**m, "texts": m["texts"][:3]}))
     with pytest.raises(DatasetError, match="nowhere/dataset.safetensors not found"):
         TrainingSet(tmp_path / "nowhere")
+
+
+def test_observed_objects_per_task_and_older_manifests():
+    from sadp_train.dataset import observed_objects
+
+    ep = lambda task, objects: {"task": task, "objects": objects, "file": f"{task}.mcap"}  # noqa: E731
+    m = {"episodes": [ep("close_drawer", ["drawer", "handle", "cabinet"]), ep("open_drawer", ["drawer", "handle", "cabinet"]),
+                      ep("close_drawer", ["drawer", "handle", "cabinet"])]}
+    assert observed_objects(m) == {"close_drawer": ["drawer", "handle", "cabinet"], "open_drawer": ["drawer", "handle", "cabinet"]}
+    # Exported before episodes named their objects: the bundle does not say.
+    assert observed_objects({"episodes": [{"task": "close_drawer", "file": "a.mcap"}]}) is None
+    m["episodes"].append(ep("close_drawer", ["drawer", "handle"]))
+    with pytest.raises(DatasetError, match=r"close_drawer\.mcap: task close_drawer observes drawer, handle, an earlier episode drawer, handle, cabinet"):
+        observed_objects(m)

@@ -61,3 +61,6 @@ def test_reads_and_trains_on_the_rust_export(real_export, tmp_path):
     pj = json.loads((res.bundle / "policy.json").read_text())
     assert pj["text_encoder"]["id"] == manifest["text_encoder"]["id"]
     assert pj["provenance"]["dataset_manifest_sha256"] == data.manifest_sha256
+    # The bundle says whose points it learned from: each task's plan objects, as exported.
+    observed = {ep["task"]: ep["objects"] for ep in manifest["episodes"]}
+    assert all(observed.values()) and pj["observes"] == observed == data.observes

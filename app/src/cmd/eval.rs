@@ -16,16 +16,19 @@ use anyhow::{Context, Result, bail};
 use indicatif::{ProgressBar, ProgressStyle};
 
 use sadp_annotate::{Provenance, SeedSuccess, SubgoalProgress, TaskSuccess, eval_report, table1};
-use sadp_core::{SteppedClock, TaskId};
+use sadp_core::{EpisodeMeta, Plan, RECORDER_VERSION, SteppedClock, TaskId};
 use sadp_robot::SceneSpec;
+use sadp_sessions::Store;
 
 use super::judge::{OracleSwitch, Settle, advance, open_judged, task_succeeded};
 use crate::config::GlobalArgs;
 use crate::policy_choice::{bundles_line, choose};
 use crate::policy_runner::PolicyRunner;
+use crate::recorder::EpisodeSink;
 use crate::rerun_log::RerunLog;
 use crate::robots::RobotKind;
 use crate::rollout::{Rollout, Ticker};
+use crate::workers::sink::sink_factory;
 
 /// How the active subgoal advances during evaluation.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
@@ -71,6 +74,29 @@ pub(crate) struct EvalArgs {
     /// successes, mean and std), for scripts such as scripts/experiments.py.
     #[arg(long, value_name = "FILE")]
     pub(crate) json: Option<PathBuf>,
+    /// Record every rollout as an episode in the store (`<data>/episodes/`), registered with the
+    /// judge's verdict and its recorded subgoal switches as the first labels, to replay in Rerun,
+    /// open in the TUI or queue for retraining; `--json` names each episode's file.
+    #[arg(long)]
+    pub(crate) record: bool,
+}
+
+/// One rollout of the evaluation (`--json`'s `episodes`).
+#[derive(Debug, Clone, serde::Serialize)]
+struct EpisodeOutcome {
+    /// Evaluation seed.
+    seed: u64,
+    /// Scene seed (`seed * 100000 + episode`).
+    scene: u64,
+    success: bool,
+    /// Control steps run.
+    steps: u32,
+    /// Subgoals whose completion predicate held in order (simulator only).
+    reached: Option<usize>,
+    /// The active subgoal at the end (0-based; the plan's length when it finished).
+    active_at_end: usize,
+    /// The recorded episode file (`--record`).
+    file: Option<PathBuf>,
 }
 
 /// The bundle that ran a task.
@@ -129,6 +155,12 @@ pub(crate) fn run(global: &GlobalArgs, args: EvalArgs) -> Result<()> {
         dt: 0.1,
     };
     let mut rollout = Rollout::new(robot, ticker, RerunLog::off());
+    let data_dir = global.data_dir();
+    let store = args
+        .record
+        .then(|| Store::open(&data_dir))
+        .transpose()
+        .with_context(|| format!("--record: opening the store in {}", data_dir.display()))?;
 
     let total = tasks.len() as u64 * args.seeds.len() as u64 * u64::from(args.episodes);
     let bar = ProgressBar::new(total).with_style(
@@ -140,6 +172,7 @@ pub(crate) fn run(global: &GlobalArgs, args: EvalArgs) -> Result<()> {
     let track = robot_kind == RobotKind::Sim;
     let mut progress = Vec::with_capacity(tasks.len());
     let mut refused = 0u32;
+    let mut outcomes: Vec<Vec<EpisodeOutcome>> = Vec::with_capacity(tasks.len());
     for (&task, bundle) in tasks.iter().zip(&bundles) {
         if rollout.policy_dir().as_ref() != Some(&bundle.dir) {
             if let Some(old) = rollout.take_policy() {
@@ -153,6 +186,7 @@ pub(crate) fn run(global: &GlobalArgs, args: EvalArgs) -> Result<()> {
         let mut seeds = Vec::with_capacity(args.seeds.len());
         let texts = plan.subgoals.iter().map(|s| s.text.clone()).collect();
         let mut reach = SubgoalProgress::new(task.name(), texts);
+        let mut episodes = Vec::new();
         for &seed in &args.seeds {
             bar.set_message(format!("{} seed {seed}", task.name()));
             let mut successes = 0;
@@ -161,7 +195,12 @@ pub(crate) fn run(global: &GlobalArgs, args: EvalArgs) -> Result<()> {
                     task,
                     seed: seed * 100_000 + u64::from(e),
                 };
-                rollout.begin(plan.clone(), scene, None)?;
+                let sink = match &store {
+                    Some(_) => Some(record_sink(&data_dir, &plan, scene, bundle, &kind)?),
+                    None => None,
+                };
+                rollout.begin(plan.clone(), scene, sink)?;
+                let mut subgoals: Vec<u32> = Vec::new();
                 if args.switch == SwitchArg::Oracle {
                     rollout.set_tau(0.0);
                 } else {
@@ -190,6 +229,7 @@ pub(crate) fn run(global: &GlobalArgs, args: EvalArgs) -> Result<()> {
                     let step = rollout.step(drive);
                     if let Ok(report) = &step {
                         settle.stepped(report.action);
+                        subgoals.push(report.subgoal as u32);
                     }
                     if let Err(err) = step {
                         // The robot refused the policy's action (unreachable target, limits):
@@ -215,9 +255,23 @@ pub(crate) fn run(global: &GlobalArgs, args: EvalArgs) -> Result<()> {
                     advance(judge.as_mut(), &plan.subgoals, &mut reached)?;
                     reach.add(reached, rollout.subgoal());
                 }
-                if task_succeeded(judge.as_mut())? {
+                let success = task_succeeded(judge.as_mut())?;
+                if success {
                     successes += 1;
                 }
+                let file = match &store {
+                    Some(store) => register(store, &mut rollout, &plan, &subgoals, success)?,
+                    None => None,
+                };
+                episodes.push(EpisodeOutcome {
+                    seed,
+                    scene: scene.seed,
+                    success,
+                    steps: rollout.step_count(),
+                    reached: track.then_some(reached),
+                    active_at_end: rollout.subgoal(),
+                    file,
+                });
                 bar.inc(1);
             }
             seeds.push(SeedSuccess {
@@ -230,12 +284,25 @@ pub(crate) fn run(global: &GlobalArgs, args: EvalArgs) -> Result<()> {
             task: task.name().to_owned(),
             seeds,
         });
+        outcomes.push(episodes);
         if track {
             progress.push(reach);
         }
     }
     bar.finish_with_message("done");
     print!("{}", table1(&args.model, &results));
+    for (task, episodes) in tasks.iter().zip(&outcomes) {
+        if let Some(line) = failed_line(task.name(), episodes) {
+            println!("{line}");
+        }
+    }
+    if let Some(store) = &store {
+        let n: usize = outcomes.iter().map(Vec::len).sum();
+        println!(
+            "recorded: {n} episodes in {} (registered in the store)",
+            store.episodes_dir().display()
+        );
+    }
     for p in &progress {
         if let Some((k, lost)) = p.bottleneck() {
             println!(
@@ -276,6 +343,7 @@ pub(crate) fn run(global: &GlobalArgs, args: EvalArgs) -> Result<()> {
             refused,
             &results,
             &progress,
+            &outcomes,
         );
         write_json(json, &value)?;
         println!("json: {}", json.display());
@@ -305,11 +373,13 @@ fn results_json(
     refused: u32,
     results: &[TaskSuccess],
     progress: &[SubgoalProgress],
+    outcomes: &[Vec<EpisodeOutcome>],
 ) -> serde_json::Value {
     let tasks: Vec<serde_json::Value> = results
         .iter()
         .zip(bundles)
-        .map(|(t, b)| {
+        .enumerate()
+        .map(|(i, (t, b))| {
             let (mean, std) = t.mean_std();
             let reach = progress.iter().find(|p| p.task == t.task);
             let subgoals = reach.map(|p| {
@@ -342,6 +412,7 @@ fn results_json(
                 })).collect::<Vec<_>>(),
                 "mean": mean,
                 "std": std,
+                "episodes": outcomes.get(i).cloned().unwrap_or_default(),
             })
         })
         .collect();
@@ -361,6 +432,74 @@ fn results_json(
         "scene_seed": "seed * 100000 + episode",
         "tasks": tasks,
     })
+}
+
+/// The scenes that failed, in one line (None when none did).
+fn failed_line(task: &str, episodes: &[EpisodeOutcome]) -> Option<String> {
+    let failed: Vec<String> = episodes
+        .iter()
+        .filter(|e| !e.success)
+        .map(|e| e.scene.to_string())
+        .collect();
+    (!failed.is_empty()).then(|| {
+        format!(
+            "{task}: {} of {} failed, scenes {} (the same command with --record keeps them in the store)",
+            failed.len(),
+            episodes.len(),
+            failed.join(", ")
+        )
+    })
+}
+
+/// The episode file for a recorded rollout (`--record`), with the metadata of an operator's.
+fn record_sink(
+    data_dir: &std::path::Path,
+    plan: &Plan,
+    scene: SceneSpec,
+    bundle: &TaskBundle,
+    robot_kind: &str,
+) -> Result<Box<dyn EpisodeSink>> {
+    let meta = EpisodeMeta {
+        instruction: plan.instruction.clone(),
+        plan: plan.clone(),
+        robot_kind: robot_kind.to_owned(),
+        scene: scene.task.name().to_owned(),
+        seed: scene.seed,
+        policy: Some(bundle.policy.clone()),
+        recorder_version: RECORDER_VERSION.to_owned(),
+        success: None,
+        start_time: crate::time::rfc3339_now(),
+    };
+    sink_factory(data_dir.to_path_buf(), false)(&meta)
+}
+
+/// Closes the recorded rollout with `success` and registers it with the recorded subgoal
+/// switches as its first labels (without labels when they are refused: the file is kept).
+fn register(
+    store: &Store,
+    rollout: &mut Rollout,
+    plan: &Plan,
+    subgoals: &[u32],
+    success: bool,
+) -> Result<Option<PathBuf>> {
+    let Some((path, _)) = rollout.finish(Some(success))? else {
+        return Ok(None);
+    };
+    let rec = store
+        .register_episode(&path)
+        .with_context(|| format!("registering {}", path.display()))?;
+    match crate::labels::from_subgoals(plan, subgoals) {
+        Ok(labels) => {
+            store.add_label_revision(
+                rec.id,
+                &labels,
+                "eval",
+                "recorded subgoal switches (eval)",
+            )?;
+        }
+        Err(e) => tracing::warn!("{}: registered without labels: {e:#}", path.display()),
+    }
+    Ok(Some(path))
 }
 
 /// Writes `value` (pretty) to `path`, creating its folder.
@@ -451,7 +590,19 @@ mod tests {
             2,
             &results,
             std::slice::from_ref(&reach),
+            &[vec![EpisodeOutcome {
+                seed: 1,
+                scene: 100_003,
+                success: false,
+                steps: 150,
+                reached: Some(1),
+                active_at_end: 1,
+                file: Some("episodes/x.mcap".into()),
+            }]],
         );
+        assert_eq!(v["tasks"][0]["episodes"][0]["scene"], 100_003);
+        assert_eq!(v["tasks"][0]["episodes"][0]["success"], false);
+        assert_eq!(v["tasks"][0]["episodes"][0]["file"], "episodes/x.mcap");
         assert_eq!(v["tasks"][0]["subgoals"][0]["reached"], 2);
         assert_eq!(v["tasks"][0]["subgoals"][1]["reached"], 1);
         assert_eq!(v["tasks"][0]["plan_finished"], 2);

@@ -121,6 +121,27 @@ pub(crate) fn predict_all(
         let runner = runners
             .get_mut(dir)
             .with_context(|| format!("no runner for {}", dir.display()))?;
+        // The recorded points are the plan's objects': the bundle must have learned from those.
+        let objects = runner
+            .target_objects(&ep.meta.plan)
+            .with_context(|| format!("predicting along {}", ep.name))?;
+        if objects.len() != ep.meta.plan.objects.len() {
+            bail!(
+                "predicting along {}: its points include {}, which bundle {} never saw (it was \
+                 trained before bundles recorded `observes`); predict with a bundle trained on \
+                 such episodes",
+                ep.name,
+                ep.meta
+                    .plan
+                    .objects
+                    .iter()
+                    .filter(|o| !objects.contains(o))
+                    .cloned()
+                    .collect::<Vec<_>>()
+                    .join(", "),
+                dir.display()
+            );
+        }
         runner.begin(&ep.meta.plan)?;
         let scores = predict_episode(runner, &ep, &bar)
             .with_context(|| format!("predicting along {}", ep.name))?;

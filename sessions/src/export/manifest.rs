@@ -54,6 +54,10 @@ pub struct ManifestEpisode {
     /// Row of the instruction in [`Manifest::texts`] (the value of `task_id[n]`).
     pub task_text_id: usize,
     pub robot_kind: String,
+    /// The plan's objects: whose points the episode's `points` rows hold (absent in manifests
+    /// exported before 2026-12-21).
+    #[serde(default)]
+    pub objects: Vec<String>,
     /// First and last row of the episode in the tensors (inclusive).
     pub first_row: u64,
     pub last_row: u64,
