@@ -20,6 +20,13 @@
 //! leads back to it, so a relative action (row 0 from the observed TCP) teaches the correction a
 //! policy needs once its own steps drift. Dwell steps (the gripper closing, settle) and steps that
 //! carry an object are never displaced.
+//!
+//! Hesitations (`ExecutorConfig::hesitation` > 0): each such travel step stops the arm with that
+//! probability — the command holds the observed TCP, the frame records the scripted step, and the
+//! step is taken again next time. The next frame then observes an arm that was moving and has
+//! stopped mid-segment (label 1) and a command that goes on, the same two frames a segment's end
+//! shows (arm at rest after motion, label 0) except for the scene: a policy that stalls is taught
+//! to go on, and its continuation head to look at the scene, not at the arm's velocity.
 
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
@@ -52,6 +59,9 @@ pub struct ExecutorConfig {
     /// Largest displacement (metres, per axis) of an applied travel command from the recorded
     /// one; 0 records the scripted path exactly (see the module docs).
     pub perturbation: f64,
+    /// Probability that a travel step with nothing held stops the arm for one step (see the
+    /// module docs); 0: never.
+    pub hesitation: f64,
 }
 
 impl Default for ExecutorConfig {
@@ -61,6 +71,7 @@ impl Default for ExecutorConfig {
             step_length: 0.02,
             seed: 0,
             perturbation: 0.0,
+            hesitation: 0.0,
         }
     }
 }
@@ -120,6 +131,8 @@ pub fn execute(
     // Its own stream, so the scripted path of a seed does not depend on the perturbation.
     let mut displace = ChaCha8Rng::seed_from_u64(config.seed ^ 0x5eed_da27);
     let perturbation = config.perturbation.max(0.0);
+    let mut hesitate = ChaCha8Rng::seed_from_u64(config.seed ^ 0x4e51_7a7e);
+    let hesitation = config.hesitation.clamp(0.0, 1.0);
     let mut steps = Vec::new();
     let mut segment_ends = Vec::new();
     let mut obs = scene.observe()?;
@@ -153,10 +166,16 @@ pub fn execute(
                     )),
                 });
             }
+            let before = cursor.clone();
             let (position, g, travelling) = cursor.advance(speed, gripper);
             gripper = g;
             let action = tool_down(position, gripper)?;
-            if perturbation > 0.0 && travelling && held.is_none() {
+            let free_travel = travelling && held.is_none();
+            if hesitation > 0.0 && free_travel && hesitate.random_bool(hesitation) {
+                // The arm stops here; the frame records the scripted step, taken again next.
+                scene.apply(&tool_down(obs.proprio.tcp.position, gripper)?)?;
+                cursor = before;
+            } else if perturbation > 0.0 && free_travel {
                 let displaced: [f64; 3] = std::array::from_fn(|i| {
                     position[i] + displace.random_range(-perturbation..=perturbation)
                 });
@@ -302,6 +321,7 @@ impl Demonstration {
 }
 
 /// Progress along a subgoal's waypoints.
+#[derive(Clone)]
 struct Cursor {
     path: Vec<Waypoint>,
     next: usize,

@@ -12,22 +12,18 @@ use sadp_sim::SimRobot;
 
 /// The built-in plan of `task`, its demonstration in scene `seed` (executor seed `seed`) and the
 /// simulator it ran in.
-fn demonstrate(task: TaskId, seed: u64, perturbation: f64) -> (Plan, Demonstration, SimRobot) {
+fn demonstrate(task: TaskId, seed: u64, config: ExecutorConfig) -> (Plan, Demonstration, SimRobot) {
     let plan = BuiltinPlanner::new().plan(task.instruction(), &[]).unwrap();
     let mut sim = SimRobot::default();
     sim.reset(SceneSpec { task, seed }).unwrap();
     sim.set_target_objects(&plan.objects).unwrap();
-    let config = ExecutorConfig {
-        seed,
-        perturbation,
-        ..ExecutorConfig::default()
-    };
+    let config = ExecutorConfig { seed, ..config };
     let demo = execute(&mut sim, &plan, &config).unwrap();
     (plan, demo, sim)
 }
 
 fn run(task: TaskId, seed: u64) -> (bool, Option<String>) {
-    let (plan, demo, sim) = demonstrate(task, seed, 0.0);
+    let (plan, demo, sim) = demonstrate(task, seed, ExecutorConfig::default());
     if demo.success {
         let labels = demo.labels(&plan).unwrap();
         assert_eq!(labels.segments().len(), plan.subgoals.len());
@@ -86,7 +82,13 @@ fn every_family_keeps_at_least_28_of_30() {
 /// demonstration is exactly the unperturbed one.
 #[test]
 fn a_perturbed_demonstration_observes_the_offset_and_records_the_scripted_command() {
-    let demo = |seed: u64, perturbation: f64| demonstrate(TaskId::OpenDrawer, seed, perturbation).1;
+    let demo = |seed: u64, perturbation: f64| {
+        let config = ExecutorConfig {
+            perturbation,
+            ..ExecutorConfig::default()
+        };
+        demonstrate(TaskId::OpenDrawer, seed, config).1
+    };
     let clean = demo(3, 0.0);
     assert_eq!(clean, demo(3, 0.0), "the executor is deterministic");
     let perturbed = demo(3, 0.008);
@@ -113,5 +115,53 @@ fn a_perturbed_demonstration_observes_the_offset_and_records_the_scripted_comman
     assert!(
         max(&perturbed_off) > 0.004 && max(&perturbed_off) < 0.008 + 0.002,
         "perturbed: {perturbed_off:?}"
+    );
+}
+
+/// With hesitations the arm stops inside the push: frames at rest after a moving frame that are
+/// not the segment's end (label 1), each recording a command that steps on from the observed
+/// TCP; the demonstration keeps the rules and completes. Without them, the push's only such frame
+/// is its end.
+#[test]
+fn a_hesitating_demonstration_stops_mid_push_and_records_the_step_on() {
+    let stops = |hesitation: f64| {
+        let config = ExecutorConfig {
+            hesitation,
+            ..ExecutorConfig::default()
+        };
+        let (plan, demo, _) = demonstrate(TaskId::CloseDrawer, 3, config);
+        assert!(demo.success, "{:?}", demo.failure);
+        demo.check().unwrap();
+        let labels = demo.labels(&plan).unwrap().continuation();
+        let at_rest = |k: usize| {
+            demo.steps[k]
+                .observation
+                .proprio
+                .joint_velocities
+                .iter()
+                .all(|v| v.abs() < 1e-9)
+        };
+        let push = |k: usize| demo.steps[k].subgoal_index == 1;
+        (1..demo.steps.len())
+            .filter(|&k| push(k) && push(k - 1) && at_rest(k) && !at_rest(k - 1) && labels[k] == 1)
+            .map(|k| {
+                let (c, o) = (
+                    demo.steps[k].action.tcp.position,
+                    demo.steps[k].observation.proprio.tcp.position,
+                );
+                (0..3).map(|i| (c[i] - o[i]).powi(2)).sum::<f64>().sqrt()
+            })
+            .collect::<Vec<f64>>()
+    };
+    assert_eq!(
+        stops(0.0),
+        Vec::<f64>::new(),
+        "a clean push stops only at its end"
+    );
+    let steps_on = stops(0.3);
+    assert!(!steps_on.is_empty(), "no stop inside the push");
+    assert!(
+        steps_on.iter().all(|&d| d > 0.01),
+        "each stop records the step on: {steps_on:?}"
     );
 }

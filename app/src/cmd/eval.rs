@@ -16,19 +16,18 @@ use anyhow::{Context, Result, bail};
 use indicatif::{ProgressBar, ProgressStyle};
 
 use sadp_annotate::{Provenance, SeedSuccess, SubgoalProgress, TaskSuccess, eval_report, table1};
-use sadp_core::{EpisodeMeta, Plan, RECORDER_VERSION, SteppedClock, TaskId};
+use sadp_core::{SteppedClock, TaskId};
 use sadp_robot::SceneSpec;
 use sadp_sessions::Store;
 
+use super::eval_record::{EpisodeOutcome, failed_line, record_sink, register};
 use super::judge::{OracleSwitch, Settle, advance, open_judged, task_succeeded};
 use crate::config::GlobalArgs;
 use crate::policy_choice::{bundles_line, choose};
 use crate::policy_runner::PolicyRunner;
-use crate::recorder::EpisodeSink;
 use crate::rerun_log::RerunLog;
 use crate::robots::RobotKind;
 use crate::rollout::{Rollout, Ticker};
-use crate::workers::sink::sink_factory;
 
 /// How the active subgoal advances during evaluation.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
@@ -81,32 +80,14 @@ pub(crate) struct EvalArgs {
     pub(crate) record: bool,
 }
 
-/// One rollout of the evaluation (`--json`'s `episodes`).
-#[derive(Debug, Clone, serde::Serialize)]
-struct EpisodeOutcome {
-    /// Evaluation seed.
-    seed: u64,
-    /// Scene seed (`seed * 100000 + episode`).
-    scene: u64,
-    success: bool,
-    /// Control steps run.
-    steps: u32,
-    /// Subgoals whose completion predicate held in order (simulator only).
-    reached: Option<usize>,
-    /// The active subgoal at the end (0-based; the plan's length when it finished).
-    active_at_end: usize,
-    /// The recorded episode file (`--record`).
-    file: Option<PathBuf>,
-}
-
 /// The bundle that ran a task.
 #[derive(Debug, Clone)]
-struct TaskBundle {
-    dir: PathBuf,
+pub(crate) struct TaskBundle {
+    pub(crate) dir: PathBuf,
     /// Where it came from (`crate::policy_choice::Choice::label`).
-    label: String,
-    describe: String,
-    policy: sadp_core::PolicyRef,
+    pub(crate) label: String,
+    pub(crate) describe: String,
+    pub(crate) policy: sadp_core::PolicyRef,
 }
 
 pub(crate) fn run(global: &GlobalArgs, args: EvalArgs) -> Result<()> {
@@ -196,7 +177,7 @@ pub(crate) fn run(global: &GlobalArgs, args: EvalArgs) -> Result<()> {
                     seed: seed * 100_000 + u64::from(e),
                 };
                 let sink = match &store {
-                    Some(_) => Some(record_sink(&data_dir, &plan, scene, bundle, &kind)?),
+                    Some(_) => Some(record_sink(&data_dir, &plan, scene, &bundle.policy, &kind)?),
                     None => None,
                 };
                 rollout.begin(plan.clone(), scene, sink)?;
@@ -432,74 +413,6 @@ fn results_json(
         "scene_seed": "seed * 100000 + episode",
         "tasks": tasks,
     })
-}
-
-/// The scenes that failed, in one line (None when none did).
-fn failed_line(task: &str, episodes: &[EpisodeOutcome]) -> Option<String> {
-    let failed: Vec<String> = episodes
-        .iter()
-        .filter(|e| !e.success)
-        .map(|e| e.scene.to_string())
-        .collect();
-    (!failed.is_empty()).then(|| {
-        format!(
-            "{task}: {} of {} failed, scenes {} (the same command with --record keeps them in the store)",
-            failed.len(),
-            episodes.len(),
-            failed.join(", ")
-        )
-    })
-}
-
-/// The episode file for a recorded rollout (`--record`), with the metadata of an operator's.
-fn record_sink(
-    data_dir: &std::path::Path,
-    plan: &Plan,
-    scene: SceneSpec,
-    bundle: &TaskBundle,
-    robot_kind: &str,
-) -> Result<Box<dyn EpisodeSink>> {
-    let meta = EpisodeMeta {
-        instruction: plan.instruction.clone(),
-        plan: plan.clone(),
-        robot_kind: robot_kind.to_owned(),
-        scene: scene.task.name().to_owned(),
-        seed: scene.seed,
-        policy: Some(bundle.policy.clone()),
-        recorder_version: RECORDER_VERSION.to_owned(),
-        success: None,
-        start_time: crate::time::rfc3339_now(),
-    };
-    sink_factory(data_dir.to_path_buf(), false)(&meta)
-}
-
-/// Closes the recorded rollout with `success` and registers it with the recorded subgoal
-/// switches as its first labels (without labels when they are refused: the file is kept).
-fn register(
-    store: &Store,
-    rollout: &mut Rollout,
-    plan: &Plan,
-    subgoals: &[u32],
-    success: bool,
-) -> Result<Option<PathBuf>> {
-    let Some((path, _)) = rollout.finish(Some(success))? else {
-        return Ok(None);
-    };
-    let rec = store
-        .register_episode(&path)
-        .with_context(|| format!("registering {}", path.display()))?;
-    match crate::labels::from_subgoals(plan, subgoals) {
-        Ok(labels) => {
-            store.add_label_revision(
-                rec.id,
-                &labels,
-                "eval",
-                "recorded subgoal switches (eval)",
-            )?;
-        }
-        Err(e) => tracing::warn!("{}: registered without labels: {e:#}", path.display()),
-    }
-    Ok(Some(path))
 }
 
 /// Writes `value` (pretty) to `path`, creating its folder.

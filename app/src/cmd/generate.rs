@@ -46,6 +46,11 @@ pub(crate) struct GenerateArgs {
     /// leads back to the path (DART; docs/FORMATS.md, "Demonstration rules"). 0: the exact path.
     #[arg(long, default_value_t = 0.0, value_name = "METRES")]
     perturbation: f64,
+    /// Hesitations: the probability that a travel step (nothing held) stops the arm for one step
+    /// while recording the scripted step, so a policy learns that an arm at rest mid-segment goes
+    /// on (docs/FORMATS.md, "Demonstration rules"). 0: never.
+    #[arg(long, default_value_t = 0.0, value_name = "P")]
+    hesitation: f64,
     /// Hide the progress bar (the summary line is still printed).
     #[arg(long)]
     quiet: bool,
@@ -61,6 +66,12 @@ pub(crate) fn run(global: &GlobalArgs, args: GenerateArgs) -> anyhow::Result<()>
         bail!(
             "--perturbation {} m is outside 0..=0.05 m (a displacement per axis and step)",
             args.perturbation
+        );
+    }
+    if !(0.0..=0.5).contains(&args.hesitation) {
+        bail!(
+            "--hesitation {} is outside 0..=0.5 (a probability per travel step)",
+            args.hesitation
         );
     }
     let instruction = args
@@ -110,6 +121,7 @@ pub(crate) fn run(global: &GlobalArgs, args: GenerateArgs) -> anyhow::Result<()>
             seed,
             max_steps_per_subgoal: args.max_steps_per_subgoal,
             perturbation: args.perturbation,
+            hesitation: args.hesitation,
             ..ExecutorConfig::default()
         };
         let demo = execute(&mut sim, &plan, &config)

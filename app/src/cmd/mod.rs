@@ -2,6 +2,7 @@
 
 pub(crate) mod calibrate;
 pub(crate) mod eval;
+pub(crate) mod eval_record;
 pub(crate) mod export;
 pub(crate) mod generate;
 pub(crate) mod judge;
