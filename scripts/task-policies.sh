@@ -13,8 +13,8 @@
 #                       are warm starts of earlier ones: docs/RESULTS.md lists each one's history;
 #                       each policy.json records its last run's epochs, init and gate)
 #   SADP_TASK_PERTURBATION  corrective demonstrations: `generate --perturbation` in metres [0]
-#   SADP_TASK_HESITATION    one-step stops of travel: `generate --hesitation` [0.1 for close_drawer
-#                           (its shipped bundle), 0 otherwise]
+#   SADP_TASK_HESITATION    one-step stops of travel: `generate --hesitation` [0.1 for close_drawer and
+#                           toy_in_drawer_close (their shipped bundles), 0 otherwise]
 #   SADP_TASK_FIT_ARGS  extra arguments for `sadp-train fit`
 set -euo pipefail
 cd "$(dirname "$0")/.."
@@ -34,7 +34,7 @@ for task in "${TASKS[@]}"; do
   dir="$WORK/$task"
   if [ ! -f "$dir/dataset/manifest.json" ]; then
     rm -rf "$dir/store" "$dir/dataset"
-    case "$task" in close_drawer) hesitation=0.1 ;; *) hesitation=0 ;; esac
+    case "$task" in close_drawer | toy_in_drawer_close) hesitation=0.1 ;; *) hesitation=0 ;; esac
     "$BIN" --store "$dir/store" generate --task "$task" --episodes "$EPISODES" --seed 0 --quiet \
       --perturbation "$PERTURBATION" --hesitation "${SADP_TASK_HESITATION:-$hesitation}"
     "$BIN" --store "$dir/store" review --accept-unreviewed --queue --author task-policies
