@@ -130,14 +130,16 @@ def test_control_interface_movej_movel_speedl_and_servol(ursim):
         goal[0] += 0.3
         goal[5] -= 0.2
         assert c.moveJ(goal, 1.0, 2.0)
-        assert r.getActualQ() == pytest.approx(goal, abs=1e-6)
+        # The receive interface samples the controller's stream on its own thread: the state that
+        # ends the move reaches it a package (2 ms) or so after moveJ returns.
+        assert wait_until(lambda: r.getActualQ() == pytest.approx(goal, abs=1e-6), timeout=1.0), r.getActualQ()
 
         # moveL: a straight 5 cm line in z, same orientation.
         pose = r.getActualTCPPose()
         up = list(pose)
         up[2] += 0.05
         assert c.moveL(up, 0.25, 1.2)
-        assert math.dist(r.getActualTCPPose()[:3], up[:3]) < 1e-4
+        assert wait_until(lambda: math.dist(r.getActualTCPPose()[:3], up[:3]) < 1e-4, timeout=1.0), r.getActualTCPPose()
 
         # speedL: 5 cm/s up for 0.4 s, then speedStop.
         before = r.getActualTCPPose()
