@@ -787,6 +787,10 @@ mod tests {
         assert!(m.hoisted_film() && m.denoiser_precision == "fp32");
         v["graphs"] = json!({"denoiser": {"precision": "int8"}});
         assert_eq!(parse(&v).unwrap().denoiser_precision, "int8");
+        v["graphs"] = json!({"denoiser": {"precision": "bf16"}});
+        let err = parse(&v).unwrap_err();
+        assert!(err.contains("`graphs.denoiser.precision`"), "{err}");
+        assert!(!parse(&doc(1, 8)).unwrap().hoisted_film());
     }
 
     #[test]
@@ -812,9 +816,5 @@ mod tests {
         v["observes"] = json!(["drawer"]);
         let err = parse(&v).unwrap_err();
         assert!(err.contains("observes"), "{err}");
-        v["graphs"] = json!({"denoiser": {"precision": "bf16"}});
-        let err = parse(&v).unwrap_err();
-        assert!(err.contains("`graphs.denoiser.precision`"), "{err}");
-        assert!(!parse(&doc(1, 8)).unwrap().hoisted_film());
     }
 }

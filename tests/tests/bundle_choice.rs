@@ -50,6 +50,15 @@ fn copy_bundle(src: &Path, dst: &Path) {
     }
 }
 
+/// Rewrites the bundle's `policy.json` with `edit` applied.
+fn edit_policy_json(dir: &Path, edit: impl FnOnce(&mut serde_json::Value)) {
+    let json = dir.join("policy.json");
+    let mut v: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&json).expect("json")).expect("json");
+    edit(&mut v);
+    std::fs::write(&json, v.to_string()).expect("json");
+}
+
 /// `sadp-tui --store DATA --assets SITE ARGS…` (in SITE), nothing taken from the
 /// environment's SADP_*.
 fn tui(ws: &Workspace, cwd: &Path, args: &[&str]) -> Output {
@@ -209,11 +218,7 @@ fn a_bundle_that_cannot_load_fails_the_headless_run_with_one_line() {
     // A policy.json whose action dimension does not fit its (relative: 7) actions.
     let wrong_dim = ws.dir.path().join("wrong-dim");
     copy_bundle(&default, &wrong_dim);
-    let json = wrong_dim.join("policy.json");
-    let mut v: serde_json::Value =
-        serde_json::from_str(&std::fs::read_to_string(&json).expect("json")).expect("json");
-    v["dims"]["action"] = 8.into();
-    std::fs::write(&json, v.to_string()).expect("json");
+    edit_policy_json(&wrong_dim, |v| v["dims"]["action"] = 8.into());
 
     for (dir, names) in [
         (&truncated, ["denoiser.onnx", "not a usable ONNX graph"]),
@@ -260,11 +265,9 @@ fn a_bundle_trained_on_other_objects_refuses_the_plan_in_one_line() {
     let with_observes = |name: &str, objects: &[&str]| {
         let dir = ws.dir.path().join(name);
         copy_bundle(&default, &dir);
-        let json = dir.join("policy.json");
-        let mut v: serde_json::Value =
-            serde_json::from_str(&std::fs::read_to_string(&json).expect("json")).expect("json");
-        v["observes"] = serde_json::json!({ "put_rubbish_in_bin": objects });
-        std::fs::write(&json, v.to_string()).expect("json");
+        edit_policy_json(&dir, |v| {
+            v["observes"] = serde_json::json!({ "put_rubbish_in_bin": objects })
+        });
         dir.display().to_string()
     };
     // Trained on the rubbish's points alone: the plan's rubbish + bin points are refused.

@@ -304,7 +304,7 @@ def write_bundle(policy: SADPPolicy, data, out: Path, provenance: dict, seed: in
                       text_encoder={"id": data.text_encoder.id, "dim": data.text_encoder.dim}, tau=tau, tau_choice=tau_choice,
                       provenance=provenance, raw=raw, noise=noise,
                       rows={"dataset_rows": rows.tolist(), "source_rows": [int(data.raw["source_row"][r]) for r in rows]},
-                      observes=getattr(data, "observes", None))
+                      observes=data.observes)
     return write_bundle_spec(policy, spec, out, precision=precision)
 
 

@@ -12,6 +12,7 @@ use sadp_sessions::Store;
 use crate::recorder::EpisodeSink;
 use crate::rollout::Rollout;
 use crate::workers::sink::sink_factory;
+use crate::workers::store::register_labelled;
 
 /// One rollout of the evaluation (`--json`'s `episodes`).
 #[derive(Debug, Clone, serde::Serialize)]
@@ -82,19 +83,22 @@ pub(crate) fn register(
     let Some((path, _)) = rollout.finish(Some(success))? else {
         return Ok(None);
     };
-    let rec = store
-        .register_episode(&path)
-        .with_context(|| format!("registering {}", path.display()))?;
     match crate::labels::from_subgoals(plan, subgoals) {
         Ok(labels) => {
-            store.add_label_revision(
-                rec.id,
+            register_labelled(
+                store,
+                &path,
                 &labels,
                 "eval",
                 "recorded subgoal switches (eval)",
             )?;
         }
-        Err(e) => tracing::warn!("{}: registered without labels: {e:#}", path.display()),
+        Err(e) => {
+            store
+                .register_episode(&path)
+                .with_context(|| format!("registering {}", path.display()))?;
+            tracing::warn!("{}: registered without labels: {e:#}", path.display());
+        }
     }
     Ok(Some(path))
 }

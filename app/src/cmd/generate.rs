@@ -201,9 +201,9 @@ fn save(
         })?;
     }
     let finished = writer.finish(Some(true))?;
-    let record = store.register_episode(&finished.path)?;
-    store.add_label_revision(
-        record.id,
+    crate::workers::store::register_labelled(
+        store,
+        &finished.path,
         &labels,
         "generator",
         "scripted demonstration: subgoal segment ends",

@@ -17,4 +17,4 @@ pub(crate) mod perception;
 pub(crate) mod planner;
 pub(crate) mod robot;
 pub(crate) mod sink;
-mod store;
+pub(crate) mod store;

@@ -21,6 +21,24 @@ pub(crate) struct StoreOps {
     store: Option<Store>,
 }
 
+/// Registers a closed episode file in `store` with its first label revision, by `author` for
+/// `reason` (the workstation's saves, `generate`, `eval --record`).
+pub(crate) fn register_labelled(
+    store: &Store,
+    path: &Path,
+    labels: &LabelSet,
+    author: &str,
+    reason: &str,
+) -> Result<EpisodeId> {
+    let rec = store
+        .register_episode(path)
+        .with_context(|| format!("registering {}", path.display()))?;
+    store
+        .add_label_revision(rec.id, labels, author, reason)
+        .with_context(|| format!("saving the first labels of episode {}", rec.id))?;
+    Ok(rec.id)
+}
+
 impl StoreOps {
     /// Prepares the store in `data_dir` (opened on first use).
     pub(crate) fn open(data_dir: &Path) -> Self {
@@ -46,14 +64,7 @@ impl StoreOps {
         labels: &LabelSet,
         reason: &str,
     ) -> Result<EpisodeId> {
-        let store = self.store()?;
-        let rec = store
-            .register_episode(path)
-            .with_context(|| format!("registering {}", path.display()))?;
-        store
-            .add_label_revision(rec.id, labels, AUTHOR, reason)
-            .with_context(|| format!("saving the first labels of episode {}", rec.id))?;
-        Ok(rec.id)
+        register_labelled(self.store()?, path, labels, AUTHOR, reason)
     }
 
     /// Registers a closed episode without labels.
