@@ -192,6 +192,11 @@ fn eval_record_keeps_every_rollout_in_the_store_with_its_verdict() {
         "{stdout}"
     );
     assert!(stdout.contains("recorded: 2 episodes in "), "{stdout}");
+    // They are recorded: no hint to rerun with --record.
+    assert!(
+        !stdout.contains("the same command with --record"),
+        "{stdout}"
+    );
     let v: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(&json).expect("json")).expect("json");
     let episodes = v["tasks"][0]["episodes"]

@@ -203,7 +203,8 @@ pub(crate) fn run(global: &GlobalArgs, args: EvalArgs) -> Result<()> {
                         && let Some(sg) = plan.subgoals.get(rollout.subgoal())
                     {
                         let holds = judge.subgoal_complete(sg)?;
-                        if oracle.update(holds, rollout.tcp().map(|p| p.position)) {
+                        let gripper = judge.gripper_opening()?;
+                        if oracle.update(holds, rollout.tcp().map(|p| p.position), gripper) {
                             rollout.force_switch();
                         }
                     }
@@ -273,7 +274,7 @@ pub(crate) fn run(global: &GlobalArgs, args: EvalArgs) -> Result<()> {
     bar.finish_with_message("done");
     print!("{}", table1(&args.model, &results));
     for (task, episodes) in tasks.iter().zip(&outcomes) {
-        if let Some(line) = failed_line(task.name(), episodes) {
+        if let Some(line) = failed_line(task.name(), episodes, store.is_some()) {
             println!("{line}");
         }
     }

@@ -32,16 +32,26 @@ pub(crate) struct EpisodeOutcome {
     pub(crate) file: Option<PathBuf>,
 }
 
-/// The scenes that failed, in one line (None when none did).
-pub(crate) fn failed_line(task: &str, episodes: &[EpisodeOutcome]) -> Option<String> {
+/// The scenes that failed, in one line (None when none did); without `--record` it says how to
+/// keep them, with it the episodes' files say where they are.
+pub(crate) fn failed_line(
+    task: &str,
+    episodes: &[EpisodeOutcome],
+    recorded: bool,
+) -> Option<String> {
     let failed: Vec<String> = episodes
         .iter()
         .filter(|e| !e.success)
         .map(|e| e.scene.to_string())
         .collect();
     (!failed.is_empty()).then(|| {
+        let hint = if recorded {
+            ""
+        } else {
+            " (the same command with --record keeps them in the store)"
+        };
         format!(
-            "{task}: {} of {} failed, scenes {} (the same command with --record keeps them in the store)",
+            "{task}: {} of {} failed, scenes {}{hint}",
             failed.len(),
             episodes.len(),
             failed.join(", ")

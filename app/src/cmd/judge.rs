@@ -16,9 +16,11 @@ use crate::robots::RobotKind;
 use crate::rollout::Drive;
 
 /// What judges a rollout: a [`SuccessJudge`] that sees the same scene as the rollout's robot
-/// and, for oracle switching, the simulator's primitive-completion predicate.
+/// and, for oracle switching, the simulator's primitive-completion predicate and gripper.
 pub(crate) trait Judge: SuccessJudge {
     fn subgoal_complete(&mut self, subgoal: &Subgoal) -> Result<bool>;
+    /// The gripper's opening now (0 closed … 1 open), for the oracle's rest rule.
+    fn gripper_opening(&mut self) -> Result<f64>;
 }
 
 /// The judge's verdict on the whole task; a judge that cannot tell is an error that says why.
@@ -54,6 +56,9 @@ pub(crate) fn open_judged(kind: RobotKind) -> Result<(Box<dyn Robot>, Box<dyn Ju
 /// `sadp-ursim --scene`'s embedded simulator judges the task over its control channel.
 impl Judge for RemoteScenePoints {
     fn subgoal_complete(&mut self, _: &Subgoal) -> Result<bool> {
+        bail!("oracle switching needs the simulator's subgoal predicates (--robot sim)")
+    }
+    fn gripper_opening(&mut self) -> Result<f64> {
         bail!("oracle switching needs the simulator's subgoal predicates (--robot sim)")
     }
 }
@@ -102,6 +107,9 @@ impl Judge for SharedSim {
     fn subgoal_complete(&mut self, subgoal: &Subgoal) -> Result<bool> {
         Ok(self.lock().primitive_complete(subgoal))
     }
+    fn gripper_opening(&mut self) -> Result<f64> {
+        Ok(self.lock().gripper_opening())
+    }
 }
 
 /// Advances `reached` (subgoals whose predicate held, in plan order) as far as the judge allows.
@@ -121,6 +129,9 @@ pub(crate) fn advance(
 /// A commanded TCP step shorter than this counts as the arm at rest (m). The scripted
 /// demonstrations move 1.5–2.4 cm per step and dwell (≈ 0) on each waypoint.
 pub(crate) const ORACLE_REST_M: f64 = 0.002;
+/// A change of the gripper's opening (0 … 1) smaller than this over one step counts as the
+/// fingers at rest (they open or close ~0.4 per step and stop on a held object).
+pub(crate) const ORACLE_REST_GRIPPER: f64 = 0.01;
 /// Steps a completion predicate may hold with the arm still moving before the oracle switches
 /// (5 was too few: ToyInBoxClose 5 % oracle, 60 % with 20; a demonstration always ends at rest).
 pub(crate) const ORACLE_MAX_WAIT: u32 = 20;
@@ -130,33 +141,47 @@ pub(crate) const ORACLE_MAX_WAIT: u32 = 20;
 /// the motions (an approach holds 6 cm from its target, a push as soon as the block touches the
 /// target zone): switching the moment a predicate holds cuts the motion short (ToyInBoxClose's
 /// lid push then never starts from behind the lid). So the oracle switches once the predicate
-/// holds and the commanded TCP has come to rest (a step under [`ORACLE_REST_M`]), or the
-/// predicate has held for [`ORACLE_MAX_WAIT`] steps.
+/// holds and the arm has come to rest — the commanded TCP moved less than [`ORACLE_REST_M`]
+/// and the gripper's opening changed less than [`ORACLE_REST_GRIPPER`] over the last step — or
+/// the predicate has held for [`ORACLE_MAX_WAIT`] steps. The scripted motion of a grasp or a
+/// release is done only after its gripper dwell, so a demonstration's segment ends on the first
+/// frame that sees the fingers settled: "let go" holds as soon as the opening passes 0.5, and
+/// switching there (TCP at rest, fingers still opening) started the next subgoal one frame
+/// earlier than any demonstration does (PutItemInDrawer's item grasp then missed). And the rest
+/// must be seen within the subgoal, as a demonstration's segment ends on its own motion: the
+/// steps compared are both of the active subgoal (MeatOffGrill's "carry the meat away" holds as
+/// soon as the lift ends 10 cm above the grill, and the lift's rest ended it after one frame).
 #[derive(Debug, Default)]
 pub(crate) struct OracleSwitch {
     held: u32,
-    last: Option<[f64; 3]>,
+    last: Option<([f64; 3], f64)>,
 }
 
 impl OracleSwitch {
-    /// Called before every step with whether the active subgoal's predicate holds and the last
-    /// commanded TCP position; true when the oracle switches now.
-    pub(crate) fn update(&mut self, holds: bool, tcp: Option<[f64; 3]>) -> bool {
-        let moved = match (self.last, tcp) {
-            (Some(a), Some(b)) => {
-                Some(((a[0] - b[0]).powi(2) + (a[1] - b[1]).powi(2) + (a[2] - b[2]).powi(2)).sqrt())
+    /// Called before every step with whether the active subgoal's predicate holds, the last
+    /// commanded TCP position and the gripper's opening now; true when the oracle switches now.
+    pub(crate) fn update(&mut self, holds: bool, tcp: Option<[f64; 3]>, gripper: f64) -> bool {
+        let now = tcp.map(|p| (p, gripper));
+        let rest = match (self.last, now) {
+            (Some((a, ga)), Some((b, gb))) => {
+                let moved =
+                    ((a[0] - b[0]).powi(2) + (a[1] - b[1]).powi(2) + (a[2] - b[2]).powi(2)).sqrt();
+                moved < ORACLE_REST_M && (ga - gb).abs() < ORACLE_REST_GRIPPER
             }
-            _ => None,
+            _ => false,
         };
-        self.last = tcp;
+        self.last = now;
         if !holds {
             self.held = 0;
             return false;
         }
         self.held += 1;
-        let switch = moved.is_some_and(|m| m < ORACLE_REST_M) || self.held >= ORACLE_MAX_WAIT;
+        let switch = rest || self.held >= ORACLE_MAX_WAIT;
         if switch {
+            // The next subgoal's rest must be its own: the arm resting at the end of this one
+            // does not end the next (a retreat whose predicate already holds would end at once).
             self.held = 0;
+            self.last = None;
         }
         switch
     }
@@ -246,34 +271,60 @@ mod tests {
     }
 
     #[test]
-    fn the_oracle_waits_for_the_arm_to_rest_or_the_predicate_to_hold_long_enough() {
+    fn the_oracle_waits_for_the_subgoals_own_rest_of_arm_and_fingers_or_a_long_hold() {
         let mut o = OracleSwitch::default();
         // Predicate false: never, whatever the arm does.
-        assert!(!o.update(false, Some([0.0, 0.0, 0.0])));
-        assert!(!o.update(false, Some([0.0, 0.0, 0.0])));
+        assert!(!o.update(false, Some([0.0, 0.0, 0.0]), 1.0));
+        assert!(!o.update(false, Some([0.0, 0.0, 0.0]), 1.0));
         // Holds while the arm still moves 1 cm per step: waits...
-        assert!(!o.update(true, Some([0.01, 0.0, 0.0])));
-        assert!(!o.update(true, Some([0.02, 0.0, 0.0])));
+        assert!(!o.update(true, Some([0.01, 0.0, 0.0]), 1.0));
+        assert!(!o.update(true, Some([0.02, 0.0, 0.0]), 1.0));
         // ...and switches on the first step at rest.
-        assert!(o.update(true, Some([0.0205, 0.0, 0.0])));
+        assert!(o.update(true, Some([0.0205, 0.0, 0.0]), 1.0));
+        // A release: the TCP rests, "let go" holds once the opening passes 0.5, but the fingers
+        // are still opening (0.26 → 0.66 → 1.0): the oracle waits for them to settle.
+        let mut o = OracleSwitch::default();
+        assert!(!o.update(false, Some([0.3, 0.0, 0.1]), 0.26));
+        assert!(!o.update(true, Some([0.3, 0.0, 0.1]), 0.66));
+        assert!(!o.update(true, Some([0.3, 0.0, 0.1]), 1.0));
+        assert!(o.update(true, Some([0.3, 0.0, 0.1]), 1.0));
+        // The next subgoal's predicate already holds (a retreat, clear of its target) and the
+        // arm rests at the end of the last one: that rest is not the new subgoal's. Its first
+        // step moves (2 cm), so it waits for its own rest.
+        let mut o = OracleSwitch::default();
+        assert!(!o.update(true, Some([0.5, 0.0, 0.3]), 0.6));
+        assert!(
+            o.update(true, Some([0.5, 0.0, 0.3]), 0.6),
+            "the lift ends at rest"
+        );
+        assert!(
+            !o.update(true, Some([0.5, 0.0, 0.3]), 0.6),
+            "no rest of its own yet"
+        );
+        assert!(
+            !o.update(true, Some([0.5, -0.02, 0.3]), 0.6),
+            "the carry moves"
+        );
+        assert!(!o.update(true, Some([0.5, -0.04, 0.3]), 0.6));
+        assert!(o.update(true, Some([0.5, -0.0405, 0.3]), 0.6), "and rests");
         // A new subgoal: the count starts again; a predicate that holds for ORACLE_MAX_WAIT
         // steps of motion switches on the last of them.
         let mut x = 0.1;
         for k in 1..=ORACLE_MAX_WAIT {
             x += 0.01;
             assert_eq!(
-                o.update(true, Some([x, 0.0, 0.0])),
+                o.update(true, Some([x, 0.0, 0.0]), 1.0),
                 k == ORACLE_MAX_WAIT,
                 "step {k}"
             );
         }
         // A predicate that stops holding resets the wait.
         let mut o = OracleSwitch::default();
-        assert!(!o.update(true, Some([0.0, 0.0, 0.0])));
-        assert!(!o.update(false, Some([0.0, 0.0, 0.0])));
-        assert!(!o.update(true, Some([0.05, 0.0, 0.0])));
+        assert!(!o.update(true, Some([0.0, 0.0, 0.0]), 1.0));
+        assert!(!o.update(false, Some([0.0, 0.0, 0.0]), 1.0));
+        assert!(!o.update(true, Some([0.05, 0.0, 0.0]), 1.0));
         // No TCP yet (the first step): only the wait counts.
         let mut o = OracleSwitch::default();
-        assert!(!o.update(true, None));
+        assert!(!o.update(true, None, 1.0));
     }
 }
