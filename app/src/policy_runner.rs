@@ -47,23 +47,22 @@ impl PolicyRunner {
         }
     }
 
-    /// The objects whose points the bundle is given for `plan`: the plan's, refused in one line
-    /// when the bundle was trained on other objects. A bundle that does not say what it observed
-    /// was trained before the drawer tasks named their cabinet: it is given the objects it was
-    /// trained on, the plan's without [`UNNAMED_BEFORE_OBSERVES`].
+    /// The objects whose points the bundle is given for `plan`: those it was trained on
+    /// (`PolicyInfo::objects_for`: the plan's, or the part of them it observed when that part
+    /// holds every subgoal's target), refused in one line otherwise. A bundle that does not say
+    /// what it observed was trained before the drawer tasks named their cabinet: it is given the
+    /// plan's objects without [`UNNAMED_BEFORE_OBSERVES`].
     pub(crate) fn target_objects(&self, plan: &Plan) -> Result<Vec<String>> {
-        let info = self.policy.info();
-        if info.observes.is_none() {
-            return Ok(plan
+        let targets: Vec<String> = plan.subgoals.iter().map(|s| s.target.clone()).collect();
+        match self.policy.info().objects_for(&plan.objects, &targets) {
+            Some(objects) => objects.map_err(anyhow::Error::msg),
+            None => Ok(plan
                 .objects
                 .iter()
                 .filter(|o| !UNNAMED_BEFORE_OBSERVES.contains(&o.as_str()))
                 .cloned()
-                .collect());
+                .collect()),
         }
-        info.check_objects(&plan.objects)
-            .map_err(anyhow::Error::msg)?;
-        Ok(plan.objects.clone())
     }
 
     /// Starts an episode of `plan`: reseeds the policy's noise and keeps the plan's texts.

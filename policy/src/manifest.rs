@@ -86,13 +86,17 @@ pub struct Manifest {
 /// `observes`: task name → the plan objects whose points its demonstrations recorded.
 pub type Observes = std::collections::BTreeMap<String, Vec<String>>;
 
-/// Whether a plan's `objects` (in any order) are those of one of the bundle's tasks; the refusal
-/// in one line otherwise.
-pub(crate) fn check_observed(
+/// The objects whose points the bundle is given for a plan of `objects` whose subgoals act on
+/// `targets`: the plan's, when they are (in any order) those of one of the bundle's tasks; else,
+/// when one task observed a part of them that holds every subgoal's target (a PutItemInDrawer
+/// bundle trained without the cabinet), that part, in plan order. The refusal in one line
+/// otherwise.
+pub(crate) fn observed_objects(
     observes: &Observes,
     bundle: &str,
     objects: &[String],
-) -> Result<(), String> {
+    targets: &[String],
+) -> Result<Vec<String>, String> {
     let sorted = |v: &[String]| {
         let mut v = v.to_vec();
         v.sort();
@@ -100,7 +104,20 @@ pub(crate) fn check_observed(
     };
     let want = sorted(objects);
     if observes.values().any(|o| sorted(o) == want) {
-        return Ok(());
+        return Ok(objects.to_vec());
+    }
+    let part = observes.values().find(|o| {
+        o.iter().all(|x| objects.contains(x))
+            && targets
+                .iter()
+                .all(|t| o.contains(t) || !objects.contains(t))
+    });
+    if let Some(part) = part {
+        return Ok(objects
+            .iter()
+            .filter(|x| part.contains(x))
+            .cloned()
+            .collect());
     }
     let seen: Vec<String> = observes
         .iter()
@@ -804,13 +821,41 @@ mod tests {
         v["observes"] = json!({"close_drawer": ["drawer", "handle", "cabinet"]});
         let observes = parse(&v).unwrap().observes.unwrap();
         let objects = |o: &[&str]| o.iter().map(|s| s.to_string()).collect::<Vec<_>>();
+        let targets = objects(&["handle", "drawer"]);
         // Any order of the same objects is the same observation.
-        assert!(check_observed(&observes, "b", &objects(&["cabinet", "drawer", "handle"])).is_ok());
-        let err = check_observed(&observes, "b", &objects(&["drawer", "handle"])).unwrap_err();
+        let plan = objects(&["cabinet", "drawer", "handle"]);
+        assert_eq!(
+            observed_objects(&observes, "b", &plan, &targets).unwrap(),
+            plan
+        );
+        let err = observed_objects(&observes, "b", &objects(&["drawer", "handle"]), &targets)
+            .unwrap_err();
         assert!(
             err.contains("bundle b was trained observing close_drawer: drawer, handle, cabinet")
                 && err.contains("this plan's objects are drawer, handle")
                 && !err.contains('\n'),
+            "{err}"
+        );
+        // Trained without the cabinet: a plan that also names it runs on the objects the bundle
+        // saw, in plan order, as long as every subgoal's target is one of them.
+        v["observes"] = json!({"put_item_in_drawer": ["item", "drawer", "handle"]});
+        let observes = parse(&v).unwrap().observes.unwrap();
+        let plan = objects(&["item", "drawer", "handle", "cabinet"]);
+        assert_eq!(
+            observed_objects(
+                &observes,
+                "b",
+                &plan,
+                &objects(&["handle", "drawer", "item"])
+            )
+            .unwrap(),
+            objects(&["item", "drawer", "handle"])
+        );
+        // A subgoal acting on an object it never saw is refused.
+        let err =
+            observed_objects(&observes, "b", &plan, &objects(&["item", "cabinet"])).unwrap_err();
+        assert!(
+            err.contains("this plan's objects are item, drawer, handle, cabinet"),
             "{err}"
         );
         v["observes"] = json!(["drawer"]);

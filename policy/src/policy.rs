@@ -75,14 +75,22 @@ impl PolicyInfo {
         }
     }
 
-    /// Refuses a plan whose objects the bundle was never trained to observe: the target points
-    /// would hold objects it never saw (or miss ones it relies on). A bundle that does not say
-    /// what it observed (trained before 2026-12-21) is not checked.
-    pub fn check_objects(&self, objects: &[String]) -> Result<(), String> {
-        let Some(observes) = &self.observes else {
-            return Ok(());
-        };
-        crate::manifest::check_observed(observes, &self.bundle_id, objects)
+    /// The objects whose points the bundle is given for a plan of `objects` whose subgoals act on
+    /// `targets` (`manifest::observed_objects`), refused in one line when it was never trained
+    /// to observe them: the target points would hold objects it never saw (or miss ones it relies
+    /// on). A bundle that does not say what it observed (trained before 2026-12-21): None.
+    pub fn objects_for(
+        &self,
+        objects: &[String],
+        targets: &[String],
+    ) -> Option<Result<Vec<String>, String>> {
+        let observes = self.observes.as_ref()?;
+        Some(crate::manifest::observed_objects(
+            observes,
+            &self.bundle_id,
+            objects,
+            targets,
+        ))
     }
 }
 

@@ -127,9 +127,8 @@ pub(crate) fn predict_all(
             .with_context(|| format!("predicting along {}", ep.name))?;
         if objects.len() != ep.meta.plan.objects.len() {
             bail!(
-                "predicting along {}: its points include {}, which bundle {} never saw (it was \
-                 trained before bundles recorded `observes`); predict with a bundle trained on \
-                 such episodes",
+                "predicting along {}: its points include {}, which bundle {} never saw; \
+                 predict with a bundle trained on such episodes",
                 ep.name,
                 ep.meta
                     .plan
