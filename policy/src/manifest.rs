@@ -87,31 +87,31 @@ pub struct Manifest {
 pub type Observes = std::collections::BTreeMap<String, Vec<String>>;
 
 /// The objects whose points the bundle is given for a plan of `objects` whose subgoals act on
-/// `targets`: the plan's, when they are (in any order) those of one of the bundle's tasks; else,
-/// when one task observed a part of them that holds every subgoal's target (a PutItemInDrawer
-/// bundle trained without the cabinet), that part, in plan order. The refusal in one line
-/// otherwise.
+/// `targets`: of the tasks' observed objects that all lie among the plan's and hold every
+/// subgoal's target, the largest (the plan's own when a task observed exactly those, in any
+/// order; a PutItemInDrawer bundle trained without the cabinet gets the plan's minus the
+/// cabinet), in plan order. The refusal in one line otherwise.
 pub(crate) fn observed_objects(
     observes: &Observes,
     bundle: &str,
     objects: &[String],
     targets: &[String],
 ) -> Result<Vec<String>, String> {
-    let sorted = |v: &[String]| {
-        let mut v = v.to_vec();
-        v.sort();
-        v
-    };
-    let want = sorted(objects);
-    if observes.values().any(|o| sorted(o) == want) {
-        return Ok(objects.to_vec());
-    }
-    let part = observes.values().find(|o| {
+    let fits = |o: &&Vec<String>| {
         o.iter().all(|x| objects.contains(x))
             && targets
                 .iter()
                 .all(|t| o.contains(t) || !objects.contains(t))
-    });
+    };
+    // The first of the largest: `max_by_key` would keep the last.
+    let part =
+        observes
+            .values()
+            .filter(fits)
+            .fold(None, |best: Option<&Vec<String>>, o| match best {
+                Some(b) if b.len() >= o.len() => Some(b),
+                _ => Some(o),
+            });
     if let Some(part) = part {
         return Ok(objects
             .iter()

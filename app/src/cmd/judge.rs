@@ -53,13 +53,16 @@ pub(crate) fn open_judged(kind: RobotKind) -> Result<(Box<dyn Robot>, Box<dyn Ju
     }
 }
 
+/// Why `sadp-ursim --scene`'s judge cannot drive the oracle.
+const NEEDS_SIM: &str = "oracle switching needs the simulator's subgoal predicates (--robot sim)";
+
 /// `sadp-ursim --scene`'s embedded simulator judges the task over its control channel.
 impl Judge for RemoteScenePoints {
     fn subgoal_complete(&mut self, _: &Subgoal) -> Result<bool> {
-        bail!("oracle switching needs the simulator's subgoal predicates (--robot sim)")
+        bail!(NEEDS_SIM)
     }
     fn gripper_opening(&mut self) -> Result<f64> {
-        bail!("oracle switching needs the simulator's subgoal predicates (--robot sim)")
+        bail!(NEEDS_SIM)
     }
 }
 
