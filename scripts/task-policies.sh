@@ -15,7 +15,13 @@
 #   SADP_TASK_PERTURBATION  corrective demonstrations: `generate --perturbation` in metres [0]
 #   SADP_TASK_HESITATION    one-step stops of travel: `generate --hesitation` [0.1 for close_drawer and
 #                           toy_in_drawer_close (their shipped bundles), 0 otherwise]
-#   SADP_TASK_FIT_ARGS  extra arguments for `sadp-train fit`
+#   SADP_TASK_OBSERVE   record the points of these plan objects only: `generate --observe` [every object]
+#   SADP_TASK_FIT_ARGS  extra arguments for `sadp-train fit` (`--procs 2` trains with two processes on
+#                       two cores). put_item_in_drawer's shipped bundle: `SADP_TASK_EPISODES=120
+#                       SADP_TASK_OBSERVE=item,drawer,handle SADP_TASK_EPOCHS=72
+#                       SADP_TASK_FIT_ARGS="--procs 2 --points 128"` (the same 120 demonstrations,
+#                       from scratch; its run was planned for 96 epochs and resumed with 76 at step
+#                       8,000 and with 72 at step 14,000, which ended it: docs/RESULTS.md)
 set -euo pipefail
 cd "$(dirname "$0")/.."
 DATA_ONLY=0
@@ -36,7 +42,8 @@ for task in "${TASKS[@]}"; do
     rm -rf "$dir/store" "$dir/dataset"
     case "$task" in close_drawer | toy_in_drawer_close) hesitation=0.1 ;; *) hesitation=0 ;; esac
     "$BIN" --store "$dir/store" generate --task "$task" --episodes "$EPISODES" --seed 0 --quiet \
-      --perturbation "$PERTURBATION" --hesitation "${SADP_TASK_HESITATION:-$hesitation}"
+      --perturbation "$PERTURBATION" --hesitation "${SADP_TASK_HESITATION:-$hesitation}" \
+      ${SADP_TASK_OBSERVE:+--observe "$SADP_TASK_OBSERVE"}
     "$BIN" --store "$dir/store" review --accept-unreviewed --queue --author task-policies
     "$BIN" --store "$dir/store" export --out "$dir/dataset" --encoder models/text-encoder
   fi

@@ -286,3 +286,77 @@ fn a_bundle_trained_on_other_objects_refuses_the_plan_in_one_line() {
     assert_ok(&out);
     assert!(stderr(&out).contains("ran 3 steps"), "{}", stderr(&out));
 }
+
+/// The demonstration of `generate --task put_item_in_drawer --seed 0 EXTRA…` in a fresh store.
+fn one_demonstration(extra: &[&str]) -> (sadp_core::EpisodeMeta, Vec<sadp_sessions::StepRecord>) {
+    let ws = Workspace::new();
+    let mut args = vec![
+        "generate",
+        "--task",
+        "put_item_in_drawer",
+        "--episodes",
+        "1",
+        "--quiet",
+    ];
+    args.extend(extra);
+    assert_ok(&tui(&ws, &workspace_root(), &args));
+    let files: Vec<PathBuf> = std::fs::read_dir(ws.data().join("episodes"))
+        .expect("episodes/")
+        .map(|e| e.expect("entry").path())
+        .collect();
+    assert_eq!(files.len(), 1, "{files:?}");
+    let reader = EpisodeReader::open(&files[0]).expect("episode");
+    (reader.meta().clone(), reader.read_steps().expect("steps"))
+}
+
+#[test]
+fn generate_observe_records_the_named_objects_and_the_same_motion() {
+    let (all_meta, all) = one_demonstration(&[]);
+    let (meta, some) = one_demonstration(&["--observe", "handle,item,drawer"]);
+    assert!(
+        all_meta.plan.objects.contains(&"cabinet".to_owned()),
+        "{:?}",
+        all_meta.plan.objects
+    );
+    assert_eq!(
+        meta.plan.objects,
+        ["item", "drawer", "handle"],
+        "in the plan's order"
+    );
+    assert_eq!(meta.plan.subgoals, all_meta.plan.subgoals);
+    // What is observed does not change what the script does; the cabinet's points are gone.
+    assert_eq!(some.len(), all.len());
+    assert!(
+        some.iter()
+            .zip(&all)
+            .all(|(a, b)| a.frame.action == b.frame.action && a.frame.proprio == b.frame.proprio)
+    );
+    assert_ne!(some[0].target_points, all[0].target_points);
+    // An object the plan does not name is one line, and nothing is recorded.
+    let ws = Workspace::new();
+    let out = tui(
+        &ws,
+        &workspace_root(),
+        &[
+            "generate",
+            "--task",
+            "put_item_in_drawer",
+            "--episodes",
+            "1",
+            "--observe",
+            "item,lid",
+        ],
+    );
+    assert_eq!(out.status.code(), Some(1));
+    assert_eq!(
+        failure_line(&out),
+        "sadp-tui: --observe lid: not an object of the plan (its objects: item, drawer, handle, cabinet)"
+    );
+    assert!(
+        !ws.data().join("episodes").exists()
+            || std::fs::read_dir(ws.data().join("episodes"))
+                .unwrap()
+                .next()
+                .is_none()
+    );
+}

@@ -56,6 +56,9 @@ def _parser() -> argparse.ArgumentParser:
     fit.add_argument("--lr", type=float, default=None)
     fit.add_argument("--bf16", action="store_true", help="bf16 autocast for forward passes (CPU/GPU)")
     fit.add_argument("--threads", type=int, default=None, help="torch intra-op threads per process")
+    fit.add_argument("--procs", type=int, default=1, metavar="N",
+                     help="data-parallel processes on this machine (DDP, gloo on CPU; the global batch is split over "
+                     "them; each runs --threads threads, 1 unless given). 2 on a 2-core machine is ~2x the steps/s of one")
     fit.add_argument("--checkpoint-every", type=int, default=None, help="steps between checkpoints")
     fit.add_argument("--max-steps", type=int, default=None, help="stop after this many steps (testing)")
     fit.add_argument("--tiny", action="store_true", help="a tiny network (tests, smoke runs)")
@@ -118,6 +121,63 @@ def _parser() -> argparse.ArgumentParser:
     return p
 
 
+def _without_procs(argv: list[str]) -> list[str]:
+    """`argv` without its `--procs N` / `--procs=N` (the processes it starts must not start more)."""
+    out: list[str] = []
+    skip = False
+    for a in argv:
+        if skip:
+            skip = False
+        elif a == "--procs":
+            skip = True
+        elif not a.startswith("--procs="):
+            out.append(a)
+    return out
+
+
+def _launch_ddp(args, argv: list[str]) -> int:
+    """`fit --procs N`: the same command in N processes under torch's elastic launcher (what
+    `torchrun --standalone --nproc-per-node N` does). Each process prints its own failure in one
+    line; the launcher's own traceback is silenced and summarised in one more."""
+    import logging
+
+    from torch.distributed.elastic.multiprocessing.errors import ChildFailedError
+    from torch.distributed.run import parse_args, run
+
+    from sadp_train.errors import SadpTrainError
+
+    os.environ.setdefault("OMP_NUM_THREADS", str(args.threads or 1))
+    rest = _without_procs(argv)
+    if args.threads is None:
+        rest += ["--threads", "1"]
+    logging.getLogger("torch.distributed").setLevel(logging.CRITICAL)
+    try:
+        run(parse_args(["--standalone", "--nproc-per-node", str(args.procs), "-m", "sadp_train", *rest]))
+    except ChildFailedError as exc:
+        # The launcher stops the other processes when one fails (SIGTERM: a negative exit code).
+        codes = ", ".join(f"rank {r}: exit {f.exitcode}" if f.exitcode >= 0 else f"rank {r}: stopped (signal {-f.exitcode})"
+                          for r, f in sorted(exc.failures.items()))
+        raise SadpTrainError(f"a training process failed ({codes}); its reason is printed above") from None
+    return 0
+
+
+def _error_line(text: str) -> None:
+    """Write `text` and its newline to stderr in one system call.
+
+    `print` writes the text and the newline separately, so two training processes that fail together
+    (`--procs 2`) interleaved their lines on a shared pipe; one write of less than PIPE_BUF bytes is atomic.
+    """
+    sys.stderr.flush()
+    data = (text + "\n").encode(errors="replace")
+    try:
+        fd = sys.stderr.fileno()
+    except (AttributeError, OSError, ValueError):  # a replaced stderr (pytest's capsys): no descriptor
+        sys.stderr.write(text + "\n")
+        return
+    while data:
+        data = data[os.write(fd, data):]
+
+
 def main(argv: list[str] | None = None) -> int:
     args = _parser().parse_args(argv)
     try:
@@ -127,6 +187,12 @@ def main(argv: list[str] | None = None) -> int:
             enc = export_text_encoder(args.out, args.clip, opset=args.opset)
             print(f"text encoder {enc['id']} (dim {enc['dim']}) written to {args.out}")
         elif args.command == "fit":
+            if args.procs < 1:
+                from sadp_train.errors import SadpTrainError
+
+                raise SadpTrainError(f"--procs must be at least 1 (got {args.procs})")
+            if args.procs > 1 and "WORLD_SIZE" not in os.environ:
+                return _launch_ddp(args, sys.argv[1:] if argv is None else argv)
             from sadp_train.fit import fit_from_args
 
             fit_from_args(args)
@@ -156,15 +222,16 @@ def main(argv: list[str] | None = None) -> int:
             print(f"format-3 bundle written to {args.out}; its reference actions differ from {args.src}'s by at most "
                   f"{r['action_max_abs_diff_vs_src']:.2e} (float16 weights; largest |action| {r['action_max_abs_src']:.3g})")
     except KeyboardInterrupt:
-        print("sadp-train: interrupted", file=sys.stderr)
+        _error_line("sadp-train: interrupted")
         return 130
     except Exception as exc:  # one clear line, non-zero exit
         from sadp_train.errors import SadpTrainError
 
         if isinstance(exc, SadpTrainError) or os.environ.get("SADP_TRAIN_TRACE") is None:
-            print(f"sadp-train: {type(exc).__name__}: {exc}", file=sys.stderr)
+            line = f"sadp-train: {type(exc).__name__}: {exc}"
             if not isinstance(exc, SadpTrainError):
-                print("  (set SADP_TRAIN_TRACE=1 for the traceback)", file=sys.stderr)
+                line += "\n  (set SADP_TRAIN_TRACE=1 for the traceback)"
+            _error_line(line)
             return 1
         raise
     return 0

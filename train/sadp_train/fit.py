@@ -158,8 +158,10 @@ def write_curves(history: list[dict], out: Path, gates: list[dict] | None = None
             ax.plot(steps, sm, lw=1.2)
         ax.set_title(title)
         ax.set_xlabel("step")
-        if key != "lambda":
+        if key != "lambda" and any(v > 0 for v in vals):
             ax.set_yscale("log")
+        elif key == "loss_cont":  # task_only: no continuation head, the loss is 0 throughout
+            ax.text(0.5, 0.5, "no continuation loss (no head)", ha="center", va="center", transform=ax.transAxes)
     ax = axes[3]
     ax.set_title("gate (held-out): first action")
     ax.set_xlabel("step")

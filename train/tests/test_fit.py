@@ -59,3 +59,17 @@ def test_resume_refuses_a_different_variant(small_set, tmp_path):
     fit(small_set, tmp_path / "r", _cfg(epochs=1, max_steps=2), ModelConfig.tiny(), progress="none", export=False, threads=1)
     with pytest.raises(SadpTrainError, match="variant"):
         fit(small_set, tmp_path / "r", _cfg(epochs=1, variant="task_only"), None, resume=True, progress="none", export=False, threads=1)
+
+
+def test_loss_curves_of_a_variant_without_a_head_plot_without_warnings(tmp_path):
+    import warnings
+
+    from sadp_train.fit import write_curves
+
+    history = [{"step": i, "epoch": 0, "loss_action": 1.0 / i, "loss_cont": 0.0, "lambda": 0.0} for i in range(1, 120)]
+    gates = [{"step": 100, "pos_err_mm_median": 3.0, "pos_err_mm_p90": 9.0}]
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        write_curves(history, tmp_path, gates)
+    assert (tmp_path / "loss_curves.png").stat().st_size > 1000
+    assert (tmp_path / "loss_curves.csv").read_text().splitlines()[0] == "step,epoch,loss_action,loss_cont,lambda"

@@ -47,8 +47,9 @@ pub(crate) struct EvalArgs {
     /// Episodes per seed.
     #[arg(long, default_value_t = 20)]
     pub(crate) episodes: u32,
-    /// Evaluation seeds, comma separated.
-    #[arg(long, value_delimiter = ',', default_value = "0,1,2")]
+    /// Evaluation seeds, comma separated. Episode e of seed s runs scene seed s·100000 + e; seed 0's
+    /// scenes are those `generate --seed 0` records as demonstrations (warned).
+    #[arg(long, value_delimiter = ',', default_value = "1,2,3")]
     pub(crate) seeds: Vec<u64>,
     /// Policy bundle folder for every task [default: the global --policy, else per task the
     /// bundle deployed for it, policies/<task>, policies/default].
@@ -88,6 +89,19 @@ pub(crate) struct TaskBundle {
     pub(crate) label: String,
     pub(crate) describe: String,
     pub(crate) policy: sadp_core::PolicyRef,
+}
+
+/// The warning for evaluation seed 0, whose scene seeds 0…E−1 are those `generate --seed 0` (every
+/// shipped bundle's data) records; seeds ≥ 1 start at scene seed 100,000.
+fn seen_scenes_note(seeds: &[u64], episodes: u32) -> Option<String> {
+    seeds.contains(&0).then(|| {
+        format!(
+            "eval seed 0 runs scene seeds 0-{}, the scenes `generate --seed 0` records as \
+             demonstrations (the shipped bundles were trained on them): its success is not on \
+             unseen scenes; seeds 1 and up are",
+            episodes.saturating_sub(1)
+        )
+    })
 }
 
 pub(crate) fn run(global: &GlobalArgs, args: EvalArgs) -> Result<()> {
@@ -130,6 +144,11 @@ pub(crate) fn run(global: &GlobalArgs, args: EvalArgs) -> Result<()> {
             describe: runner.describe(),
             policy: runner.policy_ref(),
         });
+    }
+    // After the bundles load, so that a run refused for its bundle stays one line.
+    let seen = seen_scenes_note(&args.seeds, args.episodes);
+    if let Some(note) = &seen {
+        tracing::warn!("{note}");
     }
     let ticker = Ticker::Stepped {
         clock: Arc::new(SteppedClock::new(0.0)),
@@ -308,7 +327,10 @@ pub(crate) fn run(global: &GlobalArgs, args: EvalArgs) -> Result<()> {
                 robot_kind.name(),
                 args.max_steps
             ),
-        ],
+        ]
+        .into_iter()
+        .chain(seen)
+        .collect(),
     };
     let out = super::report_dir(global, args.out.as_deref(), "eval");
     std::fs::create_dir_all(&out)
@@ -447,6 +469,18 @@ mod tests {
         let cli = Cli::parse_from(["sadp-tui", "eval"].iter().chain(args));
         let Cmd::Eval(e) = cli.cmd;
         (cli.global, e)
+    }
+
+    #[test]
+    fn the_default_seeds_are_unseen_scenes_and_seed_0_is_warned() {
+        let (_, e) = parse(&["--task", "open_drawer"]);
+        assert_eq!(e.seeds, vec![1, 2, 3]);
+        assert_eq!(seen_scenes_note(&e.seeds, 20), None);
+        let note = seen_scenes_note(&[2, 0], 20).unwrap();
+        assert!(
+            note.starts_with("eval seed 0 runs scene seeds 0-19, the"),
+            "{note}"
+        );
     }
 
     #[test]

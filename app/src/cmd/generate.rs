@@ -51,6 +51,12 @@ pub(crate) struct GenerateArgs {
     /// on (docs/FORMATS.md, "Demonstration rules"). 0: never.
     #[arg(long, default_value_t = 0.0, value_name = "P")]
     hesitation: f64,
+    /// Record the points of these plan objects only (comma-separated, e.g. `item,drawer,handle`):
+    /// the episodes' plan names just them, every subgoal's target among them. For demonstrations
+    /// like those recorded before a plan named more (docs/FORMATS.md, "Which bundle runs").
+    /// [default: every object of the plan]
+    #[arg(long, value_delimiter = ',', value_name = "OBJECTS")]
+    observe: Vec<String>,
     /// Hide the progress bar (the summary line is still printed).
     #[arg(long)]
     quiet: bool,
@@ -93,6 +99,11 @@ pub(crate) fn run(global: &GlobalArgs, args: GenerateArgs) -> anyhow::Result<()>
                 planner.name()
             )
         })?;
+    let plan = if args.observe.is_empty() {
+        plan
+    } else {
+        observe_only(plan, &args.observe)?
+    };
     let store = Store::open(&global.data_dir())
         .with_context(|| format!("opening the store in {}", global.data_dir().display()))?;
     std::fs::create_dir_all(store.episodes_dir())
@@ -147,6 +158,32 @@ pub(crate) fn run(global: &GlobalArgs, args: GenerateArgs) -> anyhow::Result<()>
             .unwrap_or_default()
     );
     Ok(())
+}
+
+/// `plan` with its objects narrowed to `observe` (kept in the plan's order): each must be one of
+/// the plan's objects, and every subgoal's target must stay among them.
+fn observe_only(plan: Plan, observe: &[String]) -> anyhow::Result<Plan> {
+    if let Some(unknown) = observe.iter().find(|o| !plan.objects.contains(o)) {
+        bail!(
+            "--observe {unknown}: not an object of the plan (its objects: {})",
+            plan.objects.join(", ")
+        );
+    }
+    if let Some(s) = plan.subgoals.iter().find(|s| !observe.contains(&s.target)) {
+        bail!(
+            "--observe {}: leaves out {:?}, the target of subgoal {:?}",
+            observe.join(","),
+            s.target,
+            s.text
+        );
+    }
+    let objects = plan
+        .objects
+        .iter()
+        .filter(|o| observe.contains(o))
+        .cloned()
+        .collect();
+    Ok(Plan::new(plan.instruction, objects, plan.subgoals)?)
 }
 
 /// Writes one successful demonstration and registers it with its label revision.
@@ -214,4 +251,54 @@ fn save(
 fn episode_path(dir: &Path, start_time: &str, task: TaskId, seed: u64) -> PathBuf {
     let stamp = start_time.replace([':', '-', '.'], "");
     dir.join(format!("{stamp}-{}-seed{seed}.mcap", task.name()))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use sadp_core::{Primitive, Subgoal};
+
+    fn drawer_plan() -> Plan {
+        let subgoal = |text: &str, primitive, target: &str| Subgoal {
+            text: text.into(),
+            primitive,
+            target: target.into(),
+        };
+        Plan::new(
+            "put the item in the drawer",
+            ["item", "drawer", "handle", "cabinet"]
+                .map(String::from)
+                .to_vec(),
+            vec![
+                subgoal("grasp the drawer handle", Primitive::Grasp, "handle"),
+                subgoal("drop the item into the drawer", Primitive::Place, "drawer"),
+            ],
+        )
+        .unwrap()
+    }
+
+    fn names(list: &[&str]) -> Vec<String> {
+        list.iter().map(|s| (*s).to_owned()).collect()
+    }
+
+    #[test]
+    fn observe_keeps_the_named_objects_in_the_plans_order() {
+        let plan = observe_only(drawer_plan(), &names(&["handle", "drawer", "item"])).unwrap();
+        assert_eq!(plan.objects, names(&["item", "drawer", "handle"]));
+        assert_eq!(plan.subgoals, drawer_plan().subgoals);
+    }
+
+    #[test]
+    fn observe_refuses_an_unknown_object_and_a_missing_target() {
+        let err = observe_only(drawer_plan(), &names(&["item", "lid"])).unwrap_err();
+        assert_eq!(
+            err.to_string(),
+            "--observe lid: not an object of the plan (its objects: item, drawer, handle, cabinet)"
+        );
+        let err = observe_only(drawer_plan(), &names(&["item", "drawer"])).unwrap_err();
+        assert_eq!(
+            err.to_string(),
+            "--observe item,drawer: leaves out \"handle\", the target of subgoal \"grasp the drawer handle\""
+        );
+    }
 }

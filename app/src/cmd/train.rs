@@ -44,6 +44,10 @@ pub(crate) struct TrainArgs {
     /// bf16 autocast in the trainer.
     #[arg(long)]
     pub(crate) bf16: bool,
+    /// Data-parallel training processes (DDP on this machine, one thread each): 2 on a 2-core
+    /// machine trains about twice as many steps per second as 1.
+    #[arg(long, default_value_t = 1, value_parser = clap::value_parser!(u32).range(1..=64))]
+    pub(crate) procs: u32,
     /// Train from random weights even when the task has a bundle to warm-start from.
     #[arg(long)]
     pub(crate) from_scratch: bool,
@@ -202,6 +206,9 @@ fn fit_command(
     }
     if args.bf16 {
         cmd.arg("--bf16");
+    }
+    if args.procs > 1 {
+        cmd.args(["--procs", &args.procs.to_string()]);
     }
     if let Some(dir) = init {
         cmd.arg("--init").arg(dir);
@@ -430,9 +437,17 @@ mod tests {
         );
         let cmd = fit_command(Path::new("t"), &a, Path::new("s"), Path::new("o"), None);
         assert!(
-            !cmd.get_args().any(|s| s == "--init"),
-            "no bundle, no --init"
+            !cmd.get_args().any(|s| s == "--init" || s == "--procs"),
+            "no bundle, no --init; one process, no --procs"
         );
+        let two = parse_train(&["--procs", "2"])?;
+        let cmd = fit_command(Path::new("t"), &two, Path::new("s"), Path::new("o"), None);
+        let argv: Vec<String> = cmd
+            .get_args()
+            .map(|s| s.to_string_lossy().into_owned())
+            .collect();
+        assert!(argv.windows(2).any(|w| w == ["--procs", "2"]), "{argv:?}");
+        assert!(parse_train(&["--procs", "0"]).is_err());
         assert_eq!(
             init_skipped(&parse_train(&["--from-scratch"])?),
             Some("--from-scratch".into())

@@ -21,8 +21,11 @@ impl AppState {
                     .last_export
                     .as_deref()
                     .unwrap_or("<export folder>");
+                // Two data-parallel processes where two cores are free (docs/OPERATOR.md).
+                let two_cores = std::thread::available_parallelism().is_ok_and(|n| n.get() > 1);
+                let procs = if two_cores { " --procs 2" } else { "" };
                 self.warn(format!(
-                    "training runs outside the workstation: `sadp-tui train {set}` (see \
+                    "training runs outside the workstation: `sadp-tui train {set}{procs}` (see \
                      docs/OPERATOR.md); the queue shows its progress when you return here"
                 ));
                 None

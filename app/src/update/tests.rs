@@ -489,3 +489,26 @@ fn recover_and_unlock_say_in_the_log_what_they_did() {
         "{texts:?}"
     );
 }
+
+/// `T` on the Queue screen names the command for the last export, with two processes where the
+/// machine has two cores.
+#[test]
+fn the_train_hint_names_the_last_export_and_two_processes_on_two_cores() {
+    let (mut app, _rx) = app();
+    app.ui.queue.last_export = Some("/data/exports/set-1".into());
+    run(&mut app, Action::Train);
+    let last = app
+        .ui
+        .log
+        .entries()
+        .last()
+        .map(|e| e.text.clone())
+        .unwrap_or_default();
+    let two = std::thread::available_parallelism().is_ok_and(|n| n.get() > 1);
+    let want = if two {
+        "`sadp-tui train /data/exports/set-1 --procs 2`"
+    } else {
+        "`sadp-tui train /data/exports/set-1`"
+    };
+    assert!(last.contains(want), "{last}");
+}

@@ -74,6 +74,8 @@ impl Program {
                 watchdog: watchdog_of(text),
                 last_seq: 0,
                 moving: false,
+                start_seq: 0,
+                armed: false,
             })
         } else {
             Program::Other {
@@ -95,6 +97,8 @@ impl Program {
             }
             Program::Sadp(p) => {
                 p.last_seq = ctl.in_int[sadp::REG_SEQ];
+                p.start_seq = p.last_seq;
+                p.armed = false;
                 p.moving = false;
                 ctl.out_int[sadp::REG_ACK] = p.last_seq;
                 ctl.out_int[sadp::REG_STATUS] = sadp::STATUS_IDLE;
@@ -289,6 +293,10 @@ pub(crate) struct SadpServo {
     watchdog: Option<Watchdog>,
     last_seq: i32,
     moving: bool,
+    /// The sequence number in the registers when the program started; servoing waits for
+    /// another one (`armed`): the registers still hold what an earlier program was sent.
+    start_seq: i32,
+    armed: bool,
 }
 
 impl SadpServo {
@@ -296,6 +304,7 @@ impl SadpServo {
         let mode = ctl.in_int[sadp::REG_MODE];
         let seq = ctl.in_int[sadp::REG_SEQ];
         let target: [f64; 6] = std::array::from_fn(|i| ctl.in_double[sadp::REG_TARGET + i]);
+        self.armed |= seq != self.start_seq;
         if self.moving {
             if event == Some(MotionEvent::Arrived) || ctl.motion == Motion::Hold {
                 self.moving = false;
@@ -321,7 +330,7 @@ impl SadpServo {
             },
         };
         match mode {
-            sadp::MODE_SERVO_POSE => {
+            sadp::MODE_SERVO_POSE if self.armed => {
                 match ctl
                     .kin
                     .inverse_nearest(&pose6_to_transform(&target), &ctl.q)
@@ -333,7 +342,7 @@ impl SadpServo {
                     Err(_) => ctl.out_int[sadp::REG_STATUS] = sadp::STATUS_NO_IK,
                 }
             }
-            sadp::MODE_SERVO_JOINTS => {
+            sadp::MODE_SERVO_JOINTS if self.armed => {
                 ctl.motion = servo(target);
                 ctl.out_int[sadp::REG_STATUS] = sadp::STATUS_SERVOING;
             }
@@ -396,5 +405,48 @@ mod tests {
             Program::detect("def hello():\n textmsg(\"hi\")\nend\n"),
             Some((Program::Other { .. }, _))
         ));
+    }
+
+    /// The registers outlive a program: a servo target sent before a protective stop is still
+    /// there when recovery starts the program again, and must not move the arm.
+    #[test]
+    fn a_restarted_servo_program_ignores_the_registers_of_the_last_one() {
+        let ours = sadp_ur5e::script::program_text();
+        let Some((mut program, _)) = Program::detect(&ours) else {
+            panic!("our program is detected");
+        };
+        let mut ctl = Controller::new([0.0, -1.57, 1.57, -1.57, -1.57, 0.0], 5.0);
+        let tcp = ctl.tcp_pose6(&ctl.q);
+        ctl.in_int[sadp::REG_MODE] = sadp::MODE_SERVO_POSE;
+        ctl.in_int[sadp::REG_SEQ] = 7;
+        for (i, v) in tcp.iter().enumerate() {
+            ctl.in_double[sadp::REG_TARGET + i] = *v + if i == 1 { 0.05 } else { 0.0 };
+        }
+        program.on_start(&mut ctl);
+        for _ in 0..5 {
+            program.step(&mut ctl, None);
+        }
+        assert_eq!(
+            ctl.motion,
+            Motion::Hold,
+            "stale servo registers move nothing"
+        );
+        assert_eq!(ctl.out_int[sadp::REG_STATUS], sadp::STATUS_IDLE);
+        assert_eq!(ctl.out_int[sadp::REG_ACK], 7);
+        // The first command sent to this program (a new sequence number) servos.
+        ctl.in_int[sadp::REG_SEQ] = 8;
+        program.step(&mut ctl, None);
+        assert!(
+            matches!(ctl.motion, Motion::Servo { .. }),
+            "{:?}",
+            ctl.motion
+        );
+        assert_eq!(ctl.out_int[sadp::REG_STATUS], sadp::STATUS_SERVOING);
+        // Joint servoing follows the same rule.
+        ctl.in_int[sadp::REG_MODE] = sadp::MODE_SERVO_JOINTS;
+        program.on_start(&mut ctl);
+        ctl.motion = Motion::Hold;
+        program.step(&mut ctl, None);
+        assert_eq!(ctl.motion, Motion::Hold);
     }
 }

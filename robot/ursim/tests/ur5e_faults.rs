@@ -54,7 +54,12 @@ fn recover_and_move_with(sim: &UrSim, robot: &mut Ur5eRobot, recovery: Recovery)
     assert_eq!(robot.status(), RobotStatus::Ready);
     // Re-primed at the actual pose: no jump when servoing resumes.
     let sent = robot.last_sent_target().unwrap();
-    assert!(dist(&sent, &sim.snapshot().tcp) < 1e-3);
+    let tcp = sim.snapshot().tcp;
+    assert!(
+        dist(&sent, &tcp) < 1e-3,
+        "re-primed at {sent:?}, the arm is at {tcp:?}: {} mm apart",
+        dist(&sent, &tcp) * 1e3
+    );
     let action = target(robot, [0.0, 0.0, 0.03]);
     robot.apply(&action).expect("moves again after recovery");
     assert!(dist(&sim.snapshot().tcp, &action.tcp.position) < 1e-3);
