@@ -83,6 +83,12 @@ fn two_queued_episodes_export_with_the_contract_shapes_and_labels() {
     for (k, id) in ids.iter().enumerate() {
         let m = &manifest.episodes[k];
         assert_eq!(m.store_id, id.0);
+        // The scene it was recorded on: the task and the episode's scene seed.
+        let record = store.episode(*id).unwrap();
+        assert_eq!(
+            (m.task.as_str(), m.seed),
+            (record.meta.scene.as_str(), Some(record.meta.seed))
+        );
         let latest = store.latest_labels(*id).unwrap().unwrap();
         assert_eq!(latest.revision, 2);
         assert_eq!(m.label_revision, latest.id.0);

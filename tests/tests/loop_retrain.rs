@@ -394,6 +394,52 @@ fn record_fix_queue_export_train_deploy_run() {
         "the manifest names the export's dataset file"
     );
 
+    // ── eval warns of the evaluation scenes a bundle was trained on ──
+    // The first bundle's training set is the two generated demonstrations: its provenance names
+    // their scene seeds, and eval seed 0's scenes 0 and 1 are among them where a demo has them.
+    let b1 = store.bundle("set1-sadp-s0").expect("first bundle");
+    let ranges: Vec<(u64, u64)> = b1.provenance["data_report"]["scenes"][TASK]
+        .as_array()
+        .map(|r| {
+            r.iter()
+                .filter_map(|r| Some((r[0].as_u64()?, r[1].as_u64()?)))
+                .collect()
+        })
+        .unwrap_or_default();
+    let seen = |s: u64| ranges.iter().any(|&(a, b)| (a..=b).contains(&s));
+    assert!(
+        demos.iter().all(|d| seen(d.meta.seed)) && ranges.len() <= demos.len(),
+        "{:?} vs {}",
+        demos.iter().map(|d| d.meta.seed).collect::<Vec<_>>(),
+        b1.provenance
+    );
+    let n = (0..2).filter(|&s| seen(s)).count();
+    let report = lp.ws.dir.path().join("eval-seen");
+    let out = lp.tui(&[
+        "eval".as_ref(),
+        "--task".as_ref(),
+        TASK.as_ref(),
+        "--episodes".as_ref(),
+        "2".as_ref(),
+        "--seeds".as_ref(),
+        "0".as_ref(),
+        "--max-steps".as_ref(),
+        "3".as_ref(),
+        "--policy".as_ref(),
+        b1.path.as_os_str(),
+        "--out".as_ref(),
+        report.as_os_str(),
+    ] as &[&OsStr]);
+    assert_ok(&out);
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    let eval_md = std::fs::read_to_string(report.join("eval.md")).expect("eval.md");
+    let want =
+        format!("{TASK}: {n} of 2 evaluation scenes are scenes of the bundle's training set");
+    for text in [stderr.as_ref(), eval_md.as_str()] {
+        assert_eq!(text.contains(&want), n > 0, "{want:?} in\n{text}");
+        assert!(!text.contains("eval seed 0 runs scene seeds"), "{text}");
+    }
+
     // ── run the new deployed bundle ──
     assert_ok(&lp.script("run-new", RUN_NEW, None));
     let eps = store.episodes().expect("episodes");

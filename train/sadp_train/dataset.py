@@ -91,6 +91,28 @@ def observed_objects(manifest: dict) -> dict[str, list[str]] | None:
     return out or None
 
 
+def demonstration_scenes(manifest: dict) -> dict[str, list[list[int]]] | None:
+    """Task -> the scene seeds of the set's episodes (held-out ones included), as sorted inclusive
+    ranges `[[first, last], ...]`: the scenes the bundle has seen, which `sadp-tui eval` warns of.
+    None for manifests exported before the episodes named their seed (any episode without one)."""
+    seeds: dict[str, set[int]] = {}
+    for ep in manifest.get("episodes") or []:
+        seed = ep.get("seed") if isinstance(ep, dict) else None
+        if not isinstance(seed, int) or isinstance(seed, bool) or seed < 0:
+            return None
+        seeds.setdefault(str(ep.get("task", "")), set()).add(seed)
+    out: dict[str, list[list[int]]] = {}
+    for task, s in sorted(seeds.items()):
+        ranges: list[list[int]] = []
+        for v in sorted(s):
+            if ranges and v == ranges[-1][1] + 1:
+                ranges[-1][1] = v
+            else:
+                ranges.append([v, v])
+        out[task] = ranges
+    return out or None
+
+
 def _check_episodes(t: dict, manifest: dict) -> list[np.ndarray]:
     """Rows of each episode in frame order; refuses gaps and label sequences without a final 0."""
     episode, frame = t["episode"], t["frame"]
@@ -293,6 +315,7 @@ class TrainingSet:
         self.train_rows = np.nonzero(~held)[0]
         self.val_rows = np.nonzero(held)[0]
         self.data_report["holdout_episodes"] = [_episode_label(self.manifest, e) for e in self.holdout]
+        self.data_report["scenes"] = demonstration_scenes(self.manifest)
         self.data_report["training_frames"] = int(len(self.train_rows))
         # Action chunks in the network's space (relative to the observed TCP of frame t, or absolute).
         self.observed_tcp = t["proprio"][:, TCP].astype(np.float64)

@@ -91,7 +91,7 @@ def write_synthetic(
         cols["task_id"] += [tid] * length
         cols["subgoal_id"] += sg_ids
         cols["subgoal_pos"] += sg_pos
-        manifest_eps.append({"index": e, "store_id": e + 1, "file": f"episodes/synthetic-{e:04d}.mcap", "label_revision": 1, "task": task, "first_row": row, "last_row": row + length - 1})
+        manifest_eps.append({"index": e, "store_id": e + 1, "file": f"episodes/synthetic-{e:04d}.mcap", "label_revision": 1, "task": task, "seed": e, "first_row": row, "last_row": row + length - 1})
         row += length
     emb = rng.normal(0, 1, (len(texts), text_dim)).astype(np.float32)
     emb /= np.linalg.norm(emb, axis=1, keepdims=True)

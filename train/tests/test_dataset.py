@@ -132,6 +132,23 @@ def test_text_index_out_of_range_and_missing_files(small_set, tmp_path):
         TrainingSet(tmp_path / "nowhere")
 
 
+def test_demonstration_scenes_are_seed_ranges_per_task_and_absent_for_older_manifests(small_set):
+    from sadp_train.dataset import TrainingSet, demonstration_scenes
+
+    ep = lambda task, seed: {"task": task, "seed": seed, "file": f"{task}-{seed}.mcap"}  # noqa: E731
+    m = {"episodes": [ep("close_drawer", s) for s in (5, 0, 1, 2, 7, 6, 2)] + [ep("open_drawer", 100000)]}
+    assert demonstration_scenes(m) == {"close_drawer": [[0, 2], [5, 7]], "open_drawer": [[100000, 100000]]}
+    # One episode without a seed (exported before episodes named it): the set does not say.
+    m["episodes"].append({"task": "close_drawer", "file": "old.mcap"})
+    assert demonstration_scenes(m) is None
+    # The training set reports its scenes (held-out episodes included) for the bundle's provenance.
+    data = TrainingSet(small_set)
+    manifest = json.loads((small_set / "manifest.json").read_text())
+    seen = {(e["task"], e["seed"]) for e in manifest["episodes"]}
+    reported = {(task, s) for task, ranges in data.data_report["scenes"].items() for a, b in ranges for s in range(a, b + 1)}
+    assert reported == seen and len(seen) == 12
+
+
 def test_observed_objects_per_task_and_older_manifests():
     from sadp_train.dataset import observed_objects
 

@@ -55,6 +55,10 @@ def test_reads_and_trains_on_the_rust_export(real_export, tmp_path):
     assert data.data_report["frames_in"] == manifest["n_frames"] and len(data.episodes) == len(manifest["episodes"])
     assert len(data) == manifest["n_frames"] - data.data_report["frames_dropped"]
     assert data.text_encoder.dim == manifest["text_encoder"]["dim"]
+    # The exporter names each episode's scene seed; the set reports them for the bundle's provenance.
+    seeds = {(e["task"], e["seed"]) for e in manifest["episodes"]}
+    reported = {(task, s) for task, ranges in data.data_report["scenes"].items() for a, b in ranges for s in range(a, b + 1)}
+    assert reported == seeds, (data.data_report["scenes"], seeds)
     assert data.dims["points"] == 512 and data.dims["proprio"] == 20 and data.dims["action"] == 7
     res = fit(fixed, tmp_path / "run", TrainConfig(epochs=1, batch_size=32, lr=1e-3), ModelConfig.tiny(),
               progress="none", threads=1)

@@ -21,6 +21,7 @@ use sadp_robot::SceneSpec;
 use sadp_sessions::Store;
 
 use super::eval_record::{EpisodeOutcome, failed_line, record_sink, register};
+use super::eval_scenes::{scene_seed, seen_scenes_note, trained_scenes};
 use super::judge::{OracleSwitch, Settle, advance, open_judged, task_succeeded};
 use crate::config::GlobalArgs;
 use crate::policy_choice::{bundles_line, choose};
@@ -47,8 +48,9 @@ pub(crate) struct EvalArgs {
     /// Episodes per seed.
     #[arg(long, default_value_t = 20)]
     pub(crate) episodes: u32,
-    /// Evaluation seeds, comma separated. Episode e of seed s runs scene seed s·100000 + e; seed 0's
-    /// scenes are those `generate --seed 0` records as demonstrations (warned).
+    /// Evaluation seeds, comma separated. Episode e of seed s runs scene seed s·100000 + e; scenes
+    /// of the bundle's training set are warned (seed 0's for bundles that do not record them:
+    /// `generate --seed 0` records those as demonstrations).
     #[arg(long, value_delimiter = ',', default_value = "1,2,3")]
     pub(crate) seeds: Vec<u64>,
     /// Policy bundle folder for every task [default: the global --policy, else per task the
@@ -89,19 +91,6 @@ pub(crate) struct TaskBundle {
     pub(crate) label: String,
     pub(crate) describe: String,
     pub(crate) policy: sadp_core::PolicyRef,
-}
-
-/// The warning for evaluation seed 0, whose scene seeds 0…E−1 are those `generate --seed 0` (every
-/// shipped bundle's data) records; seeds ≥ 1 start at scene seed 100,000.
-fn seen_scenes_note(seeds: &[u64], episodes: u32) -> Option<String> {
-    seeds.contains(&0).then(|| {
-        format!(
-            "eval seed 0 runs scene seeds 0-{}, the scenes `generate --seed 0` records as \
-             demonstrations (the shipped bundles were trained on them): its success is not on \
-             unseen scenes; seeds 1 and up are",
-            episodes.saturating_sub(1)
-        )
-    })
 }
 
 pub(crate) fn run(global: &GlobalArgs, args: EvalArgs) -> Result<()> {
@@ -146,9 +135,14 @@ pub(crate) fn run(global: &GlobalArgs, args: EvalArgs) -> Result<()> {
         });
     }
     // After the bundles load, so that a run refused for its bundle stays one line.
-    let seen = seen_scenes_note(&args.seeds, args.episodes);
-    if let Some(note) = &seen {
-        tracing::warn!("{note}");
+    let mut seen: Vec<String> = Vec::new();
+    for (&task, bundle) in tasks.iter().zip(&bundles) {
+        let trained = trained_scenes(&bundle.dir, task)?;
+        let note = seen_scenes_note(task, trained.as_deref(), &args.seeds, args.episodes);
+        if let Some(note) = note.filter(|n| !seen.contains(n)) {
+            tracing::warn!("{note}");
+            seen.push(note);
+        }
     }
     let ticker = Ticker::Stepped {
         clock: Arc::new(SteppedClock::new(0.0)),
@@ -193,7 +187,7 @@ pub(crate) fn run(global: &GlobalArgs, args: EvalArgs) -> Result<()> {
             for e in 0..args.episodes {
                 let scene = SceneSpec {
                     task,
-                    seed: seed * 100_000 + u64::from(e),
+                    seed: scene_seed(seed, e),
                 };
                 let sink = match &store {
                     Some(_) => Some(record_sink(&data_dir, &plan, scene, &bundle.policy, &kind)?),
@@ -472,14 +466,13 @@ mod tests {
     }
 
     #[test]
-    fn the_default_seeds_are_unseen_scenes_and_seed_0_is_warned() {
+    fn the_default_seeds_are_unseen_scenes() {
         let (_, e) = parse(&["--task", "open_drawer"]);
         assert_eq!(e.seeds, vec![1, 2, 3]);
-        assert_eq!(seen_scenes_note(&e.seeds, 20), None);
-        let note = seen_scenes_note(&[2, 0], 20).unwrap();
-        assert!(
-            note.starts_with("eval seed 0 runs scene seeds 0-19, the"),
-            "{note}"
+        // The rule for bundles that do not record their scenes (eval_scenes.rs tests the rest).
+        assert_eq!(
+            seen_scenes_note(TaskId::OpenDrawer, None, &e.seeds, 20),
+            None
         );
     }
 

@@ -3,6 +3,7 @@
 pub(crate) mod calibrate;
 pub(crate) mod eval;
 pub(crate) mod eval_record;
+pub(crate) mod eval_scenes;
 pub(crate) mod export;
 pub(crate) mod generate;
 pub(crate) mod judge;

@@ -54,6 +54,10 @@ pub struct ManifestEpisode {
     /// Row of the instruction in [`Manifest::texts`] (the value of `task_id[n]`).
     pub task_text_id: usize,
     pub robot_kind: String,
+    /// The episode's scene seed (`sadp.episode` `seed`; with `task` it names the scene it was
+    /// recorded on; absent in manifests exported before 2026-12-21 noon).
+    #[serde(default)]
+    pub seed: Option<u64>,
     /// The plan's objects: whose points the episode's `points` rows hold (absent in manifests
     /// exported before 2026-12-21).
     #[serde(default)]

@@ -201,6 +201,7 @@ impl ExportPlan {
                 instruction: ep.record.meta.instruction.clone(),
                 task_text_id: ep.task_text,
                 robot_kind: ep.record.meta.robot_kind.clone(),
+                seed: Some(ep.record.meta.seed),
                 objects: ep.record.meta.plan.objects.clone(),
                 first_row: ep.first_row,
                 last_row: ep.first_row + u64::from(ep.record.n_frames) - 1,
