@@ -75,15 +75,43 @@ pub(crate) fn seen_scenes_note(
         .flat_map(|&s| (0..episodes).map(move |e| scene_seed(s, e)))
         .filter(|v| trained.iter().any(|&(a, b)| (a..=b).contains(v)))
         .collect();
-    let first = seen.first()?;
+    if seen.is_empty() {
+        return None;
+    }
     let total = seeds.len() as u64 * u64::from(episodes);
     Some(format!(
         "{}: {} of {total} evaluation scenes are scenes of the bundle's training set (scene seeds \
-         {first}-{}): its success there is not on unseen scenes",
+         {}): its success there is not on unseen scenes",
         task.name(),
         seen.len(),
-        seen.last().unwrap_or(first)
+        ranges_text(&seen)
     ))
+}
+
+/// Sorted seeds as `a-b, c, …` (at most four ranges, then how many more there are).
+fn ranges_text(seeds: &[u64]) -> String {
+    let mut ranges: Vec<(u64, u64)> = Vec::new();
+    for &s in seeds {
+        match ranges.last_mut() {
+            Some((_, b)) if *b + 1 == s => *b = s,
+            _ => ranges.push((s, s)),
+        }
+    }
+    let mut parts: Vec<String> = ranges
+        .iter()
+        .take(4)
+        .map(|&(a, b)| {
+            if a == b {
+                a.to_string()
+            } else {
+                format!("{a}-{b}")
+            }
+        })
+        .collect();
+    if ranges.len() > 4 {
+        parts.push(format!("and {} more", ranges.len() - 4));
+    }
+    parts.join(", ")
 }
 
 #[cfg(test)]
@@ -117,6 +145,13 @@ mod tests {
         assert_eq!(seen_scenes_note(task, Some(&trained), &[2, 3], 20), None);
         let note = seen_scenes_note(task, Some(&trained), &[0], 50).unwrap();
         assert!(note.starts_with("open_drawer: 40 of 50 "), "{note}");
+        // Scenes apart are named apart, and a long list is cut short.
+        let note = seen_scenes_note(task, Some(&trained), &[0, 1], 8).unwrap();
+        assert!(note.contains("(scene seeds 0-7, 100005-100007)"), "{note}");
+        assert_eq!(
+            ranges_text(&[1, 3, 5, 7, 9, 10, 11]),
+            "1, 3, 5, 7, and 1 more"
+        );
         // A task the bundle has no demonstrations of has seen none of its scenes.
         let slide = trained_scenes(dir, TaskId::SlideBlockToTarget).unwrap();
         assert_eq!(slide, Some(vec![]));
