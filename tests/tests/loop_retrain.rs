@@ -395,9 +395,14 @@ fn record_fix_queue_export_train_deploy_run() {
     );
 
     // ── eval warns of the evaluation scenes a bundle was trained on ──
-    // The first bundle's training set is the two generated demonstrations: its provenance names
-    // their scene seeds, and eval seed 0's scenes 0 and 1 are among them where a demo has them.
+    // The first bundle's training set is the two generated demonstrations, one of them held out
+    // for the gate: its provenance names the scene seed of the other, and eval seed 0's scenes 0
+    // and 1 are warned where they are that one.
     let b1 = store.bundle("set1-sadp-s0").expect("first bundle");
+    let held_out: Vec<&str> = b1.provenance["data_report"]["holdout_episodes"]
+        .as_array()
+        .map(|a| a.iter().filter_map(|f| f.as_str()).collect())
+        .unwrap_or_default();
     let ranges: Vec<(u64, u64)> = b1.provenance["data_report"]["scenes"][TASK]
         .as_array()
         .map(|r| {
@@ -408,7 +413,10 @@ fn record_fix_queue_export_train_deploy_run() {
         .unwrap_or_default();
     let seen = |s: u64| ranges.iter().any(|&(a, b)| (a..=b).contains(&s));
     assert!(
-        demos.iter().all(|d| seen(d.meta.seed)) && ranges.len() <= demos.len(),
+        held_out.len() == 1
+            && demos.iter().all(|d| {
+                seen(d.meta.seed) != held_out.contains(&d.path.to_string_lossy().as_ref())
+            }),
         "{:?} vs {}",
         demos.iter().map(|d| d.meta.seed).collect::<Vec<_>>(),
         b1.provenance
@@ -438,6 +446,39 @@ fn record_fix_queue_export_train_deploy_run() {
     for text in [stderr.as_ref(), eval_md.as_str()] {
         assert_eq!(text.contains(&want), n > 0, "{want:?} in\n{text}");
         assert!(!text.contains("eval seed 0 runs scene seeds"), "{text}");
+    }
+
+    // ── metrics --predict warns of episodes recorded on scenes the bundle was trained on ──
+    let demo_dir = lp.ws.dir.path().join("demos");
+    std::fs::create_dir_all(&demo_dir).expect("demos folder");
+    let mut trained_demo = None;
+    for d in &demos {
+        let name = d.path.file_name().expect("episode file name");
+        std::fs::copy(&d.path, demo_dir.join(name)).expect("copy a demonstration");
+        if !held_out.contains(&d.path.to_string_lossy().as_ref()) {
+            trained_demo = d.path.file_stem().map(|s| s.to_string_lossy().into_owned());
+        }
+    }
+    let report = lp.ws.dir.path().join("metrics-seen");
+    let out = lp.tui(&[
+        "metrics".as_ref(),
+        "--episodes".as_ref(),
+        demo_dir.as_os_str(),
+        "--predict".as_ref(),
+        b1.path.as_os_str(),
+        "--out".as_ref(),
+        report.as_os_str(),
+    ] as &[&OsStr]);
+    assert_ok(&out);
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    let metrics_md = std::fs::read_to_string(report.join("metrics.md")).expect("metrics.md");
+    let want = format!(
+        "1 of 2 episodes were recorded on scenes their bundle was trained on ({}): their scores \
+         are not on held-out demonstrations",
+        trained_demo.expect("one demonstration trained on")
+    );
+    for text in [stderr.as_ref(), metrics_md.as_str()] {
+        assert!(text.contains(&want), "{want:?} in\n{text}");
     }
 
     // ── run the new deployed bundle ──

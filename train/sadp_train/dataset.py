@@ -91,12 +91,16 @@ def observed_objects(manifest: dict) -> dict[str, list[str]] | None:
     return out or None
 
 
-def demonstration_scenes(manifest: dict) -> dict[str, list[list[int]]] | None:
-    """Task -> the scene seeds of the set's episodes (held-out ones included), as sorted inclusive
-    ranges `[[first, last], ...]`: the scenes the bundle has seen, which `sadp-tui eval` warns of.
-    None for manifests exported before the episodes named their seed (any episode without one)."""
+def demonstration_scenes(manifest: dict, episodes: list[int] | None = None) -> dict[str, list[list[int]]] | None:
+    """Task -> the scene seeds of the manifest's episodes (only those at the indices `episodes`
+    when given: the ones trained on), as sorted inclusive ranges `[[first, last], ...]`: the scenes
+    the bundle has learned from, which `sadp-tui eval` and `metrics --predict` warn of. None for
+    manifests exported before the episodes named their seed (any episode without one)."""
     seeds: dict[str, set[int]] = {}
-    for ep in manifest.get("episodes") or []:
+    every = manifest.get("episodes") or []
+    for i, ep in enumerate(every):
+        if episodes is not None and i not in episodes:
+            continue
         seed = ep.get("seed") if isinstance(ep, dict) else None
         if not isinstance(seed, int) or isinstance(seed, bool) or seed < 0:
             return None
@@ -315,7 +319,8 @@ class TrainingSet:
         self.train_rows = np.nonzero(~held)[0]
         self.val_rows = np.nonzero(held)[0]
         self.data_report["holdout_episodes"] = [_episode_label(self.manifest, e) for e in self.holdout]
-        self.data_report["scenes"] = demonstration_scenes(self.manifest)
+        trained = set(ids) - set(self.holdout)
+        self.data_report["scenes"] = demonstration_scenes(self.manifest, sorted(trained))
         self.data_report["training_frames"] = int(len(self.train_rows))
         # Action chunks in the network's space (relative to the observed TCP of frame t, or absolute).
         self.observed_tcp = t["proprio"][:, TCP].astype(np.float64)

@@ -141,12 +141,13 @@ def test_demonstration_scenes_are_seed_ranges_per_task_and_absent_for_older_mani
     # One episode without a seed (exported before episodes named it): the set does not say.
     m["episodes"].append({"task": "close_drawer", "file": "old.mcap"})
     assert demonstration_scenes(m) is None
-    # The training set reports its scenes (held-out episodes included) for the bundle's provenance.
-    data = TrainingSet(small_set)
+    assert demonstration_scenes(m, [0, 1, 7]) == {"close_drawer": [[0, 0], [5, 5]], "open_drawer": [[100000, 100000]]}
+    # The training set reports the scenes it trains on (not the held-out ones) for the provenance.
+    data = TrainingSet(small_set, holdout=2)
     manifest = json.loads((small_set / "manifest.json").read_text())
-    seen = {(e["task"], e["seed"]) for e in manifest["episodes"]}
+    trained = {(e["task"], e["seed"]) for i, e in enumerate(manifest["episodes"]) if i not in data.holdout}
     reported = {(task, s) for task, ranges in data.data_report["scenes"].items() for a, b in ranges for s in range(a, b + 1)}
-    assert reported == seen and len(seen) == 12
+    assert data.holdout and reported == trained and len(trained) == 12 - len(data.holdout)
 
 
 def test_observed_objects_per_task_and_older_manifests():

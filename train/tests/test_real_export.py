@@ -55,8 +55,8 @@ def test_reads_and_trains_on_the_rust_export(real_export, tmp_path):
     assert data.data_report["frames_in"] == manifest["n_frames"] and len(data.episodes) == len(manifest["episodes"])
     assert len(data) == manifest["n_frames"] - data.data_report["frames_dropped"]
     assert data.text_encoder.dim == manifest["text_encoder"]["dim"]
-    # The exporter names each episode's scene seed; the set reports them for the bundle's provenance.
-    seeds = {(e["task"], e["seed"]) for e in manifest["episodes"]}
+    # The exporter names each episode's scene seed; the set reports those it trains on.
+    seeds = {(e["task"], e["seed"]) for i, e in enumerate(manifest["episodes"]) if i not in data.holdout}
     reported = {(task, s) for task, ranges in data.data_report["scenes"].items() for a, b in ranges for s in range(a, b + 1)}
     assert reported == seeds, (data.data_report["scenes"], seeds)
     assert data.dims["points"] == 512 and data.dims["proprio"] == 20 and data.dims["action"] == 7

@@ -1,4 +1,4 @@
-//! Which evaluation scenes a bundle has seen. Episode e of evaluation seed s runs scene seed
+//! Which evaluation scenes (and `metrics --predict` episodes) a bundle has seen. Episode e of evaluation seed s runs scene seed
 //! s·100,000 + e. A bundle trained since 2026-12-21 (noon) records the scene seeds of its
 //! training set per task (`policy.json` `provenance.data_report.scenes`, docs/FORMATS.md): eval
 //! warns of exactly those. An older bundle does not say; it is warned of evaluation seed 0, whose
@@ -9,6 +9,9 @@ use std::path::Path;
 use anyhow::{Context, Result};
 use sadp_core::TaskId;
 
+/// Scene seeds as inclusive ranges `(first, last)`.
+pub(crate) type SceneRanges = Vec<(u64, u64)>;
+
 /// The scene seed of episode `episode` of evaluation seed `seed`.
 pub(crate) fn scene_seed(seed: u64, episode: u32) -> u64 {
     seed * 100_000 + u64::from(episode)
@@ -17,7 +20,7 @@ pub(crate) fn scene_seed(seed: u64, episode: u32) -> u64 {
 /// The scene seeds of `task` in the bundle's training set, as inclusive ranges; `None` for a
 /// bundle that does not record them (trained before they were recorded). A malformed record is
 /// refused in one line naming the field.
-pub(crate) fn trained_scenes(bundle: &Path, task: TaskId) -> Result<Option<Vec<(u64, u64)>>> {
+pub(crate) fn trained_scenes(bundle: &Path, task: TaskId) -> Result<Option<SceneRanges>> {
     let path = bundle.join("policy.json");
     let text =
         std::fs::read_to_string(&path).with_context(|| format!("reading {}", path.display()))?;
@@ -52,6 +55,26 @@ pub(crate) fn trained_scenes(bundle: &Path, task: TaskId) -> Result<Option<Vec<(
         .map(Some)
 }
 
+/// Whether scene seed `seed` is among `trained` (from [`trained_scenes`]).
+pub(crate) fn is_trained_scene(trained: &[(u64, u64)], seed: u64) -> bool {
+    trained.iter().any(|&(a, b)| (a..=b).contains(&seed))
+}
+
+/// The warning for `metrics --predict` when some of its episodes (`seen`, by name, of `total`)
+/// were recorded on scenes their bundle was trained on.
+pub(crate) fn seen_episodes_note(seen: &[String], total: usize) -> Option<String> {
+    let (first, rest) = seen.split_first()?;
+    let more = match rest.len() {
+        0 => String::new(),
+        n => format!(" and {n} more"),
+    };
+    Some(format!(
+        "{} of {total} episodes were recorded on scenes their bundle was trained on ({first}{more}): \
+         their scores are not on held-out demonstrations",
+        seen.len()
+    ))
+}
+
 /// The warning for `task`'s evaluation scenes that its bundle has seen (`trained`, from
 /// [`trained_scenes`]), or `None` when all are unseen.
 pub(crate) fn seen_scenes_note(
@@ -73,7 +96,7 @@ pub(crate) fn seen_scenes_note(
     let seen: Vec<u64> = seeds
         .iter()
         .flat_map(|&s| (0..episodes).map(move |e| scene_seed(s, e)))
-        .filter(|v| trained.iter().any(|&(a, b)| (a..=b).contains(v)))
+        .filter(|&v| is_trained_scene(trained, v))
         .collect();
     if seen.is_empty() {
         return None;
@@ -148,6 +171,15 @@ mod tests {
         // Scenes apart are named apart, and a long list is cut short.
         let note = seen_scenes_note(task, Some(&trained), &[0, 1], 8).unwrap();
         assert!(note.contains("(scene seeds 0-7, 100005-100007)"), "{note}");
+        assert!(is_trained_scene(&trained, 100_005) && !is_trained_scene(&trained, 100_010));
+        assert_eq!(seen_episodes_note(&[], 4), None);
+        assert_eq!(
+            seen_episodes_note(&["a.mcap".into(), "b.mcap".into()], 4).as_deref(),
+            Some(
+                "2 of 4 episodes were recorded on scenes their bundle was trained on (a.mcap and \
+                 1 more): their scores are not on held-out demonstrations"
+            )
+        );
         assert_eq!(
             ranges_text(&[1, 3, 5, 7, 9, 10, 11]),
             "1, 3, 5, 7, and 1 more"

@@ -61,11 +61,14 @@ pub(crate) fn run(global: &GlobalArgs, args: MetricsArgs) -> Result<()> {
         bail!("no episodes found in {dataset}");
     }
     let mut bundle_names: Vec<String> = Vec::new();
+    let mut seen: Option<String> = None;
     let scored: Scored = match &args.predict {
         Some(dir) => {
             let explicit = (!dir.as_os_str().is_empty()).then(|| dir.clone());
-            let (scored, names) = crate::cmd::predict::predict_all(global, explicit, episodes)?;
+            let (scored, names, note) =
+                crate::cmd::predict::predict_all(global, explicit, episodes)?;
             bundle_names = names;
+            seen = note;
             scored
         }
         None => episodes
@@ -135,7 +138,10 @@ pub(crate) fn run(global: &GlobalArgs, args: MetricsArgs) -> Result<()> {
                     "recorded p_t (checked: labelled subgoal active on every frame)"
                 }
             ),
-        ],
+        ]
+        .into_iter()
+        .chain(seen)
+        .collect(),
     };
 
     let taus = paper_taus();

@@ -11,6 +11,7 @@ use indicatif::{ProgressBar, ProgressStyle};
 use sadp_core::{EpisodeMeta, Frame, LabelSet, Observation, Pose, Proprio, TaskId};
 use sadp_sessions::StepRecord;
 
+use super::eval_scenes::{SceneRanges, is_trained_scene, seen_episodes_note, trained_scenes};
 use crate::config::GlobalArgs;
 use crate::policy_runner::PolicyRunner;
 
@@ -91,12 +92,13 @@ fn bundle_dirs(
 }
 
 /// Runs each episode's bundle along the demonstration with the labelled subgoal active
-/// (teacher forcing) and collects p_t per frame; also returns the bundles used.
+/// (teacher forcing) and collects p_t per frame; also returns the bundles used and, when some
+/// episodes were recorded on scenes their bundle trained on, the warning that says so.
 pub(crate) fn predict_all(
     global: &GlobalArgs,
     explicit: Option<PathBuf>,
     episodes: Vec<Loaded>,
-) -> Result<(Scored, Vec<String>)> {
+) -> Result<(Scored, Vec<String>, Option<String>)> {
     let dirs = bundle_dirs(global, explicit, &episodes)?;
     let kind = episodes
         .first()
@@ -110,6 +112,28 @@ pub(crate) fn predict_all(
             runners.insert(dir.clone(), crate::policy_runner::load(dir, &kind)?);
             names.push(label.clone());
         }
+    }
+    // Episodes recorded on scenes their bundle trained on (bundles that record their scenes).
+    let mut trained: HashMap<(PathBuf, TaskId), Option<SceneRanges>> = HashMap::new();
+    let mut seen: Vec<String> = Vec::new();
+    for (ep, (dir, _)) in episodes.iter().zip(&dirs) {
+        let Ok(task) = ep.meta.scene.parse::<TaskId>() else {
+            continue;
+        };
+        let ranges = match trained.entry((dir.clone(), task)) {
+            std::collections::hash_map::Entry::Occupied(e) => e.into_mut(),
+            std::collections::hash_map::Entry::Vacant(e) => e.insert(trained_scenes(dir, task)?),
+        };
+        if ranges
+            .as_deref()
+            .is_some_and(|r| is_trained_scene(r, ep.meta.seed))
+        {
+            seen.push(ep.name.clone());
+        }
+    }
+    let note = seen_episodes_note(&seen, episodes.len());
+    if let Some(note) = &note {
+        tracing::warn!("{note}");
     }
     let total: u64 = episodes.iter().map(|e| e.steps.len() as u64).sum();
     let bar = ProgressBar::new(total).with_style(
@@ -147,7 +171,7 @@ pub(crate) fn predict_all(
         out.push((ep, scores));
     }
     bar.finish();
-    Ok((out, names))
+    Ok((out, names, note))
 }
 
 fn predict_episode(
