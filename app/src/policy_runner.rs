@@ -65,6 +65,11 @@ impl PolicyRunner {
         }
     }
 
+    /// The scene seeds of `task` the bundle was trained on (`PolicyInfo::trained_scenes`).
+    pub(crate) fn trained_scenes(&self, task: sadp_core::TaskId) -> Option<&[(u64, u64)]> {
+        self.policy.info().trained_scenes(task.name())
+    }
+
     /// Starts an episode of `plan`: reseeds the policy's noise and keeps the plan's texts.
     pub(crate) fn begin(&mut self, plan: &Plan) -> Result<()> {
         self.task = plan.instruction.clone();

@@ -81,10 +81,26 @@ pub struct Manifest {
     /// The objects whose points the bundle was trained on, per task (`observes`; absent in
     /// bundles trained before 2026-12-21).
     pub observes: Option<Observes>,
+    /// The scene seeds its training episodes were recorded on, per task
+    /// (`provenance.data_report.scenes`; absent in bundles trained before 2026-12-21 noon).
+    pub trained_scenes: Option<TrainedScenes>,
 }
 
 /// `observes`: task name → the plan objects whose points its demonstrations recorded.
 pub type Observes = std::collections::BTreeMap<String, Vec<String>>;
+
+/// `provenance.data_report.scenes`: task name → the scene seeds of the episodes it trained on, as
+/// inclusive ranges `(first, last)`.
+pub type TrainedScenes = std::collections::BTreeMap<String, Vec<(u64, u64)>>;
+
+/// The ranges of `task` in `scenes` (empty: no episode of that task); None when the bundle does
+/// not say.
+pub(crate) fn scenes_of<'a>(
+    scenes: Option<&'a TrainedScenes>,
+    task: &str,
+) -> Option<&'a [(u64, u64)]> {
+    Some(scenes?.get(task).map_or(&[], Vec::as_slice))
+}
 
 /// The objects whose points the bundle is given for a plan of `objects` whose subgoals act on
 /// `targets`: of the tasks' observed objects that all lie among the plan's and hold every
@@ -500,6 +516,20 @@ impl Manifest {
                 })?),
                 None => None,
             },
+            trained_scenes: match d.find(&["provenance.data_report.scenes"]) {
+                Some(v) => Some(
+                    serde_json::from_value::<TrainedScenes>(v.clone())
+                        .ok()
+                        .filter(|m| m.values().flatten().all(|(a, b)| a <= b))
+                        .ok_or_else(|| {
+                            d.err(
+                                "provenance.data_report.scenes",
+                                "must map each task to [[first, last], …] scene seed ranges",
+                            )
+                        })?,
+                ),
+                None => None,
+            },
         })
     }
 
@@ -861,5 +891,53 @@ mod tests {
         v["observes"] = json!(["drawer"]);
         let err = parse(&v).unwrap_err();
         assert!(err.contains("observes"), "{err}");
+    }
+
+    #[test]
+    fn trained_scenes_are_seed_ranges_per_task_and_a_malformed_record_is_refused() {
+        let mut v = doc(3, 7);
+        v["action_space"] = relative_block();
+        assert!(
+            parse(&v).unwrap().trained_scenes.is_none(),
+            "older bundles do not say"
+        );
+        v["provenance"] = json!({"data_report": {"scenes": null}});
+        assert!(
+            parse(&v).unwrap().trained_scenes.is_none(),
+            "a set without seeds"
+        );
+        v["provenance"]["data_report"]["scenes"] =
+            json!({"open_drawer": [[0, 39], [100005, 100009]], "close_drawer": [[100000, 100019]]});
+        let scenes = parse(&v).unwrap().trained_scenes;
+        assert_eq!(
+            scenes_of(scenes.as_ref(), "open_drawer"),
+            Some(&[(0, 39), (100_005, 100_009)][..])
+        );
+        assert_eq!(
+            scenes_of(scenes.as_ref(), "close_drawer"),
+            Some(&[(100_000, 100_019)][..])
+        );
+        // A task it has no episodes of: none of its scenes; a bundle that does not say: None.
+        assert_eq!(
+            scenes_of(scenes.as_ref(), "slide_block_to_target"),
+            Some(&[][..])
+        );
+        assert_eq!(scenes_of(None, "open_drawer"), None);
+        for bad in [
+            json!([1, 2]),
+            json!({"open_drawer": [[5, 1]]}),
+            json!({"open_drawer": [[0, "9"]]}),
+            json!({"open_drawer": 3}),
+        ] {
+            v["provenance"]["data_report"]["scenes"] = bad.clone();
+            let err = parse(&v).unwrap_err();
+            assert!(
+                err.ends_with(
+                    "field `provenance.data_report.scenes`: must map each task to [[first, \
+                     last], …] scene seed ranges"
+                ),
+                "{bad}: {err}"
+            );
+        }
     }
 }

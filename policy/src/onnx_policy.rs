@@ -147,6 +147,7 @@ impl OnnxPolicy {
             bundle_hash: b.hash.clone(),
             bundle_dir: dir.to_path_buf(),
             observes: m.observes.clone(),
+            trained_scenes: m.trained_scenes.clone(),
         };
         let (graphs, m) = Graphs::bind(dir, b, ddim.timesteps())?;
         let e = m.text_encoder.dim;

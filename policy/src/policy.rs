@@ -64,6 +64,8 @@ pub struct PolicyInfo {
     pub bundle_dir: PathBuf,
     /// The objects whose points it was trained on, per task (None: the bundle does not say).
     pub observes: Option<crate::manifest::Observes>,
+    /// The scene seeds of its training episodes, per task (None: the bundle does not say).
+    pub trained_scenes: Option<crate::manifest::TrainedScenes>,
 }
 
 impl PolicyInfo {
@@ -73,6 +75,12 @@ impl PolicyInfo {
             id: self.bundle_id.clone(),
             hash: self.bundle_hash.clone(),
         }
+    }
+
+    /// The scene seeds of `task` it was trained on, as inclusive ranges (empty: no episode of
+    /// that task); None for a bundle that does not say (trained before they were recorded).
+    pub fn trained_scenes(&self, task: &str) -> Option<&[(u64, u64)]> {
+        crate::manifest::scenes_of(self.trained_scenes.as_ref(), task)
     }
 
     /// The objects whose points the bundle is given for a plan of `objects` whose subgoals act on

@@ -140,6 +140,19 @@ impl Loop {
         (out, states)
     }
 
+    /// `sadp-tui ARGS… --out DIR` (DIR under the workspace, named `out`), which must succeed:
+    /// its stderr and the report `file` it wrote there.
+    fn report(&self, args: &[&OsStr], out: &str, file: &str) -> (String, String) {
+        let dir = self.ws.dir.path().join(out);
+        let mut argv = args.to_vec();
+        argv.extend(["--out".as_ref(), dir.as_os_str()]);
+        let output = self.tui(&argv);
+        assert_ok(&output);
+        let report = std::fs::read_to_string(dir.join(file))
+            .unwrap_or_else(|e| panic!("{}: {e}", dir.join(file).display()));
+        (String::from_utf8_lossy(&output.stderr).into_owned(), report)
+    }
+
     fn store(&self) -> Store {
         Store::open(&self.ws.data()).expect("store")
     }
@@ -412,38 +425,35 @@ fn record_fix_queue_export_train_deploy_run() {
         })
         .unwrap_or_default();
     let seen = |s: u64| ranges.iter().any(|&(a, b)| (a..=b).contains(&s));
+    let is_held_out =
+        |d: &sadp_sessions::EpisodeRecord| held_out.contains(&d.path.to_string_lossy().as_ref());
     assert!(
-        held_out.len() == 1
-            && demos.iter().all(|d| {
-                seen(d.meta.seed) != held_out.contains(&d.path.to_string_lossy().as_ref())
-            }),
+        held_out.len() == 1 && demos.iter().all(|d| seen(d.meta.seed) != is_held_out(d)),
         "{:?} vs {}",
         demos.iter().map(|d| d.meta.seed).collect::<Vec<_>>(),
         b1.provenance
     );
     let n = (0..2).filter(|&s| seen(s)).count();
-    let report = lp.ws.dir.path().join("eval-seen");
-    let out = lp.tui(&[
-        "eval".as_ref(),
-        "--task".as_ref(),
-        TASK.as_ref(),
-        "--episodes".as_ref(),
-        "2".as_ref(),
-        "--seeds".as_ref(),
-        "0".as_ref(),
-        "--max-steps".as_ref(),
-        "3".as_ref(),
-        "--policy".as_ref(),
-        b1.path.as_os_str(),
-        "--out".as_ref(),
-        report.as_os_str(),
-    ] as &[&OsStr]);
-    assert_ok(&out);
-    let stderr = String::from_utf8_lossy(&out.stderr);
-    let eval_md = std::fs::read_to_string(report.join("eval.md")).expect("eval.md");
+    let (stderr, eval_md) = lp.report(
+        &[
+            "eval".as_ref(),
+            "--task".as_ref(),
+            TASK.as_ref(),
+            "--episodes".as_ref(),
+            "2".as_ref(),
+            "--seeds".as_ref(),
+            "0".as_ref(),
+            "--max-steps".as_ref(),
+            "3".as_ref(),
+            "--policy".as_ref(),
+            b1.path.as_os_str(),
+        ],
+        "eval-seen",
+        "eval.md",
+    );
     let want =
         format!("{TASK}: {n} of 2 evaluation scenes are scenes of the bundle's training set");
-    for text in [stderr.as_ref(), eval_md.as_str()] {
+    for text in [stderr.as_str(), eval_md.as_str()] {
         assert_eq!(text.contains(&want), n > 0, "{want:?} in\n{text}");
         assert!(!text.contains("eval seed 0 runs scene seeds"), "{text}");
     }
@@ -455,29 +465,27 @@ fn record_fix_queue_export_train_deploy_run() {
     for d in &demos {
         let name = d.path.file_name().expect("episode file name");
         std::fs::copy(&d.path, demo_dir.join(name)).expect("copy a demonstration");
-        if !held_out.contains(&d.path.to_string_lossy().as_ref()) {
+        if !is_held_out(d) {
             trained_demo = d.path.file_stem().map(|s| s.to_string_lossy().into_owned());
         }
     }
-    let report = lp.ws.dir.path().join("metrics-seen");
-    let out = lp.tui(&[
-        "metrics".as_ref(),
-        "--episodes".as_ref(),
-        demo_dir.as_os_str(),
-        "--predict".as_ref(),
-        b1.path.as_os_str(),
-        "--out".as_ref(),
-        report.as_os_str(),
-    ] as &[&OsStr]);
-    assert_ok(&out);
-    let stderr = String::from_utf8_lossy(&out.stderr);
-    let metrics_md = std::fs::read_to_string(report.join("metrics.md")).expect("metrics.md");
+    let (stderr, metrics_md) = lp.report(
+        &[
+            "metrics".as_ref(),
+            "--episodes".as_ref(),
+            demo_dir.as_os_str(),
+            "--predict".as_ref(),
+            b1.path.as_os_str(),
+        ],
+        "metrics-seen",
+        "metrics.md",
+    );
     let want = format!(
         "1 of 2 episodes were recorded on scenes their bundle was trained on ({}): their scores \
          are not on held-out demonstrations",
         trained_demo.expect("one demonstration trained on")
     );
-    for text in [stderr.as_ref(), metrics_md.as_str()] {
+    for text in [stderr.as_str(), metrics_md.as_str()] {
         assert!(text.contains(&want), "{want:?} in\n{text}");
     }
 

@@ -21,7 +21,7 @@ use sadp_robot::SceneSpec;
 use sadp_sessions::Store;
 
 use super::eval_record::{EpisodeOutcome, failed_line, record_sink, register};
-use super::eval_scenes::{scene_seed, seen_scenes_note, trained_scenes};
+use super::eval_scenes::{scene_seed, seen_scenes_note};
 use super::judge::{OracleSwitch, Settle, advance, open_judged, task_succeeded};
 use crate::config::GlobalArgs;
 use crate::policy_choice::{bundles_line, choose};
@@ -117,6 +117,8 @@ pub(crate) fn run(global: &GlobalArgs, args: EvalArgs) -> Result<()> {
     // Every task's bundle is chosen and loaded (once per folder) before the first episode.
     let mut pool: HashMap<PathBuf, PolicyRunner> = HashMap::new();
     let mut bundles: Vec<TaskBundle> = Vec::with_capacity(tasks.len());
+    // Warnings of evaluation scenes the bundles were trained on, one per distinct text.
+    let mut seen: Vec<String> = Vec::new();
     for &task in &tasks {
         let choice = choose(&source, task)?;
         if let Some(note) = choice.note(task) {
@@ -127,6 +129,15 @@ pub(crate) fn run(global: &GlobalArgs, args: EvalArgs) -> Result<()> {
             pool.insert(choice.dir.clone(), runner);
         }
         let runner = &pool[&choice.dir];
+        let note = seen_scenes_note(
+            task,
+            runner.trained_scenes(task),
+            &args.seeds,
+            args.episodes,
+        );
+        if let Some(note) = note.filter(|n| !seen.contains(n)) {
+            seen.push(note);
+        }
         bundles.push(TaskBundle {
             dir: choice.dir.clone(),
             label: choice.label(),
@@ -135,14 +146,8 @@ pub(crate) fn run(global: &GlobalArgs, args: EvalArgs) -> Result<()> {
         });
     }
     // After the bundles load, so that a run refused for its bundle stays one line.
-    let mut seen: Vec<String> = Vec::new();
-    for (&task, bundle) in tasks.iter().zip(&bundles) {
-        let trained = trained_scenes(&bundle.dir, task)?;
-        let note = seen_scenes_note(task, trained.as_deref(), &args.seeds, args.episodes);
-        if let Some(note) = note.filter(|n| !seen.contains(n)) {
-            tracing::warn!("{note}");
-            seen.push(note);
-        }
+    for note in &seen {
+        tracing::warn!("{note}");
     }
     let ticker = Ticker::Stepped {
         clock: Arc::new(SteppedClock::new(0.0)),

@@ -1,61 +1,19 @@
-//! Which evaluation scenes (and `metrics --predict` episodes) a bundle has seen. Episode e of evaluation seed s runs scene seed
-//! s·100,000 + e. A bundle trained since 2026-12-21 (noon) records the scene seeds of its
-//! training set per task (`policy.json` `provenance.data_report.scenes`, docs/FORMATS.md): eval
-//! warns of exactly those. An older bundle does not say; it is warned of evaluation seed 0, whose
-//! scene seeds 0…E−1 are those `generate --seed 0` (every shipped bundle's data) records.
+//! Which evaluation scenes (and `metrics --predict` episodes) a bundle has seen. Episode e of
+//! evaluation seed s runs scene seed s·100,000 + e. A bundle trained since 2026-12-21 (noon)
+//! records the scene seeds of its training episodes per task (`policy.json`
+//! `provenance.data_report.scenes`, parsed with the bundle: `PolicyInfo::trained_scenes`,
+//! docs/FORMATS.md): eval warns of exactly those. An older bundle does not say; it is warned of
+//! evaluation seed 0, whose scene seeds 0…E−1 are those `generate --seed 0` (every shipped
+//! bundle's data) records.
 
-use std::path::Path;
-
-use anyhow::{Context, Result};
 use sadp_core::TaskId;
-
-/// Scene seeds as inclusive ranges `(first, last)`.
-pub(crate) type SceneRanges = Vec<(u64, u64)>;
 
 /// The scene seed of episode `episode` of evaluation seed `seed`.
 pub(crate) fn scene_seed(seed: u64, episode: u32) -> u64 {
     seed * 100_000 + u64::from(episode)
 }
 
-/// The scene seeds of `task` in the bundle's training set, as inclusive ranges; `None` for a
-/// bundle that does not record them (trained before they were recorded). A malformed record is
-/// refused in one line naming the field.
-pub(crate) fn trained_scenes(bundle: &Path, task: TaskId) -> Result<Option<SceneRanges>> {
-    let path = bundle.join("policy.json");
-    let text =
-        std::fs::read_to_string(&path).with_context(|| format!("reading {}", path.display()))?;
-    let doc: serde_json::Value =
-        serde_json::from_str(&text).with_context(|| format!("{}", path.display()))?;
-    let field = "provenance.data_report.scenes";
-    let scenes = doc.pointer("/provenance/data_report/scenes");
-    let Some(scenes) = scenes.filter(|v| !v.is_null()) else {
-        return Ok(None);
-    };
-    let bad = || {
-        anyhow::anyhow!(
-            "{}: {field} must map each task to [[first, last], …] scene seed ranges",
-            path.display()
-        )
-    };
-    let map = scenes.as_object().ok_or_else(bad)?;
-    let Some(ranges) = map.get(task.name()) else {
-        return Ok(Some(Vec::new()));
-    };
-    let ranges = ranges.as_array().ok_or_else(bad)?;
-    ranges
-        .iter()
-        .map(|r| match r.as_array().map(Vec::as_slice) {
-            Some([a, b]) => match (a.as_u64(), b.as_u64()) {
-                (Some(a), Some(b)) if a <= b => Ok((a, b)),
-                _ => Err(bad()),
-            },
-            _ => Err(bad()),
-        })
-        .collect::<Result<Vec<_>>>()
-        .map(Some)
-}
-
-/// Whether scene seed `seed` is among `trained` (from [`trained_scenes`]).
+/// Whether scene seed `seed` is among `trained` (`PolicyInfo::trained_scenes`).
 pub(crate) fn is_trained_scene(trained: &[(u64, u64)], seed: u64) -> bool {
     trained.iter().any(|&(a, b)| (a..=b).contains(&seed))
 }
@@ -75,8 +33,8 @@ pub(crate) fn seen_episodes_note(seen: &[String], total: usize) -> Option<String
     ))
 }
 
-/// The warning for `task`'s evaluation scenes that its bundle has seen (`trained`, from
-/// [`trained_scenes`]), or `None` when all are unseen.
+/// The warning for `task`'s evaluation scenes that its bundle has seen (`trained`:
+/// `PolicyInfo::trained_scenes`), or `None` when all are unseen.
 pub(crate) fn seen_scenes_note(
     task: TaskId,
     trained: Option<&[(u64, u64)]>,
@@ -141,22 +99,10 @@ fn ranges_text(seeds: &[u64]) -> String {
 mod tests {
     use super::*;
 
-    fn bundle(dir: &Path, scenes: serde_json::Value) -> &Path {
-        let doc = serde_json::json!({ "provenance": { "data_report": { "scenes": scenes } } });
-        std::fs::write(dir.join("policy.json"), doc.to_string()).unwrap();
-        dir
-    }
-
     #[test]
     fn a_bundle_that_records_its_scenes_is_warned_of_exactly_those() {
-        let tmp = tempfile::tempdir().unwrap();
         let task = TaskId::OpenDrawer;
-        let dir = bundle(
-            tmp.path(),
-            serde_json::json!({ "open_drawer": [[0, 39], [100005, 100009]], "close_drawer": [[100000, 100019]] }),
-        );
-        let trained = trained_scenes(dir, task).unwrap().unwrap();
-        assert_eq!(trained, vec![(0, 39), (100_005, 100_009)]);
+        let trained = [(0, 39), (100_005, 100_009)];
         // Seed 1's scenes 100005-100009 were demonstrations of this task; seeds 2 and 3 none.
         let note = seen_scenes_note(task, Some(&trained), &[1, 2, 3], 20).unwrap();
         assert_eq!(
@@ -185,19 +131,14 @@ mod tests {
             "1, 3, 5, 7, and 1 more"
         );
         // A task the bundle has no demonstrations of has seen none of its scenes.
-        let slide = trained_scenes(dir, TaskId::SlideBlockToTarget).unwrap();
-        assert_eq!(slide, Some(vec![]));
         assert_eq!(
-            seen_scenes_note(TaskId::SlideBlockToTarget, slide.as_deref(), &[0], 20),
+            seen_scenes_note(TaskId::SlideBlockToTarget, Some(&[]), &[0], 20),
             None
         );
     }
 
     #[test]
-    fn an_older_bundle_is_warned_of_seed_0_and_a_malformed_record_is_refused() {
-        let tmp = tempfile::tempdir().unwrap();
-        let dir = bundle(tmp.path(), serde_json::Value::Null);
-        assert_eq!(trained_scenes(dir, TaskId::OpenDrawer).unwrap(), None);
+    fn an_older_bundle_is_warned_of_seed_0() {
         assert_eq!(
             seen_scenes_note(TaskId::OpenDrawer, None, &[1, 2, 3], 20),
             None
@@ -207,22 +148,5 @@ mod tests {
             note.starts_with("eval seed 0 runs scene seeds 0-19, the"),
             "{note}"
         );
-        for bad in [
-            serde_json::json!([1, 2]),
-            serde_json::json!({ "open_drawer": [[5, 1]] }),
-            serde_json::json!({ "open_drawer": [[0, "9"]] }),
-            serde_json::json!({ "open_drawer": 3 }),
-        ] {
-            let err = trained_scenes(bundle(tmp.path(), bad.clone()), TaskId::OpenDrawer)
-                .unwrap_err()
-                .to_string();
-            assert!(
-                err.ends_with(
-                    "policy.json: provenance.data_report.scenes must map each task to [[first, \
-                     last], …] scene seed ranges"
-                ),
-                "{bad}: {err}"
-            );
-        }
     }
 }

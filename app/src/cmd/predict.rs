@@ -11,7 +11,7 @@ use indicatif::{ProgressBar, ProgressStyle};
 use sadp_core::{EpisodeMeta, Frame, LabelSet, Observation, Pose, Proprio, TaskId};
 use sadp_sessions::StepRecord;
 
-use super::eval_scenes::{SceneRanges, is_trained_scene, seen_episodes_note, trained_scenes};
+use super::eval_scenes::{is_trained_scene, seen_episodes_note};
 use crate::config::GlobalArgs;
 use crate::policy_runner::PolicyRunner;
 
@@ -114,23 +114,20 @@ pub(crate) fn predict_all(
         }
     }
     // Episodes recorded on scenes their bundle trained on (bundles that record their scenes).
-    let mut trained: HashMap<(PathBuf, TaskId), Option<SceneRanges>> = HashMap::new();
-    let mut seen: Vec<String> = Vec::new();
-    for (ep, (dir, _)) in episodes.iter().zip(&dirs) {
-        let Ok(task) = ep.meta.scene.parse::<TaskId>() else {
-            continue;
-        };
-        let ranges = match trained.entry((dir.clone(), task)) {
-            std::collections::hash_map::Entry::Occupied(e) => e.into_mut(),
-            std::collections::hash_map::Entry::Vacant(e) => e.insert(trained_scenes(dir, task)?),
-        };
-        if ranges
-            .as_deref()
-            .is_some_and(|r| is_trained_scene(r, ep.meta.seed))
-        {
-            seen.push(ep.name.clone());
-        }
-    }
+    let seen: Vec<String> = episodes
+        .iter()
+        .zip(&dirs)
+        .filter(|(ep, (dir, _))| {
+            let trained = ep
+                .meta
+                .scene
+                .parse::<TaskId>()
+                .ok()
+                .and_then(|task| runners.get(dir)?.trained_scenes(task));
+            trained.is_some_and(|r| is_trained_scene(r, ep.meta.seed))
+        })
+        .map(|(ep, _)| ep.name.clone())
+        .collect();
     let note = seen_episodes_note(&seen, episodes.len());
     if let Some(note) = &note {
         tracing::warn!("{note}");
