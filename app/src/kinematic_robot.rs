@@ -7,19 +7,19 @@
 
 use std::f64::consts::FRAC_PI_2;
 
-use sadp_core::{Action as RobotAction, Observation, Proprio};
+use sadp_core::{Action as RobotAction, Observation};
 use sadp_robot::kinematics::{Transform, Ur5eKinematics};
-use sadp_robot::{ApplyReport, Robot, RobotError, RobotStatus, SceneSpec};
+use sadp_robot::{
+    ApplyReport, CONTROL_PERIOD as DT, ProprioBuilder, Robot, RobotError, RobotStatus, SceneSpec,
+};
 
-/// Control period assumed for joint velocities (the workstation's 10 Hz).
-const DT: f64 = 0.1;
 const HOME: [f64; 6] = [0.0, -FRAC_PI_2, FRAC_PI_2, -FRAC_PI_2, -FRAC_PI_2, 0.0];
 
 /// The kinematic stand-in (see the module docs).
 pub(crate) struct KinematicRobot {
     kin: Ur5eKinematics,
     q: [f64; 6],
-    qd: [f64; 6],
+    proprio: ProprioBuilder,
     gripper: f64,
     targets: Vec<String>,
     points: Vec<[f32; 3]>,
@@ -33,7 +33,7 @@ impl KinematicRobot {
         Self {
             kin: Ur5eKinematics::new(),
             q: HOME,
-            qd: [0.0; 6],
+            proprio: ProprioBuilder::new(),
             gripper: 1.0,
             targets: Vec::new(),
             points: Vec::new(),
@@ -83,7 +83,7 @@ impl Robot for KinematicRobot {
 
     fn reset(&mut self, scene: SceneSpec) -> Result<Observation, RobotError> {
         self.q = HOME;
-        self.qd = [0.0; 6];
+        self.proprio.rest();
         self.gripper = 1.0;
         self.seed = scene.seed;
         self.stopped = None;
@@ -102,12 +102,7 @@ impl Robot for KinematicRobot {
         let tcp = self.kin.forward(&self.q).to_pose();
         Ok(Observation {
             t: self.steps as f64 * DT,
-            proprio: Proprio {
-                joint_positions: self.q,
-                joint_velocities: self.qd,
-                tcp,
-                gripper: self.gripper,
-            },
+            proprio: self.proprio.build(self.q, tcp, self.gripper),
             target_points: self.points.clone(),
             rgb: None,
             depth: None,
@@ -123,15 +118,10 @@ impl Robot for KinematicRobot {
         self.steps += 1;
         let mut report = ApplyReport::default();
         let target = Transform::from_pose(&action.tcp);
+        self.proprio.begin_step(self.q);
         match self.kin.inverse_nearest(&target, &self.q) {
-            Ok(q) => {
-                for ((qd, new), old) in self.qd.iter_mut().zip(&q).zip(&self.q) {
-                    *qd = (new - old) / DT;
-                }
-                self.q = q;
-            }
+            Ok(q) => self.q = q,
             Err(e) => {
-                self.qd = [0.0; 6];
                 report
                     .clamped
                     .push(format!("target {:?} not reached: {e}", action.tcp.position));
@@ -142,9 +132,14 @@ impl Robot for KinematicRobot {
     }
 
     fn stop(&mut self) -> Result<(), RobotError> {
-        self.qd = [0.0; 6];
+        self.proprio.rest();
         self.stopped = Some("e-stop".into());
         Ok(())
+    }
+
+    /// An ideal gripper with nothing to grasp: its position sensor would read the command.
+    fn gripper_feedback(&self) -> sadp_robot::GripperFeedback {
+        sadp_robot::GripperFeedback::Position
     }
 
     fn status(&self) -> RobotStatus {

@@ -151,8 +151,13 @@ impl PolicyRunner {
     }
 }
 
-/// Loads the bundle in `dir` for a robot of `robot_kind`; the error says why none is loaded.
-pub(crate) fn load(dir: &Path, robot_kind: &str) -> Result<PolicyRunner> {
+/// Loads the bundle in `dir` for a robot of `robot_kind` whose gripper reports `gripper` (a
+/// bundle trained on another gripper feedback is refused); the error says why none is loaded.
+pub(crate) fn load(
+    dir: &Path,
+    robot_kind: &str,
+    gripper: sadp_robot::GripperFeedback,
+) -> Result<PolicyRunner> {
     if !dir.join("policy.json").exists() {
         bail!(
             "no policy bundle at {} (policy.json missing): pass another --policy, or --no-policy for scripted steps",
@@ -179,7 +184,8 @@ pub(crate) fn load(dir: &Path, robot_kind: &str) -> Result<PolicyRunner> {
     if let Some(ort) = ort {
         options = options.with_ort_dylib(ort);
     }
-    let policy = OnnxPolicy::load(dir, &RobotSpec::new(kind), Some(encoder), &options)
+    let robot = RobotSpec::new(kind).with_gripper(gripper.name());
+    let policy = OnnxPolicy::load(dir, &robot, Some(encoder), &options)
         .with_context(|| format!("policy bundle {} refused", dir.display()))?;
     Ok(PolicyRunner::new(Box::new(policy)))
 }

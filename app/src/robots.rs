@@ -121,4 +121,8 @@ impl Robot for Unavailable {
             reason: self.why.clone(),
         }
     }
+    /// Not this robot's problem to report: its own error says why nothing runs.
+    fn gripper_feedback(&self) -> sadp_robot::GripperFeedback {
+        sadp_robot::GripperFeedback::Position
+    }
 }

@@ -193,6 +193,11 @@ impl Rollout {
         self.robot.kind().to_owned()
     }
 
+    /// What the robot's gripper opening reports (bundles must have been trained on the same).
+    pub(crate) fn gripper_feedback(&self) -> sadp_robot::GripperFeedback {
+        self.robot.gripper_feedback()
+    }
+
     /// Resets the robot to `scene`, targets the plan's objects and starts recording into `sink`.
     /// An episode still open is closed first (and its path returned).
     pub(crate) fn begin(

@@ -8,6 +8,11 @@ use crate::{CoreError, Pose, check_finite};
 /// velocities (6), TCP pose (xyz + quaternion xyzw, 7), gripper opening (1).
 pub const PROPRIO_DIM: usize = 20;
 
+/// Name of the observation contract's proprio (`observation.proprio` in bundles): joint
+/// velocities are the joint displacement over the last control step divided by the 0.1 s
+/// control period, built by `sadp_robot::ProprioBuilder` for every backend.
+pub const PROPRIO_CONTRACT: &str = "sadp-proprio-1";
+
 /// Robot state of a UR5e-like arm with a parallel gripper.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct Proprio {

@@ -10,7 +10,7 @@ use crate::ddim::DdimConfig;
 use crate::normaliser::MinMax;
 use crate::{ActionKind, ActionSpace, PolicyError, Variant};
 
-/// What the robot needs from a bundle: its kind and vector sizes.
+/// What the robot needs from a bundle: its kind, vector sizes and what its gripper reports.
 #[derive(Debug, Clone, PartialEq, Eq)]
 #[non_exhaustive]
 pub struct RobotSpec {
@@ -18,15 +18,53 @@ pub struct RobotSpec {
     pub kind: String,
     pub proprio_dim: usize,
     pub action_dim: usize,
+    /// The robot's gripper feedback (`position` or `command`; `sadp_robot::GripperFeedback`).
+    pub gripper: String,
 }
 
 impl RobotSpec {
-    /// The simulator and the UR5e share one layout: proprio 20 (DESIGN §4.1), action 8.
+    /// The simulator and the UR5e share one layout: proprio 20 (DESIGN §4.1), action 8; the
+    /// gripper reports its position (see [`RobotSpec::with_gripper`]).
     pub fn new(kind: &str) -> Self {
         Self {
             kind: kind.to_string(),
             proprio_dim: sadp_core::PROPRIO_DIM,
             action_dim: sadp_core::ACTION_DIM,
+            gripper: GRIPPER_POSITION.to_string(),
+        }
+    }
+
+    /// The robot's gripper reports `gripper` (`position` or `command`).
+    pub fn with_gripper(mut self, gripper: &str) -> Self {
+        self.gripper = gripper.to_string();
+        self
+    }
+}
+
+/// The gripper feedback of bundles that do not record one: the simulator's fingers.
+const GRIPPER_POSITION: &str = "position";
+
+/// The observation contract a bundle was trained with (`observation` in policy.json; DESIGN.md
+/// §4.1, FORMATS.md "The observation contract").
+#[derive(Debug, Clone, PartialEq, Eq)]
+#[non_exhaustive]
+pub struct ObservationSpec {
+    /// The proprio contract (`observation.proprio`): `sadp-proprio-1`.
+    pub proprio: String,
+    /// What the gripper opening meant in its data (`observation.gripper`): `position` or
+    /// `command`.
+    pub gripper: String,
+    /// Whether policy.json records it; bundles trained before 2026-12-22 do not, and were all
+    /// trained on the simulator, whose observations are `sadp-proprio-1` with `position`.
+    pub recorded: bool,
+}
+
+impl Default for ObservationSpec {
+    fn default() -> Self {
+        Self {
+            proprio: sadp_core::PROPRIO_CONTRACT.to_string(),
+            gripper: GRIPPER_POSITION.to_string(),
+            recorded: false,
         }
     }
 }
@@ -84,6 +122,8 @@ pub struct Manifest {
     /// The scene seeds its training episodes were recorded on, per task
     /// (`provenance.data_report.scenes`; absent in bundles trained before 2026-12-21 noon).
     pub trained_scenes: Option<TrainedScenes>,
+    /// The observation contract it was trained with (`observation`).
+    pub observation: ObservationSpec,
 }
 
 /// `observes`: task name → the plan objects whose points its demonstrations recorded.
@@ -516,6 +556,41 @@ impl Manifest {
                 })?),
                 None => None,
             },
+            observation: match d.find(&["observation"]) {
+                None => ObservationSpec::default(),
+                Some(v) => {
+                    let field = |name: &str| -> Result<String, PolicyError> {
+                        v.get(name)
+                            .and_then(Value::as_str)
+                            .map(str::to_owned)
+                            .ok_or_else(|| {
+                                d.err(&format!("observation.{name}"), "missing or not a string")
+                            })
+                    };
+                    let spec = ObservationSpec {
+                        proprio: field("proprio")?,
+                        gripper: field("gripper")?,
+                        recorded: true,
+                    };
+                    if spec.proprio != sadp_core::PROPRIO_CONTRACT {
+                        return Err(d.err(
+                            "observation.proprio",
+                            format!(
+                                "{:?} is not the contract this build observes ({:?})",
+                                spec.proprio,
+                                sadp_core::PROPRIO_CONTRACT
+                            ),
+                        ));
+                    }
+                    if !matches!(spec.gripper.as_str(), "position" | "command") {
+                        return Err(d.err(
+                            "observation.gripper",
+                            format!("{:?} is not \"position\" or \"command\"", spec.gripper),
+                        ));
+                    }
+                    spec
+                }
+            },
             trained_scenes: match d.find(&["provenance.data_report.scenes"]) {
                 Some(v) => Some(
                     serde_json::from_value::<TrainedScenes>(v.clone())
@@ -570,6 +645,20 @@ impl Manifest {
             return Err(err(
                 "robot_kind",
                 format!("bundle was trained for {kind:?}, robot is {:?}", robot.kind),
+            ));
+        }
+        if self.observation.gripper != robot.gripper {
+            let how = if robot.gripper == "command" {
+                " (a Robotiq gripper with position feedback: SADP_UR_GRIPPER=robotiq)"
+            } else {
+                ""
+            };
+            return Err(err(
+                "observation.gripper",
+                format!(
+                    "bundle was trained on gripper feedback {:?}, robot {}'s gripper reports {:?}{how}",
+                    self.observation.gripper, robot.kind, robot.gripper
+                ),
             ));
         }
         if let Some(enc) = encoder {

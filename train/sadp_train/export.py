@@ -308,6 +308,9 @@ def write_bundle(policy: SADPPolicy, data, out: Path, provenance: dict, seed: in
     return write_bundle_spec(policy, spec, out, precision=precision)
 
 
+OBSERVATION = {"proprio": "sadp-proprio-1", "gripper": "position"}
+
+
 def write_bundle_spec(policy: SADPPolicy, spec: BundleSpec, out: Path, precision: str = "fp32") -> Path:
     """Export the three graphs, check each against PyTorch and the whole control step against
     the PyTorch reference, then write the bundle folder (atomically: a temp folder renamed)."""
@@ -432,6 +435,10 @@ def write_bundle_spec(policy: SADPPolicy, spec: BundleSpec, out: Path, precision
         }
         if spec.observes:
             policy_json["observes"] = spec.observes
+        # The observation contract of the data (docs/FORMATS.md): every backend builds proprio
+        # with sadp_robot::ProprioBuilder; generated and simulator data carry the fingers'
+        # measured opening (a Robotiq gripper through sadp-ursim reports the same).
+        policy_json["observation"] = dict(OBSERVATION)
         weight_bytes = save_weights(policy, tmp / WEIGHTS)
         graph_files = ["encoder.onnx", GRAPHS["film_step"]["file"], GRAPHS["denoiser"]["file"]]
         policy_json["network"]["bytes"] = {**{g: (tmp / g).stat().st_size for g in graph_files}, WEIGHTS: weight_bytes}

@@ -114,6 +114,7 @@ pub(crate) fn run(global: &GlobalArgs, args: EvalArgs) -> Result<()> {
         .collect::<Result<_>>()?;
     let (robot, mut judge) = open_judged(robot_kind)?;
     let kind = robot.kind().to_owned();
+    let gripper = robot.gripper_feedback();
     // Every task's bundle is chosen and loaded (once per folder) before the first episode.
     let mut pool: HashMap<PathBuf, PolicyRunner> = HashMap::new();
     let mut bundles: Vec<TaskBundle> = Vec::with_capacity(tasks.len());
@@ -125,7 +126,7 @@ pub(crate) fn run(global: &GlobalArgs, args: EvalArgs) -> Result<()> {
             tracing::warn!("{note}");
         }
         if !pool.contains_key(&choice.dir) {
-            let runner = crate::policy_runner::load(&choice.dir, &kind)?;
+            let runner = crate::policy_runner::load(&choice.dir, &kind, gripper)?;
             pool.insert(choice.dir.clone(), runner);
         }
         let runner = &pool[&choice.dir];

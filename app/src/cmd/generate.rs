@@ -1,7 +1,9 @@
-//! `sadp-tui generate`: scripted, labelled demonstrations in the simulator (paper §III-A). Plans
-//! the task instruction (built-in planner or an LLM), executes the plan with the scripted
-//! executor, keeps only the episodes the simulator judges successful, and writes each as an MCAP
-//! episode file registered in the store with its label revision (author "generator").
+//! `sadp-tui generate`: scripted, labelled demonstrations (paper §III-A) in the simulator, or
+//! through the UR5e driver against `sadp-ursim --scene` (`--robot ur5e`, the paper's way of
+//! making real-robot data: the same pipeline on the arm; `arm_scene.rs`). Plans the task
+//! instruction (built-in planner or an LLM), executes the plan with the scripted executor, keeps
+//! only the episodes the scene's judge calls successful, and writes each as an MCAP episode file
+//! registered in the store with its label revision (author "generator").
 
 use std::path::{Path, PathBuf};
 use std::time::Instant;
@@ -10,9 +12,8 @@ use anyhow::{Context, bail};
 use indicatif::{ProgressBar, ProgressStyle};
 use sadp_core::{EpisodeMeta, Frame, FrameSource, Plan, RECORDER_VERSION, TaskId};
 use sadp_executor::{Demonstration, ExecutorConfig, execute};
-use sadp_robot::{Robot, SceneSpec};
+use sadp_robot::SceneSpec;
 use sadp_sessions::{EpisodeWriter, EventLevel, StepRecord, Store};
-use sadp_sim::SimRobot;
 
 use crate::config::GlobalArgs;
 use crate::planners::PlannerKind;
@@ -104,6 +105,7 @@ pub(crate) fn run(global: &GlobalArgs, args: GenerateArgs) -> anyhow::Result<()>
     } else {
         observe_only(plan, &args.observe)?
     };
+    let mut robot = super::arm_scene::GenerateRobot::open(global.robot)?;
     let store = Store::open(&global.data_dir())
         .with_context(|| format!("opening the store in {}", global.data_dir().display()))?;
     std::fs::create_dir_all(store.episodes_dir())
@@ -125,9 +127,9 @@ pub(crate) fn run(global: &GlobalArgs, args: GenerateArgs) -> anyhow::Result<()>
     for i in 0..args.episodes {
         let seed = args.seed + u64::from(i);
         bar.set_message(format!("{task} seed {seed}: kept {kept}"));
-        let mut sim = SimRobot::default();
-        sim.reset(SceneSpec { task, seed })?;
-        sim.set_target_objects(&plan.objects)?;
+        robot
+            .reset(SceneSpec { task, seed }, &plan.objects)
+            .with_context(|| format!("resetting {task} seed {seed}"))?;
         let config = ExecutorConfig {
             seed,
             max_steps_per_subgoal: args.max_steps_per_subgoal,
@@ -135,10 +137,13 @@ pub(crate) fn run(global: &GlobalArgs, args: GenerateArgs) -> anyhow::Result<()>
             hesitation: args.hesitation,
             ..ExecutorConfig::default()
         };
-        let demo = execute(&mut sim, &plan, &config)
+        let demo = execute(robot.demo_scene(), &plan, &config)
             .map_err(|e| anyhow::anyhow!("executing {task} seed {seed}: {e}"))?;
+        if let Some(e) = robot.take_error() {
+            bail!("executing {task} seed {seed}: the scene's privileged view failed: {e}");
+        }
         if demo.success {
-            save(&store, task, seed, &plan, &demo)
+            save(&store, robot.kind(), task, seed, &plan, &demo)
                 .with_context(|| format!("saving {task} seed {seed}"))?;
             kept += 1;
         } else if first_failure.is_none() {
@@ -148,9 +153,10 @@ pub(crate) fn run(global: &GlobalArgs, args: GenerateArgs) -> anyhow::Result<()>
     }
     bar.finish_and_clear();
     println!(
-        "generate {task}: kept {kept} / {} attempted in {:.1} s ({} planner, store {}){}",
+        "generate {task}: kept {kept} / {} attempted in {:.1} s on {} ({} planner, store {}){}",
         args.episodes,
         started.elapsed().as_secs_f64(),
+        robot.kind(),
         planner.name(),
         store.data_dir().display(),
         first_failure
@@ -189,6 +195,7 @@ fn observe_only(plan: Plan, observe: &[String]) -> anyhow::Result<Plan> {
 /// Writes one successful demonstration and registers it with its label revision.
 fn save(
     store: &Store,
+    robot_kind: &str,
     task: TaskId,
     seed: u64,
     plan: &Plan,
@@ -199,7 +206,7 @@ fn save(
     let meta = EpisodeMeta {
         instruction: plan.instruction.clone(),
         plan: plan.clone(),
-        robot_kind: "sim".into(),
+        robot_kind: robot_kind.into(),
         scene: task.name().into(),
         seed,
         policy: None,

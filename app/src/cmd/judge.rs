@@ -53,16 +53,14 @@ pub(crate) fn open_judged(kind: RobotKind) -> Result<(Box<dyn Robot>, Box<dyn Ju
     }
 }
 
-/// Why `sadp-ursim --scene`'s judge cannot drive the oracle.
-const NEEDS_SIM: &str = "oracle switching needs the simulator's subgoal predicates (--robot sim)";
-
-/// `sadp-ursim --scene`'s embedded simulator judges the task over its control channel.
+/// `sadp-ursim --scene`'s embedded simulator judges the task, its subgoals and reads its fingers
+/// over the control channel (`complete`, `opening`).
 impl Judge for RemoteScenePoints {
-    fn subgoal_complete(&mut self, _: &Subgoal) -> Result<bool> {
-        bail!(NEEDS_SIM)
+    fn subgoal_complete(&mut self, subgoal: &Subgoal) -> Result<bool> {
+        Ok(self.primitive_complete(subgoal)?)
     }
     fn gripper_opening(&mut self) -> Result<f64> {
-        bail!(NEEDS_SIM)
+        Ok(RemoteScenePoints::gripper_opening(self)?)
     }
 }
 
@@ -97,6 +95,9 @@ impl Robot for SharedSim {
     }
     fn status(&self) -> RobotStatus {
         self.lock().status()
+    }
+    fn gripper_feedback(&self) -> sadp_robot::GripperFeedback {
+        self.lock().gripper_feedback()
     }
 }
 

@@ -1,5 +1,6 @@
 //! One file per subcommand; each exposes `XArgs` (clap) and `run(&GlobalArgs, XArgs)`.
 
+pub(crate) mod arm_scene;
 pub(crate) mod calibrate;
 pub(crate) mod eval;
 pub(crate) mod eval_record;

@@ -109,7 +109,9 @@ pub(crate) fn predict_all(
     let mut names: Vec<String> = Vec::new();
     for (dir, label) in &dirs {
         if !runners.contains_key(dir) {
-            runners.insert(dir.clone(), crate::policy_runner::load(dir, &kind)?);
+            // Offline scoring drives no gripper: the bundle's own feedback is taken as given.
+            let gripper = sadp_robot::GripperFeedback::Position;
+            runners.insert(dir.clone(), crate::policy_runner::load(dir, &kind, gripper)?);
             names.push(label.clone());
         }
     }

@@ -33,6 +33,10 @@ pub(crate) const ENVIRONMENT: &[(&str, &str)] = &[
         "--robot ur5e: the largest servo step in metres (0.001..=0.1)",
     ),
     (
+        "SADP_UR_GRIPPER",
+        "--robot ur5e: `robotiq` (URCap server, position feedback; default) or `digital[:PIN]`",
+    ),
+    (
         "SADP_UR_PICK",
         "perception: object=index,… picks clusters of the first frame",
     ),

@@ -1,12 +1,13 @@
 //! `--robot ur5e` configured from the environment: `SADP_UR_HOST`, `SADP_UR_PORT_BASE`,
-//! `SADP_UR_POINTS`, `SADP_UR_LATE_MS`, `SADP_UR_POWER_ON`, `SADP_UR_MAX_STEP` (docs/OPERATOR.md),
+//! `SADP_UR_POINTS`, `SADP_UR_LATE_MS`, `SADP_UR_POWER_ON`, `SADP_UR_MAX_STEP`, `SADP_UR_GRIPPER`
+//! (docs/OPERATOR.md),
 //! and the target-point source they name.
 
 use std::net::SocketAddr;
 use std::time::Duration;
 
 use sadp_perception::PerceptionHandle;
-use sadp_ur5e::{Ur5eConfig, Ur5ePorts, Ur5eRobot};
+use sadp_ur5e::{GripperConfig, Ur5eConfig, Ur5ePorts, Ur5eRobot};
 use sadp_ursim::RemoteScenePoints;
 
 /// A variable of the environment with a value that cannot be used; the message names both.
@@ -32,7 +33,10 @@ pub(crate) enum PointsFrom {
 /// `SADP_UR_LATE_MS` (milliseconds without an RTDE package before motion is held as "packages
 /// late", 10..=10000, default 100), `SADP_UR_POWER_ON` (`1`: power on and release the brakes of
 /// a powered-off arm; default `0`: refuse it with one line), `SADP_UR_MAX_STEP` (the largest TCP
-/// step of one control step in metres, 0.001..=0.1, default 0.04). Errors name the variable and
+/// step of one control step in metres, 0.001..=0.1, default 0.04), `SADP_UR_GRIPPER` (`robotiq`:
+/// a Robotiq gripper through its URCap's server, port 63352 / base + 7, reporting the fingers'
+/// position — the default, what the shipped bundles need; `digital[:PIN]`: a gripper on standard
+/// digital output PIN, 0–7, default 0, reporting only its command). Errors name the variable and
 /// value.
 pub(crate) fn from_vars(
     var: impl Fn(&str) -> Option<String>,
@@ -48,8 +52,8 @@ pub(crate) fn from_vars(
         Some(b) => b
             .parse::<u16>()
             .ok()
-            .filter(|b| *b > 0 && *b <= u16::MAX - 6)
-            .ok_or_else(|| bad("SADP_UR_PORT_BASE", &b, "not a port base (1..65529)"))?,
+            .filter(|b| *b > 0 && *b <= u16::MAX - 7)
+            .ok_or_else(|| bad("SADP_UR_PORT_BASE", &b, "not a port base (1..65528)"))?,
         None => 29999,
     };
     cfg.ports = Ur5ePorts::from_base(base);
@@ -73,6 +77,17 @@ pub(crate) fn from_vars(
             .filter(|m| (0.001..=0.1).contains(m))
             .ok_or_else(|| bad("SADP_UR_MAX_STEP", &m, "not a step in metres (0.001..=0.1)"))?;
     }
+    cfg.gripper = match var("SADP_UR_GRIPPER").as_deref() {
+        None | Some("robotiq") => GripperConfig::Robotiq,
+        Some("digital") => GripperConfig::DigitalOutput { pin: 0 },
+        Some(other) => match other.strip_prefix("digital:").map(str::parse::<u8>) {
+            Some(Ok(pin)) if pin <= 7 => GripperConfig::DigitalOutput { pin },
+            _ => {
+                let why = "expected robotiq or digital[:PIN] (PIN 0-7)";
+                return Err(bad("SADP_UR_GRIPPER", other, why));
+            }
+        },
+    };
     let points = match var("SADP_UR_POINTS").as_deref() {
         None | Some("none") => PointsFrom::None,
         Some("ursim") => PointsFrom::Ursim,
@@ -135,8 +150,17 @@ mod tests {
             Ur5ePorts {
                 dashboard: 29999,
                 script: 30003,
-                rtde: 30004
+                rtde: 30004,
+                gripper: 63352,
             }
+        );
+        assert_eq!(cfg.gripper, GripperConfig::Robotiq);
+        let (cfg, _, _) = from_vars(vars(&[("SADP_UR_GRIPPER", "digital:3")])).unwrap();
+        assert_eq!(cfg.gripper, GripperConfig::DigitalOutput { pin: 3 });
+        let err = from_vars(vars(&[("SADP_UR_GRIPPER", "digital:9")])).unwrap_err();
+        assert!(
+            err.to_string().starts_with("SADP_UR_GRIPPER=\"digital:9\""),
+            "{err}"
         );
         let (cfg, _, points) = from_vars(vars(&[
             ("SADP_UR_PORT_BASE", "40000"),

@@ -146,6 +146,10 @@ impl<R: Robot> Robot for Limited<R> {
         self.inner.status()
     }
 
+    fn gripper_feedback(&self) -> crate::GripperFeedback {
+        self.inner.gripper_feedback()
+    }
+
     fn stop_handle(&self) -> Option<std::sync::Arc<dyn StopHandle>> {
         self.inner.stop_handle()
     }

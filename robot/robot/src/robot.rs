@@ -69,6 +69,12 @@ pub trait Robot: Send {
     fn stop(&mut self) -> Result<(), RobotError>;
     /// Current status.
     fn status(&self) -> RobotStatus;
+    /// What this backend's gripper opening reports (the observation contract,
+    /// [`crate::ProprioBuilder`]): measured finger position, or only the last command (the
+    /// default: a backend that says nothing is taken to have no sensor).
+    fn gripper_feedback(&self) -> crate::GripperFeedback {
+        crate::GripperFeedback::Command
+    }
     /// A handle that stops this robot from another thread without waiting for its current call;
     /// `None` where every call is short (the simulator: `stop` between steps is enough).
     fn stop_handle(&self) -> Option<Arc<dyn StopHandle>> {

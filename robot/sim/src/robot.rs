@@ -4,7 +4,7 @@
 // Index loops over parallel fixed-size arrays (xyz, six joints) read clearer here.
 #![allow(clippy::needless_range_loop)]
 
-use sadp_core::{Action, Observation, Pose, Proprio, Subgoal, TaskId, check_finite};
+use sadp_core::{Action, Observation, Pose, Subgoal, TaskId, check_finite};
 
 use super::judge;
 use super::object::Part;
@@ -12,8 +12,8 @@ use super::world::{SUBSTEP_DT, World};
 use sadp_robot::camera::{Camera, CameraFrame, PinholeCamera, RenderItem};
 use sadp_robot::kinematics::{Transform, Ur5eKinematics};
 use sadp_robot::{
-    ApplyReport, DemoScene, Robot, RobotError, RobotStatus, ScenePart, SceneSpec, SceneView,
-    SuccessJudge,
+    ApplyReport, DemoScene, GripperFeedback, ProprioBuilder, Robot, RobotError, RobotStatus,
+    ScenePart, SceneSpec, SceneView, SuccessJudge,
 };
 
 /// Simulator settings.
@@ -58,7 +58,7 @@ pub struct SimRobot {
     scene: SceneSpec,
     targets: Vec<usize>,
     time: f64,
-    qd: [f64; 6],
+    proprio: ProprioBuilder,
     status: RobotStatus,
     camera: PinholeCamera,
 }
@@ -77,7 +77,7 @@ impl SimRobot {
             scene,
             targets: Vec::new(),
             time: 0.0,
-            qd: [0.0; 6],
+            proprio: ProprioBuilder::new(),
             status: RobotStatus::Ready,
             camera: PinholeCamera::scene_default(w, h),
         }
@@ -295,7 +295,7 @@ impl Robot for SimRobot {
         self.world = Self::build(&self.config, scene);
         self.scene = scene;
         self.time = 0.0;
-        self.qd = [0.0; 6];
+        self.proprio.rest();
         self.status = RobotStatus::Ready;
         let names: Vec<String> = self
             .scene_objects()
@@ -326,12 +326,11 @@ impl Robot for SimRobot {
         };
         let obs = Observation {
             t: self.time,
-            proprio: Proprio {
-                joint_positions: self.world.q,
-                joint_velocities: self.qd,
-                tcp: self.world.tcp().to_pose(),
-                gripper: self.world.opening,
-            },
+            proprio: self.proprio.build(
+                self.world.q,
+                self.world.tcp().to_pose(),
+                self.world.opening,
+            ),
             target_points: self.target_points(),
             rgb,
             depth,
@@ -378,6 +377,7 @@ impl Robot for SimRobot {
             .inverse_nearest(&target, &self.world.q)
             .map_err(|e| RobotError::Unreachable(e.to_string()))?;
         let q0 = self.world.q;
+        self.proprio.begin_step(q0);
         let max_step = self.config.max_joint_speed * SUBSTEP_DT;
         // Joint-space interpolation spread over the control period (as a servo loop would),
         // each substep also capped by the joint speed limit.
@@ -387,16 +387,12 @@ impl Robot for SimRobot {
             let via: [f64; 6] = std::array::from_fn(|i| q0[i] + (q_goal[i] - q0[i]) * s);
             self.world.substep(&via, max_step, gripper);
         }
-        let dt = self.control_period().max(1e-9);
-        for i in 0..6 {
-            self.qd[i] = (self.world.q[i] - q0[i]) / dt;
-        }
-        self.time += dt;
+        self.time += self.control_period();
         Ok(report)
     }
 
     fn stop(&mut self) -> Result<(), RobotError> {
-        self.qd = [0.0; 6];
+        self.proprio.rest();
         self.status = RobotStatus::Stopped {
             reason: "stop requested".into(),
         };
@@ -405,6 +401,11 @@ impl Robot for SimRobot {
 
     fn status(&self) -> RobotStatus {
         self.status.clone()
+    }
+
+    /// The simulated fingers' opening, stopped at an object's width while holding.
+    fn gripper_feedback(&self) -> GripperFeedback {
+        GripperFeedback::Position
     }
 
     fn scene_view(&self) -> Option<SceneView> {

@@ -16,7 +16,9 @@ pub mod script;
 mod stop;
 
 pub use dashboard::{DashboardClient, DashboardError};
-pub use gripper::{DigitalOutputGripper, GripperAdapter};
+pub use gripper::{
+    DigitalOutputGripper, GripperAdapter, GripperConfig, RobotiqGripper, robotiq_opening,
+};
 pub use robot::{Ur5eConfig, Ur5ePorts, Ur5eRobot};
 pub use rtde_client::{ControllerVersion, DataPackage, Recipe, RtdeClient, RtdeError, RtdeEvent};
 pub use safety::{ArmState, Workspace, gate};

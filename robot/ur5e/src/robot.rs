@@ -8,16 +8,18 @@ use std::sync::atomic::Ordering;
 use std::thread::JoinHandle;
 use std::time::{Duration, Instant};
 
-use sadp_core::{Action, Observation, Pose, Proprio};
+use sadp_core::{Action, Observation, Pose};
 
 use sadp_robot::kinematics::{axis_angle_to_quaternion, quaternion_to_axis_angle};
 use sadp_robot::{
-    ApplyReport, Recovery, Robot, RobotError, RobotStatus, SceneSpec, StopHandle, SuccessJudge,
-    TargetPointSource,
+    ApplyReport, GripperFeedback, ProprioBuilder, Recovery, Robot, RobotError, RobotStatus,
+    SceneSpec, StopHandle, SuccessJudge, TargetPointSource,
 };
 
 use super::dashboard::{DashboardClient, DashboardError};
-use super::gripper::{DigitalOutputGripper, GripperAdapter};
+use super::gripper::{
+    DigitalOutputGripper, GripperAdapter, GripperConfig, NoRtdeGripper, RobotiqGripper,
+};
 use super::link::{self, Command, Link, LinkConfig};
 use super::rtde_client::{RtdeClient, RtdeError};
 use super::safety::{ArmState, Workspace, gate};
@@ -30,6 +32,8 @@ pub struct Ur5ePorts {
     pub dashboard: u16,
     pub script: u16,
     pub rtde: u16,
+    /// The Robotiq URCap's ASCII server (63352 on a controller).
+    pub gripper: u16,
 }
 
 impl Ur5ePorts {
@@ -39,6 +43,11 @@ impl Ur5ePorts {
             dashboard: base,
             script: base.saturating_add(4),
             rtde: base.saturating_add(5),
+            gripper: if base == 29999 {
+                63352
+            } else {
+                base.saturating_add(7)
+            },
         }
     }
 }
@@ -49,6 +58,7 @@ impl Default for Ur5ePorts {
             dashboard: 29999,
             script: 30003,
             rtde: 30004,
+            gripper: 63352,
         }
     }
 }
@@ -89,8 +99,15 @@ pub struct Ur5eConfig {
     /// Joint positions `reset` moves to (moveJ); `None` leaves the arm where it is.
     pub home_q: Option<[f64; 6]>,
     /// After a gripper command changes, `apply` waits this long in controller time (a
-    /// digital-output gripper reports no position).
+    /// digital-output gripper reports no position; a Robotiq gripper is not waited for: its
+    /// opening is observed as it moves, as the simulator's is).
     pub gripper_settle: Duration,
+    /// The gripper the cell has.
+    pub gripper: GripperConfig,
+    /// One `apply` lasts at least this long in controller time (the observation contract's
+    /// control period, as a simulator step does), so that the gripper and the arm move as far
+    /// per step as in the simulator.
+    pub min_step: Duration,
 }
 
 impl Default for Ur5eConfig {
@@ -115,6 +132,8 @@ impl Default for Ur5eConfig {
             power_on: false,
             home_q: Some(sadp_robot::kinematics::HOME_Q),
             gripper_settle: Duration::from_millis(900),
+            gripper: GripperConfig::default(),
+            min_step: Duration::from_secs_f64(sadp_robot::CONTROL_PERIOD),
         }
     }
 }
@@ -126,6 +145,8 @@ pub struct Ur5eRobot {
     link: Arc<Link>,
     thread: Option<JoinHandle<()>>,
     gripper: DigitalOutputGripper,
+    robotiq: Option<RobotiqGripper>,
+    proprio: ProprioBuilder,
     points: Option<Box<dyn TargetPointSource>>,
     objects: Vec<String>,
     stop: Arc<Ur5eStop>,
@@ -195,18 +216,28 @@ impl Ur5eRobot {
             DashboardClient::connect(dash_addr, config.connect_timeout).map_err(dash_err)?;
         let polyscope = dashboard.polyscope_version().map_err(dash_err)?;
         let stop = Arc::new(Ur5eStop::new(dash_addr, config.connect_timeout));
+        let pin = match config.gripper {
+            GripperConfig::DigitalOutput { pin } => pin,
+            GripperConfig::Robotiq => 0,
+        };
         let mut robot = Self {
             config,
             dashboard,
             link: Arc::new(Link::new(stop.flag())),
             thread: None,
-            gripper: DigitalOutputGripper::default(),
+            gripper: DigitalOutputGripper { pin },
+            robotiq: None,
+            proprio: ProprioBuilder::new(),
             points: None,
             objects: Vec::new(),
             stop,
             seq: 0,
             polyscope,
         };
+        if robot.config.gripper == GripperConfig::Robotiq {
+            let addr = SocketAddr::new(robot.config.host, robot.config.ports.gripper);
+            robot.robotiq = Some(RobotiqGripper::connect(addr, robot.config.connect_timeout)?);
+        }
         robot.power_up()?;
         robot.open_link()?;
         robot.start_program()?;
@@ -327,7 +358,7 @@ impl Ur5eRobot {
         let (client, recipe) = loop {
             let mut client =
                 RtdeClient::connect(addr, self.config.connect_timeout).map_err(rtde_err)?;
-            match link::setup(&mut client, self.config.frequency, &self.gripper) {
+            match link::setup(&mut client, self.config.frequency, self.rtde_gripper().as_ref()) {
                 Ok(r) => break (client, r),
                 Err(RtdeError::InUse { .. }) if Instant::now() < deadline => {
                     client.close();
@@ -345,7 +376,7 @@ impl Ur5eRobot {
         self.thread = Some(link::spawn(
             client,
             recipe,
-            Box::new(self.gripper),
+            self.rtde_gripper(),
             self.link.clone(),
             cfg,
         ));
@@ -359,6 +390,15 @@ impl Ur5eRobot {
             });
         }
         Ok(())
+    }
+
+    /// What the link writes to RTDE for the gripper: the digital output, or nothing when the
+    /// Robotiq URCap drives it.
+    fn rtde_gripper(&self) -> Box<dyn GripperAdapter> {
+        match self.config.gripper {
+            GripperConfig::DigitalOutput { .. } => Box::new(self.gripper),
+            GripperConfig::Robotiq => Box::new(NoRtdeGripper),
+        }
     }
 
     fn close_link(&mut self) {
@@ -381,9 +421,12 @@ impl Ur5eRobot {
                 "cannot start the servo program: {why}"
             )));
         }
-        let gripper = self
-            .gripper
-            .opening(arm.digital_outputs, arm.digital_inputs);
+        let gripper = match &self.robotiq {
+            Some(g) => g.requested_command(),
+            None => self
+                .gripper
+                .opening(arm.digital_outputs, arm.digital_inputs),
+        };
         self.seq = arm.ack.wrapping_add(1);
         {
             let mut g = link::lock(&self.link);
@@ -586,14 +629,13 @@ impl Ur5eRobot {
             });
         }
         self.check_fresh()?;
-        let proprio = Proprio {
-            joint_positions: arm.q,
-            joint_velocities: arm.qd,
-            tcp: wire_to_pose(&arm.tcp),
-            gripper: self
+        let gripper = match self.robotiq.as_mut() {
+            Some(g) => g.opening()?,
+            None => self
                 .gripper
                 .opening(arm.digital_outputs, arm.digital_inputs),
         };
+        let proprio = self.proprio.build(arm.q, wire_to_pose(&arm.tcp), gripper);
         let target_points = match self.points.as_mut() {
             Some(p) => p.target_points(&self.objects)?,
             None => Vec::new(),
@@ -623,9 +665,29 @@ impl Robot for Ur5eRobot {
             Some(p) => p.reset_scene(scene)?,
             None => None,
         };
+        if start.is_some() {
+            // The source re-arranged its world for `scene`: its objects are the scene's (the
+            // last task's names would be unknown there), as the simulator's reset does.
+            self.objects = scene
+                .task
+                .scene_objects()
+                .iter()
+                .map(|s| (*s).to_owned())
+                .collect();
+        }
+        // An episode starts with the fingers open, as the simulator's reset does.
+        match self.robotiq.as_mut() {
+            Some(g) => g.command(1.0)?,
+            None => {
+                if let Some(c) = link::lock(&self.link).command.as_mut() {
+                    c.gripper = 1.0;
+                }
+            }
+        }
         if let Some(q) = start.or(self.config.home_q) {
             self.move_joints(q)?;
         }
+        self.proprio.rest();
         self.observe_now()
     }
 
@@ -638,8 +700,13 @@ impl Robot for Ur5eRobot {
         self.observe_now()
     }
 
+    fn gripper_feedback(&self) -> GripperFeedback {
+        self.config.gripper.feedback()
+    }
+
     fn apply(&mut self, action: &Action) -> Result<ApplyReport, RobotError> {
         let arm = self.check_ready()?;
+        let step_end = arm.timestamp + self.config.min_step.as_secs_f64();
         let mut report = ApplyReport::default();
         let pose = Pose::new(action.tcp.position, action.tcp.orientation)
             .map_err(|e| RobotError::InvalidAction(e.to_string()))?;
@@ -666,7 +733,11 @@ impl Robot for Ur5eRobot {
         let grip_changed = link::lock(&self.link)
             .command
             .is_some_and(|c| (c.gripper >= 0.5) != (gripper >= 0.5));
-        if grip_changed {
+        self.proprio.begin_step(arm.q);
+        if let Some(g) = self.robotiq.as_mut() {
+            // Observed as it moves: no settle wait (the step's own period covers it).
+            g.command(gripper)?;
+        } else if grip_changed {
             self.set_command(script::MODE_SERVO_POSE, arm.tcp, Some(gripper));
             let until = arm.timestamp + self.config.gripper_settle.as_secs_f64();
             let wait = self.config.gripper_settle + self.config.connect_timeout;
@@ -685,7 +756,9 @@ impl Robot for Ur5eRobot {
                 || s.arm.is_some_and(|a| {
                     gate(&a).is_some()
                         || a.program_status == script::STATUS_NO_IK
-                        || (distance(&a.tcp, &goal) <= tol && s.sent == Some(goal))
+                        || (distance(&a.tcp, &goal) <= tol
+                            && s.sent == Some(goal)
+                            && a.timestamp >= step_end)
                 })
         });
         self.check_stop()?;
@@ -716,6 +789,7 @@ impl Robot for Ur5eRobot {
     /// Stops through the stop handle (flag + the handle's own dashboard `stop`); `Err` when the
     /// controller did not confirm.
     fn stop(&mut self) -> Result<(), RobotError> {
+        self.proprio.rest();
         if let Some(arm) = self.arm_state() {
             self.set_command(script::MODE_STOP, arm.tcp, None);
         }

@@ -56,6 +56,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             dashboard: p.dashboard,
             script: p.realtime,
             rtde: p.rtde,
+            gripper: p.gripper,
         },
         home_q: None,
         // The emulator boots powered off; 9 cm servo moves (above the default step limit).

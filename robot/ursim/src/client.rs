@@ -60,6 +60,33 @@ impl TargetPointSource for RemoteScenePoints {
     }
 }
 
+/// The privileged view of the embedded scene (the scripted executor's and the oracle's): each
+/// query is one request over the control channel.
+impl RemoteScenePoints {
+    /// The scene object's axis-aligned bounding box (min, max), base frame.
+    pub fn object_aabb(&self, name: &str) -> Result<Option<([f64; 3], [f64; 3])>, RobotError> {
+        crate::parse_aabb_reply(&self.request(&format!("aabb {name}"))?)
+    }
+    /// Where to let go of a held object to put it into / onto `name`.
+    pub fn drop_point(&self, name: &str) -> Result<Option<[f64; 3]>, RobotError> {
+        crate::parse_drop_reply(&self.request(&format!("drop {name}"))?)
+    }
+    /// The drawer's opening fraction, if the scene has a drawer.
+    pub fn drawer_opening(&self) -> Result<Option<f64>, RobotError> {
+        crate::parse_fraction_reply(&self.request("drawer")?, "drawer")
+    }
+    /// Whether the subgoal's completion predicate holds now.
+    pub fn primitive_complete(&self, subgoal: &sadp_core::Subgoal) -> Result<bool, RobotError> {
+        let line = format!("complete {} {}", subgoal.primitive.name(), subgoal.target);
+        crate::parse_complete_reply(&self.request(&line)?)
+    }
+    /// The scene's fingers' opening (0 closed … 1 open).
+    pub fn gripper_opening(&self) -> Result<f64, RobotError> {
+        crate::parse_fraction_reply(&self.request("opening")?, "opening")?
+            .ok_or_else(|| RobotError::Other("opening reply: none".into()))
+    }
+}
+
 impl SuccessJudge for RemoteScenePoints {
     fn task_success(&mut self) -> Result<Option<bool>, RobotError> {
         crate::parse_success_reply(&self.request("success")?)

@@ -5,7 +5,8 @@
 //! with the UR5e's kinematics and speed limits; the timestamp starts above 40 s.
 //!
 //! Port layout for a port base `B` (29999 gives the real ports): dashboard `B`, primary `B+2`,
-//! secondary `B+3`, real-time `B+4`, RTDE `B+5`, control `B+6`. Without a base every port is
+//! secondary `B+3`, real-time `B+4`, RTDE `B+5`, control `B+6`, the Robotiq URCap's gripper
+//! server `B+7` (63352 for B = 29999, as on a controller). Without a base every port is
 //! picked free by the OS (tests run in parallel).
 
 mod client;
@@ -13,6 +14,7 @@ mod dashboard_server;
 mod faults;
 mod motion;
 mod programs;
+mod robotiq;
 mod rtde_server;
 mod scene;
 mod scene_wire;
@@ -28,7 +30,10 @@ use std::time::{Duration, Instant};
 pub use client::RemoteScenePoints;
 pub use faults::{Fault, Malformation};
 pub use scene::{EmulatedScene, RobotScene, SCENE_PERIOD, UrSimPoints};
-pub use scene_wire::{parse_points_reply, parse_scene, parse_start_reply, parse_success_reply};
+pub use scene_wire::{
+    parse_aabb_reply, parse_complete_reply, parse_drop_reply, parse_fraction_reply,
+    parse_points_reply, parse_scene, parse_start_reply, parse_success_reply,
+};
 
 use programs::Program;
 use state::{CYCLE, Controller};
@@ -51,7 +56,17 @@ pub struct UrSimConfig {
     /// The TCP relative to the flange, as set on the pendant (the simulator's gripper uses
     /// 0.15 m along the flange z axis); zero reports the flange.
     pub tcp_offset: [f64; 3],
+    /// Emulated cycles per 2 ms of wall time: 1 is real time (the RTDE timing contract), 5 runs
+    /// the controller five times faster than the clock on the wall. Everything the controller
+    /// times (RTDE output frequency, the input watchdog, the unlock delay, moves, the scene) is
+    /// in emulated time and speeds up with it; the `late <ms>` fault holds packages for `ms` of
+    /// wall time (what a client's lateness check measures). In `1..=`[`MAX_SPEED`].
+    pub speed: f64,
 }
+
+/// The fastest [`UrSimConfig::speed`] accepted: on a 2-core host with one client connected the
+/// clock and the RTDE stream keep up to about this (docs/PERFORMANCE.md).
+pub const MAX_SPEED: f64 = 100.0;
 
 impl Default for UrSimConfig {
     fn default() -> Self {
@@ -63,6 +78,7 @@ impl Default for UrSimConfig {
             version: [5, 21, 0, 0],
             powered: false,
             tcp_offset: [0.0; 3],
+            speed: 1.0,
         }
     }
 }
@@ -76,6 +92,8 @@ pub struct UrSimPorts {
     pub realtime: u16,
     pub rtde: u16,
     pub control: u16,
+    /// The Robotiq URCap's gripper server (63352 with the real layout, else base + 7).
+    pub gripper: u16,
 }
 
 /// What the emulator is doing, for tests and the status line.
@@ -101,8 +119,10 @@ pub struct UrSimSnapshot {
 pub enum UrSimError {
     #[error("cannot bind {addr}: {reason}")]
     Bind { addr: SocketAddr, reason: String },
-    #[error("port base {0} leaves no room for the 7 ports above it")]
+    #[error("port base {0} leaves no room for the ports above it (B … B+7)")]
     PortBase(u16),
+    #[error("speed {0} is not a number from 1 to {MAX_SPEED} (emulated cycles per wall cycle)")]
+    Speed(f64),
 }
 
 /// The running program and its name.
@@ -222,7 +242,10 @@ impl Shared {
         {
             loaded.program.step(c, event);
         }
-        let (q, opening, time) = (c.q, c.gripper_opening, c.time);
+        c.robotiq.step(c.time, CYCLE);
+        // A Robotiq gripper, once active, drives the scene's fingers; else digital output 0.
+        let command = c.robotiq.command(c.time).unwrap_or(c.gripper_opening);
+        let (q, opening, time) = (c.q, command, c.time);
         drop(program);
         drop(ctl);
         scene::step(self, &q, opening, time);
@@ -260,15 +283,22 @@ fn port_of(l: &TcpListener) -> u16 {
 impl UrSim {
     /// Binds every port and starts the controller clock and the servers.
     pub fn start(config: UrSimConfig) -> Result<UrSim, UrSimError> {
-        let offsets = [0u16, 2, 3, 4, 5, 6];
+        if !(config.speed.is_finite() && (1.0..=MAX_SPEED).contains(&config.speed)) {
+            return Err(UrSimError::Speed(config.speed));
+        }
+        let offsets = [0u16, 2, 3, 4, 5, 6, 7];
         let ports: Vec<u16> = match config.port_base {
             Some(b) => {
-                if b > u16::MAX - 6 || b == 0 {
+                if b > u16::MAX - 7 || b == 0 {
                     return Err(UrSimError::PortBase(b));
                 }
-                offsets.iter().map(|o| b + o).collect()
+                let mut ports: Vec<u16> = offsets.iter().map(|o| b + o).collect();
+                if b == 29999 {
+                    ports[6] = 63352;
+                }
+                ports
             }
-            None => vec![0; 6],
+            None => vec![0; 7],
         };
         let listeners: Vec<TcpListener> = ports
             .iter()
@@ -281,6 +311,7 @@ impl UrSim {
             realtime: port_of(&listeners[3]),
             rtde: port_of(&listeners[4]),
             control: port_of(&listeners[5]),
+            gripper: port_of(&listeners[6]),
         };
         let mut ctl = Controller::new(config.initial_q, config.unlock_delay_s);
         ctl.kin = sadp_robot::kinematics::Ur5eKinematics::new().with_tool(
@@ -310,15 +341,23 @@ impl UrSim {
         let mut threads = Vec::new();
         let mut it = listeners.into_iter();
         let mut next = || it.next().ok_or(UrSimError::PortBase(0));
-        let (dash, prim, sec, rt, rtde, control) =
-            (next()?, next()?, next()?, next()?, next()?, next()?);
-        threads.push(spawn_clock(shared.clone()));
+        let (dash, prim, sec, rt, rtde, control, gripper) = (
+            next()?,
+            next()?,
+            next()?,
+            next()?,
+            next()?,
+            next()?,
+            next()?,
+        );
+        threads.push(spawn_clock(shared.clone(), config.speed));
         threads.push(dashboard_server::spawn(dash, shared.clone()));
         for l in [prim, sec, rt] {
             threads.push(script_server::spawn(l, shared.clone()));
         }
         threads.push(rtde_server::spawn(rtde, shared.clone()));
         threads.push(dashboard_server::spawn_control(control, shared.clone()));
+        threads.push(robotiq::spawn(gripper, shared.clone()));
         Ok(UrSim {
             shared,
             ports: p,
@@ -447,11 +486,13 @@ pub(crate) fn snapshot(shared: &Shared) -> UrSimSnapshot {
     }
 }
 
-/// The 500 Hz controller clock: one cycle per 2 ms of wall time; when the host falls behind it
-/// runs at most 10 cycles to catch up and lets emulated time slip beyond that.
-fn spawn_clock(shared: Arc<Shared>) -> JoinHandle<()> {
+/// The 500 Hz controller clock: `speed` cycles per 2 ms of wall time (a cycle's wall period is
+/// `CYCLE / speed`); when the host falls behind it runs at most 10 cycles (20 ms of emulated
+/// time, whatever the speed) to catch up and lets emulated time slip beyond that, so a stalled
+/// host never makes the controller jump further than that between two packages.
+fn spawn_clock(shared: Arc<Shared>, speed: f64) -> JoinHandle<()> {
     std::thread::spawn(move || {
-        let period = Duration::from_secs_f64(CYCLE);
+        let period = Duration::from_secs_f64(CYCLE / speed);
         let mut next = Instant::now() + period;
         while !shared.shutdown.load(Ordering::SeqCst) {
             let now = Instant::now();

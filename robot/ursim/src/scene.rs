@@ -14,7 +14,7 @@ use std::sync::Arc;
 use sadp_core::Action;
 
 use sadp_robot::kinematics::{Transform, Ur5eKinematics};
-use sadp_robot::{Robot, RobotError, SceneSpec, SuccessJudge, TargetPointSource};
+use sadp_robot::{DemoScene, Robot, RobotError, SceneSpec, SuccessJudge, TargetPointSource};
 use sadp_sim::{SimConfig, SimRobot};
 
 use super::{Shared, lock};
@@ -37,8 +37,18 @@ pub trait EmulatedScene: Send + std::fmt::Debug {
     fn reset(&mut self, _scene: SceneSpec) -> Result<Option<[f64; 6]>, RobotError> {
         Ok(None)
     }
+    /// The scene's gripper opening (0 closed … 1 open) as its fingers are now, when it models
+    /// them (`None`, the default: the emulator's own fingers are reported).
+    fn gripper_opening(&mut self) -> Option<f64> {
+        None
+    }
     /// The scene's task judge, when it has one (`None`, the default: a fixed world has none).
     fn judge(&mut self) -> Option<&mut dyn SuccessJudge> {
+        None
+    }
+    /// Privileged access to the scene's geometry and subgoal predicates, as the scripted
+    /// executor and the oracle use them (`None`, the default: a real table offers none).
+    fn demo_scene(&mut self) -> Option<&mut dyn DemoScene> {
         None
     }
 }
@@ -127,7 +137,7 @@ impl RobotScene<SimRobot> {
     }
 }
 
-impl<R: Robot + SuccessJudge> SuccessJudge for RobotScene<R> {
+impl<R: Robot + DemoScene> SuccessJudge for RobotScene<R> {
     fn task_success(&mut self) -> Result<Option<bool>, RobotError> {
         if self.judged {
             self.robot.task_success()
@@ -137,7 +147,7 @@ impl<R: Robot + SuccessJudge> SuccessJudge for RobotScene<R> {
     }
 }
 
-impl<R: Robot + SuccessJudge> EmulatedScene for RobotScene<R> {
+impl<R: Robot + DemoScene> EmulatedScene for RobotScene<R> {
     fn step(&mut self, q: &[f64; 6], gripper_opening: f64, dt: f64) {
         self.since += dt;
         if self.since + 1e-9 < self.period {
@@ -147,13 +157,13 @@ impl<R: Robot + SuccessJudge> EmulatedScene for RobotScene<R> {
         let tcp = self.kin.forward(q).to_pose();
         let result = Action::new(tcp, gripper_opening.clamp(0.0, 1.0))
             .map_err(|e| RobotError::InvalidAction(e.to_string()))
-            .and_then(|a| self.robot.apply(&a));
+            .and_then(|a| Robot::apply(&mut self.robot, &a));
         self.last_error = result.err().map(|e| e.to_string());
     }
 
     fn target_points(&mut self, objects: &[String]) -> Result<Vec<[f32; 3]>, RobotError> {
         self.robot.set_target_objects(objects)?;
-        Ok(self.robot.observe()?.target_points)
+        Ok(Robot::observe(&mut self.robot)?.target_points)
     }
 
     fn reset(&mut self, scene: SceneSpec) -> Result<Option<[f64; 6]>, RobotError> {
@@ -165,6 +175,16 @@ impl<R: Robot + SuccessJudge> EmulatedScene for RobotScene<R> {
 
     fn judge(&mut self) -> Option<&mut dyn SuccessJudge> {
         Some(self)
+    }
+
+    fn gripper_opening(&mut self) -> Option<f64> {
+        Robot::observe(&mut self.robot)
+            .ok()
+            .map(|o| o.proprio.gripper)
+    }
+
+    fn demo_scene(&mut self) -> Option<&mut dyn DemoScene> {
+        Some(&mut self.robot)
     }
 }
 
@@ -218,6 +238,21 @@ pub(super) fn reset(shared: &Shared, scene: SceneSpec) -> Result<Option<[f64; 6]
 
 pub(super) fn points(shared: &Shared, objects: &[String]) -> Result<Vec<[f32; 3]>, RobotError> {
     lock(&shared.scene).scene()?.target_points(objects)
+}
+
+/// Runs `f` on the embedded scene's privileged view (`error` when it has none).
+pub(super) fn with_demo<T>(
+    shared: &Shared,
+    f: impl FnOnce(&mut dyn DemoScene) -> T,
+) -> Result<T, RobotError> {
+    let mut slot = lock(&shared.scene);
+    let scene = slot.scene()?;
+    match scene.demo_scene() {
+        Some(d) => Ok(f(d)),
+        None => Err(RobotError::NotReady(
+            "the embedded scene offers no privileged geometry".into(),
+        )),
+    }
 }
 
 pub(super) fn task_success(shared: &Shared) -> Result<Option<bool>, RobotError> {
@@ -279,7 +314,7 @@ mod tests {
             "recorder"
         }
         fn reset(&mut self, _: SceneSpec) -> Result<Observation, RobotError> {
-            self.observe()
+            Robot::observe(self)
         }
         fn set_target_objects(&mut self, names: &[String]) -> Result<(), RobotError> {
             self.objects = names.to_vec();
@@ -317,6 +352,27 @@ mod tests {
     impl SuccessJudge for Recorder {
         fn task_success(&mut self) -> Result<Option<bool>, RobotError> {
             Ok(None)
+        }
+    }
+
+    impl DemoScene for Recorder {
+        fn observe(&mut self) -> Result<Observation, String> {
+            Robot::observe(self).map_err(|e| e.to_string())
+        }
+        fn apply(&mut self, action: &Action) -> Result<(), String> {
+            Robot::apply(self, action).map(|_| ()).map_err(|e| e.to_string())
+        }
+        fn object_aabb(&self, _: &str) -> Option<([f64; 3], [f64; 3])> {
+            None
+        }
+        fn drop_point(&self, _: &str) -> Option<[f64; 3]> {
+            None
+        }
+        fn drawer_opening(&self) -> Option<f64> {
+            None
+        }
+        fn primitive_complete(&self, _: &sadp_core::Subgoal) -> bool {
+            false
         }
     }
 

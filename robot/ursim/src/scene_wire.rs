@@ -5,15 +5,22 @@
 //! | `points a,b`           | `points x,y,z x,y,z …` (base frame, metres)               |
 //! | `reset TASK SEED`      | `start q1,…,q6` (joints to move to, radians) or `start none` |
 //! | `success`              | `success true` / `success false` / `success unknown`      |
+//! | `aabb NAME`            | `aabb x,y,z x,y,z` (min, max) or `aabb none`              |
+//! | `drop NAME`            | `drop x,y,z` or `drop none`                               |
+//! | `drawer`               | `drawer F` (opening fraction) or `drawer none`            |
+//! | `complete PRIM TARGET` | `complete true` / `complete false` (the subgoal predicate) |
+//! | `opening`              | `opening F` (the scene's fingers, 0 closed … 1 open)      |
 //!
+//! The last five are the privileged view of the scripted executor and the oracle (`generate
+//! --robot ur5e`, `eval --switch oracle` through the emulator); a real table has none.
 //! Any request may be answered `error <why>` (no scene embedded, unknown object or task, …).
 //! The client side is [`crate::RemoteScenePoints`].
 
-use sadp_core::TaskId;
+use sadp_core::{Primitive, Subgoal, TaskId};
 
 use sadp_robot::{RobotError, SceneSpec};
 
-use super::Shared;
+use super::{Shared, lock};
 
 /// The reply to a scene request, or `None` when `cmd` is not one.
 pub(super) fn reply(shared: &Shared, cmd: &str) -> Option<String> {
@@ -28,6 +35,9 @@ pub(super) fn reply(shared: &Shared, cmd: &str) -> Option<String> {
             Err(e) => format!("error {e}"),
         });
     }
+    if let Some(reply) = privileged(shared, cmd) {
+        return Some(reply);
+    }
     let args = cmd.strip_prefix("reset ")?;
     Some(
         match parse_scene(args).and_then(|s| super::scene::reset(shared, s)) {
@@ -39,6 +49,109 @@ pub(super) fn reply(shared: &Shared, cmd: &str) -> Option<String> {
             Err(e) => format!("error {e}"),
         },
     )
+}
+
+fn xyz(p: [f64; 3]) -> String {
+    format!("{},{},{}", p[0], p[1], p[2])
+}
+
+/// The privileged requests (see the module docs), or `None` when `cmd` is not one.
+fn privileged(shared: &Shared, cmd: &str) -> Option<String> {
+    let mut words = cmd.split_whitespace();
+    let verb = words.next()?;
+    let args: Vec<&str> = words.collect();
+    let reply = match (verb, args.as_slice()) {
+        ("aabb", [name]) => super::scene::with_demo(shared, |d| match d.object_aabb(name) {
+            Some((lo, hi)) => format!("aabb {} {}", xyz(lo), xyz(hi)),
+            None => "aabb none".into(),
+        }),
+        ("drop", [name]) => super::scene::with_demo(shared, |d| match d.drop_point(name) {
+            Some(p) => format!("drop {}", xyz(p)),
+            None => "drop none".into(),
+        }),
+        ("drawer", []) => super::scene::with_demo(shared, |d| match d.drawer_opening() {
+            Some(f) => format!("drawer {f}"),
+            None => "drawer none".into(),
+        }),
+        ("complete", [prim, target]) => match prim.parse::<Primitive>() {
+            Ok(primitive) => {
+                let subgoal = Subgoal {
+                    text: String::new(),
+                    primitive,
+                    target: (*target).to_owned(),
+                };
+                super::scene::with_demo(shared, |d| {
+                    format!("complete {}", d.primitive_complete(&subgoal))
+                })
+            }
+            Err(e) => Ok(format!("error {e}")),
+        },
+        ("opening", []) => match lock(&shared.scene).scene.as_mut() {
+            Some(s) => Ok(match s.gripper_opening() {
+                Some(f) => format!("opening {f}"),
+                None => "error the embedded scene models no fingers".into(),
+            }),
+            None => Ok("error sadp-ursim has no scene embedded".into()),
+        },
+        _ => return None,
+    };
+    Some(reply.unwrap_or_else(|e| format!("error {e}")))
+}
+
+/// Parses `x,y,z` (three finite numbers).
+fn parse_xyz(t: &str) -> Option<[f64; 3]> {
+    let v: Vec<f64> = t.split(',').filter_map(|x| x.trim().parse().ok()).collect();
+    match v[..] {
+        [x, y, z] if v.iter().all(|c| c.is_finite()) => Some([x, y, z]),
+        _ => None,
+    }
+}
+
+fn bad_reply(word: &str, b: &str) -> RobotError {
+    RobotError::Other(format!("{word} reply {b:?}: malformed"))
+}
+
+/// Parses an `aabb x,y,z x,y,z` / `aabb none` reply.
+pub fn parse_aabb_reply(line: &str) -> Result<Option<([f64; 3], [f64; 3])>, RobotError> {
+    let b = body(line, "aabb ")?.trim();
+    if b == "none" {
+        return Ok(None);
+    }
+    let mut it = b.split_whitespace().map(parse_xyz);
+    match (it.next(), it.next(), it.next()) {
+        (Some(Some(lo)), Some(Some(hi)), None) => Ok(Some((lo, hi))),
+        _ => Err(bad_reply("aabb", b)),
+    }
+}
+
+/// Parses a `drop x,y,z` / `drop none` reply.
+pub fn parse_drop_reply(line: &str) -> Result<Option<[f64; 3]>, RobotError> {
+    let b = body(line, "drop ")?.trim();
+    if b == "none" {
+        return Ok(None);
+    }
+    parse_xyz(b).map(Some).ok_or_else(|| bad_reply("drop", b))
+}
+
+/// Parses a `drawer F` / `drawer none` reply, or an `opening F` one (`word` says which).
+pub fn parse_fraction_reply(line: &str, word: &str) -> Result<Option<f64>, RobotError> {
+    let b = body(line, &format!("{word} "))?.trim();
+    if b == "none" {
+        return Ok(None);
+    }
+    match b.parse::<f64>() {
+        Ok(f) if f.is_finite() => Ok(Some(f)),
+        _ => Err(bad_reply(word, b)),
+    }
+}
+
+/// Parses a `complete true|false` reply.
+pub fn parse_complete_reply(line: &str) -> Result<bool, RobotError> {
+    match body(line, "complete ")?.trim() {
+        "true" => Ok(true),
+        "false" => Ok(false),
+        other => Err(bad_reply("complete", other)),
+    }
 }
 
 /// `TASK SEED` (a simulator task name and an unsigned seed).
@@ -157,5 +270,16 @@ mod tests {
         assert!(e.to_string().contains("fly_away"), "{e}");
         assert!(parse_scene("open_drawer -1").is_err());
         assert!(parse_scene("open_drawer").is_err());
+        let (lo, hi) = parse_aabb_reply("aabb 0,1,2 3,4,5\n").unwrap().unwrap();
+        assert_eq!((lo[2], hi[0]), (2.0, 3.0));
+        assert_eq!(parse_aabb_reply("aabb none").unwrap(), None);
+        assert!(parse_aabb_reply("aabb 0,1 3,4,5").is_err());
+        assert_eq!(parse_drop_reply("drop 1,2,3").unwrap(), Some([1.0, 2.0, 3.0]));
+        assert_eq!(parse_fraction_reply("drawer 0.25", "drawer").unwrap(), Some(0.25));
+        assert_eq!(parse_fraction_reply("opening 1", "opening").unwrap(), Some(1.0));
+        assert!(parse_fraction_reply("drawer NaN", "drawer").is_err());
+        assert!(parse_complete_reply("complete true").unwrap());
+        assert!(parse_complete_reply("complete maybe").is_err());
+        assert!(parse_complete_reply("error no scene").is_err());
     }
 }

@@ -67,6 +67,8 @@ pub(crate) struct Controller {
     /// Why the last program stopped (shown by `programState` and the control channel).
     pub(crate) last_stop_reason: Option<String>,
     pub(crate) gripper_opening: f64,
+    /// The Robotiq gripper behind the URCap's ASCII server.
+    pub(crate) robotiq: super::robotiq::Robotiq,
     /// Digital-output masks and values written this package; applied by `apply_outputs`.
     std_do: (u8, u8),
     tool_do: (u8, u8),
@@ -100,6 +102,7 @@ impl Controller {
             watchdog: None,
             last_stop_reason: None,
             gripper_opening: 1.0,
+            robotiq: Default::default(),
             std_do: (0, 0),
             tool_do: (0, 0),
         }

@@ -28,8 +28,8 @@ struct Cli {
     #[arg(long, value_name = "ADDR", default_value = "127.0.0.1", env = "SADP_URSIM_BIND",
           value_parser = parse_bind)]
     bind: IpAddr,
-    /// Dashboard N, primary N+2, secondary N+3, real-time N+4, RTDE N+5, control N+6 (29999:
-    /// the real UR ports; 0 = free ports).
+    /// Dashboard N, primary N+2, secondary N+3, real-time N+4, RTDE N+5, control N+6, Robotiq
+    /// gripper N+7 (29999: the real UR ports, gripper 63352; 0 = free ports).
     #[arg(long, value_name = "N", default_value_t = 29999, env = "SADP_URSIM_PORT_BASE",
           value_parser = parse_port_base)]
     port_base: u16,
@@ -57,6 +57,12 @@ struct Cli {
     /// The scene's seed.
     #[arg(long, value_name = "N", default_value_t = 0, env = "SADP_URSIM_SEED")]
     seed: u64,
+    /// Run the controller X times faster than real time (1 to 20): emulated cycles per 2 ms of
+    /// wall time. Everything the controller times speeds up with it; 1 keeps the real RTDE
+    /// timing.
+    #[arg(long, value_name = "X", default_value_t = 1.0, env = "SADP_URSIM_SPEED",
+          value_parser = parse_speed)]
+    speed: f64,
 }
 
 fn parse_bind(v: &str) -> Result<IpAddr, String> {
@@ -73,6 +79,14 @@ fn parse_unlock_delay(v: &str) -> Result<f64, String> {
         .ok()
         .filter(|s| s.is_finite() && *s >= 0.0)
         .ok_or_else(|| format!("{v:?} is not a number of seconds"))
+}
+
+fn parse_speed(v: &str) -> Result<f64, String> {
+    let max = sadp_ursim::MAX_SPEED;
+    v.parse::<f64>()
+        .ok()
+        .filter(|s| s.is_finite() && (1.0..=max).contains(s))
+        .ok_or_else(|| format!("{v:?} is not a speed from 1 to {max}"))
 }
 
 /// `N` comma-separated finite numbers.
@@ -124,6 +138,7 @@ impl From<Cli> for Args {
             unlock_delay_s: cli.unlock_delay,
             initial_q: cli.initial_q.unwrap_or(defaults.initial_q),
             tcp_offset: cli.tcp_offset.unwrap_or(defaults.tcp_offset),
+            speed: cli.speed,
             ..defaults
         };
         Args {
@@ -186,6 +201,7 @@ fn main() -> ExitCode {
             return ExitCode::from(2);
         }
     };
+    let speed = args.config.speed;
     let sim = match UrSim::start(args.config) {
         Ok(s) => s,
         Err(e) => {
@@ -197,19 +213,25 @@ fn main() -> ExitCode {
         .scene
         .map(|s| format!(" scene {} seed {}", s.task, s.seed))
         .unwrap_or_default();
+    let described = if speed == 1.0 {
+        described
+    } else {
+        format!("{described} speed {speed}")
+    };
     if let Some(scene) = scene {
         sim.set_scene(Box::new(scene));
     }
     let p = sim.ports();
     let a = |port| sim.addr(port);
     println!(
-        "sadp-ursim listening: dashboard {} primary {} secondary {} realtime {} rtde {} control {}{described}",
+        "sadp-ursim listening: dashboard {} primary {} secondary {} realtime {} rtde {} control {} gripper {}{described}",
         a(p.dashboard),
         a(p.primary),
         a(p.secondary),
         a(p.realtime),
         a(p.rtde),
         a(p.control),
+        a(p.gripper),
     );
     let _ = std::io::stdout().flush();
     sim.wait();

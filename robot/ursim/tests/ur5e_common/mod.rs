@@ -24,6 +24,7 @@ pub(crate) fn config(sim: &UrSim) -> Ur5eConfig {
             dashboard: p.dashboard,
             script: p.realtime,
             rtde: p.rtde,
+            gripper: p.gripper,
         },
         home_q: None,
         // The emulator boots powered off, as a real arm does: these tests let the client power
