@@ -9,8 +9,8 @@ VENV := .venv
 PY := $(VENV)/bin/python
 STAMPS := .venv/.stamps
 APT_PACKAGES := pkg-config libudev-dev tmux libusb-1.0-0
-ORT_DYLIB_PATH ?= $(CURDIR)/$(VENV)/lib/python3.11/site-packages/onnxruntime/capi/libonnxruntime.so.1.31.1
-export ORT_DYLIB_PATH
+# libonnxruntime: sadp-tui and sadp-policy find it in .venv themselves, whatever its python3.x
+# (sadp_policy::venv_dylib); ORT_DYLIB_PATH, when the caller sets it, wins.
 export PATH := $(CURDIR)/$(VENV)/bin:$(PATH)
 export HF_HUB_OFFLINE := 1
 export TRANSFORMERS_OFFLINE := 1

@@ -26,9 +26,7 @@ pub use error::CoreError;
 pub use frame::{Frame, FrameSource};
 pub use geometry::{Pose, check_finite};
 pub use labels::{LabelSet, Segment};
-pub use observation::{
-    DepthImage, Observation, PROPRIO_CONTRACT, PROPRIO_DIM, Proprio, RgbImage,
-};
+pub use observation::{DepthImage, Observation, PROPRIO_CONTRACT, PROPRIO_DIM, Proprio, RgbImage};
 pub use plan::{Plan, Primitive, Subgoal};
 pub use sampling::{farthest_point_sample, farthest_point_sample_into};
 pub use task::TaskId;

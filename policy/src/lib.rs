@@ -33,9 +33,7 @@ pub use bundle::bundle_hash;
 pub use compose::{FirstStep, compose_chunk};
 pub use ddim::{Ddim, DdimConfig, alphas_cumprod, squaredcos_cap_v2_betas};
 pub use error::PolicyError;
-pub use manifest::{
-    EncoderSpec, Manifest, ObservationSpec, Observes, RobotSpec, TrainedScenes,
-};
+pub use manifest::{EncoderSpec, Manifest, ObservationSpec, Observes, RobotSpec, TrainedScenes};
 pub use noise::GaussianNoise;
 pub use normaliser::MinMax;
 pub use onnx_policy::{LoadOptions, OnnxPolicy, RawInputs};

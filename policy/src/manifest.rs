@@ -1029,4 +1029,50 @@ mod tests {
             );
         }
     }
+
+    #[test]
+    fn the_observation_contract_is_recorded_checked_and_refused_on_another_gripper() {
+        let file = Path::new("b/policy.json");
+        let mut v = doc(3, 7);
+        v["action_space"] = relative_block();
+        // Not recorded: the simulator's contract, position feedback.
+        let m = parse(&v).unwrap();
+        assert_eq!(m.observation, ObservationSpec::default());
+        assert!(!m.observation.recorded);
+        let sim = RobotSpec::new("sim");
+        m.check_against(file, &sim, None).unwrap();
+        let digital = RobotSpec::new("ur5e").with_gripper("command");
+        let err = m
+            .check_against(file, &digital, None)
+            .unwrap_err()
+            .to_string();
+        assert!(
+            err.contains("`observation.gripper`")
+                && err.contains("\"position\"")
+                && err.contains("SADP_UR_GRIPPER=robotiq"),
+            "{err}"
+        );
+        // Recorded: a command-only bundle runs on the digital gripper, not on the fingers.
+        v["observation"] = json!({"proprio": "sadp-proprio-1", "gripper": "command"});
+        let m = parse(&v).unwrap();
+        assert!(m.observation.recorded);
+        m.check_against(file, &digital, None).unwrap();
+        let err = m.check_against(file, &sim, None).unwrap_err().to_string();
+        assert!(err.contains("`observation.gripper`"), "{err}");
+        for (bad, field) in [
+            (
+                json!({"proprio": "sadp-proprio-0", "gripper": "position"}),
+                "observation.proprio",
+            ),
+            (
+                json!({"proprio": "sadp-proprio-1", "gripper": "digital"}),
+                "observation.gripper",
+            ),
+            (json!({"proprio": "sadp-proprio-1"}), "observation.gripper"),
+        ] {
+            v["observation"] = bad.clone();
+            let err = parse(&v).unwrap_err();
+            assert!(err.contains(&format!("`{field}`")), "{bad}: {err}");
+        }
+    }
 }

@@ -43,8 +43,6 @@ class Runner:
         self.deadline = None if args.budget is None else time.monotonic() + args.budget * 3600.0
         self.quiet = args.quiet
         self.env = dict(os.environ)
-        self.env.setdefault("ORT_DYLIB_PATH", str(
-            ROOT / ".venv/lib/python3.11/site-packages/onnxruntime/capi/libonnxruntime.so.1.31.1"))
         self.env.setdefault("HF_HUB_OFFLINE", "1")
         self.env.setdefault("TRANSFORMERS_OFFLINE", "1")
         for var in ("SADP_POLICY", "SADP_STORE", "SADP_ROBOT"):

@@ -80,10 +80,6 @@ def test_rrd_has_the_entities_and_the_recorded_scores(tmp_path):
         'set_task "put the rubbish in the bin"\nplan\nplan_accept\nstep 25\nforce_switch\nstep 5\nsave_episode\nquit\n'
     )
     env = dict(os.environ)
-    env.setdefault(
-        "ORT_DYLIB_PATH",
-        str(ROOT / ".venv/lib/python3.11/site-packages/onnxruntime/capi/libonnxruntime.so.1.31.1"),
-    )
     out = subprocess.run(
         [str(BIN), "--robot", "kinematic", "--store", str(data), "--headless", "--script", str(script),
          "--policy", str(bundle), "--rerun", f"save={rrd}"],
@@ -130,10 +126,6 @@ def run_sim(tmp: Path, rrd_arg: str, steps: int = 10) -> subprocess.CompletedPro
     script = tmp / "sim.script"
     script.write_text(f'set_task "put the rubbish in the bin"\nplan\nplan_accept\nstep {steps}\nquit\n')
     env = dict(os.environ)
-    env.setdefault(
-        "ORT_DYLIB_PATH",
-        str(ROOT / ".venv/lib/python3.11/site-packages/onnxruntime/capi/libonnxruntime.so.1.31.1"),
-    )
     return subprocess.run(
         [str(BIN), "--robot", "sim", "--no-policy", "--store", str(tmp / "data"), "--headless",
          "--script", str(script), "--rerun", rrd_arg],

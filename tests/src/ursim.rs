@@ -32,7 +32,7 @@ pub struct Emulator {
 }
 
 impl Emulator {
-    /// Starts the emulator on the first port base whose 7 ports are free (another test or
+    /// Starts the emulator on the first port base whose 8 ports are free (another test or
     /// process may take one between the check and the bind: then the next base is tried).
     /// Test binaries start at different `first_base`s (below 59,000), processes at different
     /// offsets above it.
@@ -98,7 +98,7 @@ impl Emulator {
 }
 
 fn ports_free(base: u16) -> bool {
-    (0..7).all(|i| TcpListener::bind(("127.0.0.1", base + i)).is_ok())
+    (0..8).all(|i| TcpListener::bind(("127.0.0.1", base + i)).is_ok())
 }
 
 /// A connection to the emulator's control port, kept open for many `status` requests.

@@ -68,3 +68,5 @@ def test_reads_and_trains_on_the_rust_export(real_export, tmp_path):
     # The bundle says whose points it learned from: each task's plan objects, as exported.
     observed = {ep["task"]: ep["objects"] for ep in manifest["episodes"]}
     assert all(observed.values()) and pj["observes"] == observed == data.observes
+    # And the observation contract its data were recorded under (docs/FORMATS.md).
+    assert pj["observation"] == {"proprio": "sadp-proprio-1", "gripper": "position"}

@@ -168,8 +168,8 @@ pub(crate) fn run(global: &GlobalArgs, args: EvalArgs) -> Result<()> {
             .unwrap_or_else(|_| ProgressStyle::default_bar()),
     );
     let mut results = Vec::with_capacity(tasks.len());
-    // Subgoal predicates exist on the simulator only (a remote judge says the task, not a subgoal).
-    let track = robot_kind == RobotKind::Sim;
+    // Subgoal predicates: the simulator's, or sadp-ursim --scene's over its control channel.
+    let track = matches!(robot_kind, RobotKind::Sim | RobotKind::Ur5e);
     let mut progress = Vec::with_capacity(tasks.len());
     let mut refused = 0u32;
     let mut outcomes: Vec<Vec<EpisodeOutcome>> = Vec::with_capacity(tasks.len());

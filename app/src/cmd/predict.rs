@@ -111,7 +111,10 @@ pub(crate) fn predict_all(
         if !runners.contains_key(dir) {
             // Offline scoring drives no gripper: the bundle's own feedback is taken as given.
             let gripper = sadp_robot::GripperFeedback::Position;
-            runners.insert(dir.clone(), crate::policy_runner::load(dir, &kind, gripper)?);
+            runners.insert(
+                dir.clone(),
+                crate::policy_runner::load(dir, &kind, gripper)?,
+            );
             names.push(label.clone());
         }
     }

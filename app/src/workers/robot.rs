@@ -363,14 +363,17 @@ fn load_policy(
 ) -> PolicyReport {
     let describe = match rollout.policy_dir().filter(|d| d == dir) {
         Some(_) => rollout.describe_policy().unwrap_or_default(),
-        None => match crate::policy_runner::load(dir, &rollout.robot_kind(), rollout.gripper_feedback()) {
-            Ok(p) => rollout.set_policy(Some(p)).unwrap_or_default(),
-            Err(e) => {
-                let why = format!("{e:#}");
-                rollout.set_policy_failed(why.clone());
-                return PolicyReport::Failed(why);
+        None => {
+            match crate::policy_runner::load(dir, &rollout.robot_kind(), rollout.gripper_feedback())
+            {
+                Ok(p) => rollout.set_policy(Some(p)).unwrap_or_default(),
+                Err(e) => {
+                    let why = format!("{e:#}");
+                    rollout.set_policy_failed(why.clone());
+                    return PolicyReport::Failed(why);
+                }
             }
-        },
+        }
     };
     PolicyReport::Loaded {
         line: format!("{label}: {describe}"),

@@ -115,8 +115,12 @@ impl RobotiqGripper {
         };
         let stream = TcpStream::connect_timeout(&addr, timeout)
             .map_err(|e| err(format!("{e} (is the Robotiq URCap installed? SADP_UR_GRIPPER=digital for a gripper on a digital output)")))?;
-        stream.set_read_timeout(Some(timeout)).map_err(|e| err(e.to_string()))?;
-        stream.set_write_timeout(Some(timeout)).map_err(|e| err(e.to_string()))?;
+        stream
+            .set_read_timeout(Some(timeout))
+            .map_err(|e| err(e.to_string()))?;
+        stream
+            .set_write_timeout(Some(timeout))
+            .map_err(|e| err(e.to_string()))?;
         let _ = stream.set_nodelay(true);
         let reader = BufReader::new(stream.try_clone().map_err(|e| err(e.to_string()))?);
         let mut g = Self {

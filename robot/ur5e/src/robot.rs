@@ -84,7 +84,8 @@ pub struct Ur5eConfig {
     pub move_speed: f64,
     pub move_accel: f64,
     pub workspace: Workspace,
-    /// `apply` returns once the TCP is within this distance (m) of the target …
+    /// `apply` returns once the TCP is within this distance (m) of the target, or within
+    /// [`NEAR_TARGET`] of it with the joints at rest ([`AT_REST_QD`]) …
     pub settle_tolerance: f64,
     /// … or after this long (then the report says so).
     pub apply_timeout: Duration,
@@ -124,7 +125,12 @@ impl Default for Ur5eConfig {
             move_speed: 0.25,
             move_accel: 1.2,
             workspace: Workspace::default(),
-            settle_tolerance: 0.001,
+            // 0.05 mm: a step that stops short moves the joints less than the simulator's (which
+            // reaches its target), the contract's joint velocities come out lower, and a policy
+            // reading them commands shorter steps still (PutItemInDrawer through sadp-ursim: 0 / 40
+            // at 1 mm; docs/RESULTS.md). A servo that rests within 1 mm also ends the step
+            // ([`AT_REST_QD`]), so a real arm's steady-state error never waits for the timeout.
+            settle_tolerance: 0.000_05,
             apply_timeout: Duration::from_secs(5),
             connect_timeout: Duration::from_secs(2),
             late_after: Duration::from_millis(100),
@@ -199,6 +205,11 @@ fn wire_to_pose(p: &[f64; 6]) -> Pose {
         ])),
     }
 }
+
+/// A servo step also ends within this distance (m) of its target once every joint is slower
+/// than [`AT_REST_QD`] (rad/s): the arm has stopped where it will stay.
+pub(crate) const NEAR_TARGET: f64 = 0.001;
+pub(crate) const AT_REST_QD: f64 = 0.002;
 
 /// Why a stopped robot refuses to move.
 const STOPPED: &str = "stopped by the operator; recover before moving again";
@@ -358,7 +369,11 @@ impl Ur5eRobot {
         let (client, recipe) = loop {
             let mut client =
                 RtdeClient::connect(addr, self.config.connect_timeout).map_err(rtde_err)?;
-            match link::setup(&mut client, self.config.frequency, self.rtde_gripper().as_ref()) {
+            match link::setup(
+                &mut client,
+                self.config.frequency,
+                self.rtde_gripper().as_ref(),
+            ) {
                 Ok(r) => break (client, r),
                 Err(RtdeError::InUse { .. }) if Instant::now() < deadline => {
                     client.close();
@@ -756,9 +771,11 @@ impl Robot for Ur5eRobot {
                 || s.arm.is_some_and(|a| {
                     gate(&a).is_some()
                         || a.program_status == script::STATUS_NO_IK
-                        || (distance(&a.tcp, &goal) <= tol
-                            && s.sent == Some(goal)
-                            && a.timestamp >= step_end)
+                        || (s.sent == Some(goal)
+                            && a.timestamp >= step_end
+                            && (distance(&a.tcp, &goal) <= tol
+                                || (distance(&a.tcp, &goal) <= NEAR_TARGET
+                                    && a.qd.iter().all(|v| v.abs() < AT_REST_QD))))
                 })
         });
         self.check_stop()?;

@@ -64,7 +64,7 @@ impl TargetPointSource for RemoteScenePoints {
 /// query is one request over the control channel.
 impl RemoteScenePoints {
     /// The scene object's axis-aligned bounding box (min, max), base frame.
-    pub fn object_aabb(&self, name: &str) -> Result<Option<([f64; 3], [f64; 3])>, RobotError> {
+    pub fn object_aabb(&self, name: &str) -> Result<Option<crate::Aabb>, RobotError> {
         crate::parse_aabb_reply(&self.request(&format!("aabb {name}"))?)
     }
     /// Where to let go of a held object to put it into / onto `name`.

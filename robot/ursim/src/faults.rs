@@ -18,7 +18,8 @@ pub enum Fault {
     ReleaseEmergencyStop,
     /// Every RTDE and script connection is closed by the controller.
     DropConnections,
-    /// RTDE output packages are held back for this many milliseconds, then resume.
+    /// RTDE output packages are held back for this many milliseconds of wall time (a stalled
+    /// link, as a client's lateness check measures it, at any `UrSimConfig::speed`), then resume.
     LatePackets { ms: u64 },
     /// The next RTDE package to each client is malformed.
     Malformed(Malformation),

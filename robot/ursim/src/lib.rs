@@ -31,7 +31,7 @@ pub use client::RemoteScenePoints;
 pub use faults::{Fault, Malformation};
 pub use scene::{EmulatedScene, RobotScene, SCENE_PERIOD, UrSimPoints};
 pub use scene_wire::{
-    parse_aabb_reply, parse_complete_reply, parse_drop_reply, parse_fraction_reply,
+    Aabb, parse_aabb_reply, parse_complete_reply, parse_drop_reply, parse_fraction_reply,
     parse_points_reply, parse_scene, parse_start_reply, parse_success_reply,
 };
 
@@ -60,13 +60,16 @@ pub struct UrSimConfig {
     /// the controller five times faster than the clock on the wall. Everything the controller
     /// times (RTDE output frequency, the input watchdog, the unlock delay, moves, the scene) is
     /// in emulated time and speeds up with it; the `late <ms>` fault holds packages for `ms` of
-    /// wall time (what a client's lateness check measures). In `1..=`[`MAX_SPEED`].
+    /// wall time (what a client's lateness check measures). While a client lags its program's
+    /// RTDE watchdog by a fifth of its window, the clock runs in real time until it answers (a
+    /// shared, busy host slows the emulation instead of tripping the watchdog). In
+    /// `1..=`[`MAX_SPEED`].
     pub speed: f64,
 }
 
 /// The fastest [`UrSimConfig::speed`] accepted: on a 2-core host with one client connected the
 /// clock and the RTDE stream keep up to about this (docs/PERFORMANCE.md).
-pub const MAX_SPEED: f64 = 100.0;
+pub const MAX_SPEED: f64 = 20.0;
 
 impl Default for UrSimConfig {
     fn default() -> Self {
@@ -489,15 +492,22 @@ pub(crate) fn snapshot(shared: &Shared) -> UrSimSnapshot {
 /// The 500 Hz controller clock: `speed` cycles per 2 ms of wall time (a cycle's wall period is
 /// `CYCLE / speed`); when the host falls behind it runs at most 10 cycles (20 ms of emulated
 /// time, whatever the speed) to catch up and lets emulated time slip beyond that, so a stalled
-/// host never makes the controller jump further than that between two packages.
+/// host never makes the controller jump further than that between two packages. Faster than
+/// real time, it runs in real time while a client is behind ([`client_behind`]).
 fn spawn_clock(shared: Arc<Shared>, speed: f64) -> JoinHandle<()> {
     std::thread::spawn(move || {
         let period = Duration::from_secs_f64(CYCLE / speed);
+        let real_time = Duration::from_secs_f64(CYCLE);
         let mut next = Instant::now() + period;
         while !shared.shutdown.load(Ordering::SeqCst) {
             let now = Instant::now();
             if now < next {
                 std::thread::sleep(next - now);
+            }
+            if speed > 1.0 && client_behind(&shared) {
+                shared.tick();
+                next = Instant::now().max(next) + real_time;
+                continue;
             }
             let mut n = 0;
             while Instant::now() >= next && n < 10 {
@@ -510,6 +520,25 @@ fn spawn_clock(shared: Arc<Shared>, speed: f64) -> JoinHandle<()> {
             }
         }
     })
+}
+
+/// Whether the running program's RTDE watchdog variable is older than a fifth of the
+/// watchdog's window (20 ms of emulated time for the servo program's 10 Hz). At speed X a 10 Hz
+/// watchdog gives a client 100/X ms of wall time to answer, which a client sharing a loaded
+/// host with the emulator misses for no fault of its own (a real controller runs in real time
+/// on its own hardware); so the clock runs in real time until the client has answered, and a
+/// client that stays silent trips the watchdog 20/X + 80 ms of wall time after its last input
+/// (100 ms in real time). A client that kicks the watchdog on a wall-clock timer rather than
+/// per package is thereby slowed to about real time, never stopped.
+fn client_behind(shared: &Shared) -> bool {
+    let ctl = lock(&shared.ctl);
+    ctl.watchdog
+        .as_ref()
+        .filter(|w| w.min_frequency > 0.0)
+        .is_some_and(|w| {
+            let seen = ctl.input_seen.get(&w.variable).copied();
+            ctl.time - seen.unwrap_or(ctl.time) > 0.2 / w.min_frequency
+        })
 }
 
 /// Connections served at once on each port; more are closed as soon as they are accepted (the

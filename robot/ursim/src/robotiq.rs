@@ -105,7 +105,10 @@ impl Robotiq {
 
 /// The measured position (0 open … 255 closed): the scene's fingers when one is embedded.
 fn position(shared: &Shared) -> u8 {
-    let scene = lock(&shared.scene).scene.as_mut().and_then(|s| s.gripper_opening());
+    let scene = lock(&shared.scene)
+        .scene
+        .as_mut()
+        .and_then(|s| s.gripper_opening());
     let pos = match scene {
         Some(opening) => (1.0 - opening.clamp(0.0, 1.0)) * 255.0,
         None => lock(&shared.ctl).robotiq.pos,
@@ -119,7 +122,7 @@ fn answer(shared: &Shared, line: &str) -> String {
     match words.next() {
         Some("SET") => {
             let rest: Vec<&str> = words.collect();
-            if rest.is_empty() || rest.len() % 2 != 0 {
+            if rest.is_empty() || !rest.len().is_multiple_of(2) {
                 return "?".into();
             }
             let mut ctl = lock(&shared.ctl);

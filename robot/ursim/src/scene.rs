@@ -360,7 +360,9 @@ mod tests {
             Robot::observe(self).map_err(|e| e.to_string())
         }
         fn apply(&mut self, action: &Action) -> Result<(), String> {
-            Robot::apply(self, action).map(|_| ()).map_err(|e| e.to_string())
+            Robot::apply(self, action)
+                .map(|_| ())
+                .map_err(|e| e.to_string())
         }
         fn object_aabb(&self, _: &str) -> Option<([f64; 3], [f64; 3])> {
             None

@@ -111,8 +111,11 @@ fn bad_reply(word: &str, b: &str) -> RobotError {
     RobotError::Other(format!("{word} reply {b:?}: malformed"))
 }
 
+/// An axis-aligned box: (min, max) corners, base frame, metres.
+pub type Aabb = ([f64; 3], [f64; 3]);
+
 /// Parses an `aabb x,y,z x,y,z` / `aabb none` reply.
-pub fn parse_aabb_reply(line: &str) -> Result<Option<([f64; 3], [f64; 3])>, RobotError> {
+pub fn parse_aabb_reply(line: &str) -> Result<Option<Aabb>, RobotError> {
     let b = body(line, "aabb ")?.trim();
     if b == "none" {
         return Ok(None);
@@ -274,9 +277,18 @@ mod tests {
         assert_eq!((lo[2], hi[0]), (2.0, 3.0));
         assert_eq!(parse_aabb_reply("aabb none").unwrap(), None);
         assert!(parse_aabb_reply("aabb 0,1 3,4,5").is_err());
-        assert_eq!(parse_drop_reply("drop 1,2,3").unwrap(), Some([1.0, 2.0, 3.0]));
-        assert_eq!(parse_fraction_reply("drawer 0.25", "drawer").unwrap(), Some(0.25));
-        assert_eq!(parse_fraction_reply("opening 1", "opening").unwrap(), Some(1.0));
+        assert_eq!(
+            parse_drop_reply("drop 1,2,3").unwrap(),
+            Some([1.0, 2.0, 3.0])
+        );
+        assert_eq!(
+            parse_fraction_reply("drawer 0.25", "drawer").unwrap(),
+            Some(0.25)
+        );
+        assert_eq!(
+            parse_fraction_reply("opening 1", "opening").unwrap(),
+            Some(1.0)
+        );
         assert!(parse_fraction_reply("drawer NaN", "drawer").is_err());
         assert!(parse_complete_reply("complete true").unwrap());
         assert!(parse_complete_reply("complete maybe").is_err());

@@ -98,7 +98,10 @@ fn simulator_and_ursim_observe_the_same_frames() {
 
     // The sequence grasps: the simulator's fingers stop on the rubbish while it is held.
     let held = sim_obs[seq.len() - 6].proprio.gripper;
-    assert!(held > 0.1 && held < 0.9, "the simulator holds the rubbish at {held}");
+    assert!(
+        held > 0.1 && held < 0.9,
+        "the simulator holds the rubbish at {held}"
+    );
 
     let mut worst = [0.0f64; 5];
     for (k, (s, u)) in sim_obs.iter().zip(&ur_obs).enumerate() {
@@ -128,14 +131,20 @@ fn simulator_and_ursim_observe_the_same_frames() {
         };
         assert!(joints <= JOINTS, "frame {k}: joints {joints} rad apart");
         assert!(tcp <= TCP, "frame {k}: TCP {tcp} m apart");
-        assert!(qd <= VELOCITY, "frame {k}: joint velocities {qd} rad/s apart");
+        assert!(
+            qd <= VELOCITY,
+            "frame {k}: joint velocities {qd} rad/s apart"
+        );
         assert!(
             grip <= grip_tol,
             "frame {k}: gripper {} (simulator) vs {} (ursim)",
             sp.gripper,
             up.gripper
         );
-        assert!(points <= POINTS, "frame {k}: target points {points} m apart");
+        assert!(
+            points <= POINTS,
+            "frame {k}: target points {points} m apart"
+        );
         for (w, v) in worst.iter_mut().zip([joints, qd, tcp, grip, points]) {
             *w = w.max(v);
         }

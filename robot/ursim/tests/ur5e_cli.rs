@@ -24,6 +24,20 @@ fn help_and_bad_arguments() {
     let err = String::from_utf8_lossy(&out.stderr);
     assert_eq!(err.lines().count(), 1, "{err}");
     assert!(err.contains("\"seventy\""), "{err}");
+    // A speed outside 1..=MAX_SPEED, or not a number, is one line naming it.
+    for (bad, env) in [("0", false), ("abc", false), ("21", false), ("0.5", true)] {
+        let mut cmd = Command::new(BIN);
+        if env {
+            cmd.env("SADP_URSIM_SPEED", bad);
+        } else {
+            cmd.args(["--speed", bad]);
+        }
+        let out = cmd.output().unwrap();
+        assert_eq!(out.status.code(), Some(2), "--speed {bad}");
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(err.lines().count(), 1, "{err}");
+        assert!(err.contains(&format!("{bad:?} is not a speed")), "{err}");
+    }
 }
 
 #[test]
@@ -43,6 +57,7 @@ fn version_and_environment_variables() {
         "SADP_URSIM_POWERED",
         "SADP_URSIM_SCENE",
         "SADP_URSIM_SEED",
+        "SADP_URSIM_SPEED",
     ] {
         assert!(help.contains(var), "{var} not in --help:\n{help}");
     }
@@ -76,7 +91,13 @@ fn serves_on_free_ports_and_takes_faults_on_the_control_channel() {
         .read_line(&mut line)
         .unwrap();
     assert!(line.starts_with("sadp-ursim listening"), "{line}");
-    let control = line.split("control ").nth(1).unwrap().trim().to_owned();
+    let control = line
+        .split("control ")
+        .nth(1)
+        .and_then(|rest| rest.split_whitespace().next())
+        .unwrap()
+        .to_owned();
+    assert!(line.contains(" gripper 127.0.0.1:"), "{line}");
     let ask = |cmd: &str| {
         let mut s = TcpStream::connect(&control).unwrap();
         s.write_all(format!("{cmd}\n").as_bytes()).unwrap();

@@ -13,8 +13,8 @@ use std::time::{Duration, Instant};
 use sadp_core::{Action, Pose, TaskId};
 use sadp_robot::{Robot, SceneSpec};
 use sadp_ur5e::Ur5eRobot;
-use sadp_ursim::{MAX_SPEED, RobotScene, UrSim, UrSimConfig, UrSimError};
-use ur5e_common::{config, dist};
+use sadp_ursim::{Fault, MAX_SPEED, RobotScene, UrSim, UrSimConfig, UrSimError};
+use ur5e_common::{config, dist, wait_for};
 
 /// An emulator on free loopback ports at `speed`, booted powered off (the client powers it up).
 fn sim_at(speed: f64) -> UrSim {
@@ -84,6 +84,31 @@ fn bad_speeds_are_refused_in_one_line() {
     }
 }
 
+/// The binary's start-up line names a speed other than 1 (and only then).
+#[test]
+fn the_listening_line_names_the_speed() {
+    use std::io::BufRead;
+    for (args, want) in [(&["--speed", "5"][..], Some(" speed 5")), (&[][..], None)] {
+        let mut child = std::process::Command::new(env!("CARGO_BIN_EXE_sadp-ursim"))
+            .args(["--port-base", "0"])
+            .args(args)
+            .stdout(std::process::Stdio::piped())
+            .spawn()
+            .unwrap();
+        let mut line = String::new();
+        std::io::BufReader::new(child.stdout.take().unwrap())
+            .read_line(&mut line)
+            .unwrap();
+        child.kill().unwrap();
+        child.wait().unwrap();
+        assert!(line.starts_with("sadp-ursim listening"), "{line}");
+        match want {
+            Some(w) => assert!(line.trim_end().ends_with(w), "{line}"),
+            None => assert!(!line.contains("speed"), "{line}"),
+        }
+    }
+}
+
 fn step(robot: &mut Ur5eRobot, d: [f64; 3], gripper: f64) -> [f64; 3] {
     let tcp = robot.observe().unwrap().proprio.tcp;
     let goal = std::array::from_fn(|i| tcp.position[i] + d[i]);
@@ -119,6 +144,41 @@ fn a_client_drives_the_arm_at_speed_5() {
     assert!(
         emulated > 2.0 * wall,
         "{emulated:.3} s emulated in {wall:.3} s of wall time"
+    );
+}
+
+/// A 60 ms stall of the link (packages held back: the driver answers none) is 300 ms of
+/// emulated time at speed 5, three times the servo program's 100 ms watchdog; in real time it is
+/// not a fault, and at speed 5 it is not either: the clock runs in real time while the client
+/// is behind.
+#[test]
+fn a_short_client_stall_does_not_trip_the_watchdog_at_speed_5() {
+    let sim = sim_at(5.0);
+    let mut robot = Ur5eRobot::connect(config(&sim)).unwrap();
+    step(&mut robot, [0.0, 0.01, 0.0], 1.0);
+    sim.inject(Fault::LatePackets { ms: 60 });
+    std::thread::sleep(Duration::from_millis(300));
+    let s = sim.snapshot();
+    assert!(s.program_running, "{:?}", s.last_stop_reason);
+    step(&mut robot, [0.0, -0.01, 0.0], 1.0);
+    assert_eq!(robot.fault(), None);
+}
+
+/// A client gone silent still trips the watchdog at speed 5, after the emulated 100 ms of which
+/// the last 80 run in real time (20 ms of wall time at full speed would be 4 ms + 80 ms).
+#[test]
+fn a_silent_client_still_trips_the_watchdog_at_speed_5() {
+    let sim = sim_at(5.0);
+    let robot = Ur5eRobot::connect(config(&sim)).unwrap();
+    let t0 = Instant::now();
+    drop(robot); // closes RTDE; the servo program keeps running, its watchdog armed
+    let s = wait_for(&sim, "the watchdog stop", |s| !s.program_running);
+    let took = t0.elapsed();
+    let why = s.last_stop_reason.unwrap_or_default();
+    assert!(why.contains("RTDE input watchdog"), "{why}");
+    assert!(
+        took >= Duration::from_millis(60) && took < Duration::from_secs(1),
+        "watchdog stop {took:?} after the client went silent"
     );
 }
 
@@ -158,7 +218,12 @@ fn measure(speed: f64, scene: bool, wall: Duration) -> Row {
     let mut robot = Ur5eRobot::connect(config(&sim)).unwrap();
     if scene {
         robot = robot.with_target_points(Box::new(sim.point_source()));
-        let names: Vec<String> = spec.task.scene_objects().iter().map(|s| (*s).to_owned()).collect();
+        let names: Vec<String> = spec
+            .task
+            .scene_objects()
+            .iter()
+            .map(|s| (*s).to_owned())
+            .collect();
         robot.set_target_objects(&names).unwrap();
     }
     let (t0, p0, w0) = (sim.snapshot().time, robot.packages(), Instant::now());
@@ -192,7 +257,9 @@ fn measure(speed: f64, scene: bool, wall: Duration) -> Row {
     let emulated = t1 - t0;
     let s = sim.snapshot();
     if !s.program_running {
-        let why = s.last_stop_reason.unwrap_or_else(|| "program stopped".into());
+        let why = s
+            .last_stop_reason
+            .unwrap_or_else(|| "program stopped".into());
         trouble = Some(match trouble {
             Some(t) => format!("{t} ({why})"),
             None => why,
@@ -215,7 +282,11 @@ fn measure(speed: f64, scene: bool, wall: Duration) -> Row {
 #[test]
 #[ignore = "a measurement (~2 min): run it in release, on an otherwise idle host"]
 fn measure_how_fast_the_emulator_keeps_up() {
-    let speeds = [1.0, 2.0, 5.0, 10.0, 15.0, 20.0, 25.0, 30.0, 40.0, 60.0];
+    // SADP_URSIM_MEASURE_SPEEDS=10,20 and SADP_URSIM_MEASURE_S=30: a longer run of a few.
+    let speeds: Vec<f64> = std::env::var("SADP_URSIM_MEASURE_SPEEDS")
+        .ok()
+        .and_then(|v| v.split(',').map(|s| s.trim().parse().ok()).collect())
+        .unwrap_or_else(|| vec![1.0, 2.0, 5.0, 10.0, 15.0, 20.0, 25.0, 30.0, 40.0, 60.0]);
     let wall = Duration::from_secs_f64(
         std::env::var("SADP_URSIM_MEASURE_S")
             .ok()
