@@ -3,10 +3,15 @@
 #   make run     sadp-tui on its embedded defaults (simulator, built-in planner, shipped policy)
 #   make test    the whole suite, Rust and Python
 #   make install the binaries into $(PREFIX)/bin, the assets into $(PREFIX)/share/sadp
+#   make lock    refresh constraints.txt, the lock of the Python environment (scripts/lock-python.sh)
 
 SHELL := /bin/bash
 VENV := .venv
 PY := $(VENV)/bin/python
+# The interpreter that makes the venv, and the CPython versions the lock (constraints.txt) installs
+# on: onnxruntime 1.31, numpy 2.4 and torch 2.16 need >= 3.11; ur-rtde 1.6.5 has no wheel after 3.12.
+PYTHON ?= python3
+PY_SUPPORTED := 3.11 3.12
 STAMPS := .venv/.stamps
 APT_PACKAGES := pkg-config libudev-dev tmux libusb-1.0-0
 # libonnxruntime: sadp-tui and sadp-policy find it in .venv themselves, whatever its python3.x
@@ -16,7 +21,7 @@ export HF_HUB_OFFLINE := 1
 export TRANSFORMERS_OFFLINE := 1
 TEXT_ENCODER := models/text-encoder
 
-.PHONY: default-policy task-policies experiments setup apt venv text-encoder run test test-rust test-python bench bench-policy bench-fsync fuzz soak fmt clippy install
+.PHONY: default-policy task-policies experiments setup apt venv lock text-encoder run test test-rust test-python bench bench-policy bench-fsync fuzz soak fmt clippy install
 
 setup: apt venv text-encoder
 
@@ -28,11 +33,21 @@ apt:
 
 venv: $(STAMPS)/venv
 
-$(STAMPS)/venv: requirements.txt $(wildcard train/pyproject.toml)
-	@test -x $(PY) || python3 -m venv $(VENV)
-	$(PY) -m pip install -q -r requirements.txt
-	@if [ -f train/pyproject.toml ]; then $(PY) -m pip install -q -e train; fi
+# Every package at the version of constraints.txt (pip freeze of the venv the tests passed on).
+$(STAMPS)/venv: requirements.txt constraints.txt $(wildcard train/pyproject.toml)
+	@py=$(PY); test -x $$py || py=$(PYTHON); \
+	v=$$($$py -c 'import sys; print("%d.%d" % sys.version_info[:2])') || exit 1; \
+	case " $(PY_SUPPORTED) " in *" $$v "*) ;; *) echo "make setup: $$py is Python $$v; the pinned environment (constraints.txt) supports CPython $(PY_SUPPORTED): make setup PYTHON=python3.11 (remove $(VENV) first if it was made with $$v)" >&2; exit 1;; esac
+	@test -x $(PY) || $(PYTHON) -m venv $(VENV)
+	$(PY) -m pip install -q -r requirements.txt -c constraints.txt
+	@if [ -f train/pyproject.toml ]; then $(PY) -m pip install -q -c constraints.txt -e train; fi
 	@mkdir -p $(STAMPS) && touch $@
+
+# Refresh constraints.txt: the newest versions requirements.txt allows, installed into the venv
+# and frozen (then `make test`, and commit constraints.txt).
+lock:
+	PYTHON=$(PYTHON) scripts/lock-python.sh $(VENV)
+	@mkdir -p $(STAMPS) && touch $(STAMPS)/venv
 
 text-encoder: $(TEXT_ENCODER)/encoder.json
 
