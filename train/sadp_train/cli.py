@@ -107,6 +107,22 @@ def _parser() -> argparse.ArgumentParser:
     ex.add_argument("--precision", choices=("fp32", "int8"), default="fp32",
                     help="denoiser weights: fp32, or int8 dynamic quantisation (checked against the parity tolerance)")
 
+    zx = sub.add_parser(
+        "export-zarr",
+        help="write a training set as a zarr store in DP3's ReplayBuffer layout (DP3 / diffusion_policy baselines)",
+        description="Convert DATASET (dataset.safetensors + manifest.json, written by `sadp-tui export`) to a zarr "
+        "(format 2) store OUT: data/{point_cloud,state,action} as DP3's ReplayBuffer reads them, plus "
+        "data/{continuation,subgoal_index,subgoal_id,task_id,frame}, meta/episode_ends, meta/text_emb, and the "
+        "instruction and subgoal texts in the group's attributes (docs/FORMATS.md). OUT must not exist.",
+    )
+    zx.add_argument("dataset", type=Path, help="training-set folder written by `sadp-tui export`")
+    zx.add_argument("--out", type=Path, required=True, help="the zarr store to write (a folder, e.g. set.zarr)")
+    zx.add_argument("--frames", choices=("trained", "exported"), default="trained",
+                    help="trained: the frames `sadp-train fit` trains on (quaternions canonical, identical frames "
+                    "collapsed; the default); exported: every frame as exported")
+    zx.add_argument("--progress", choices=("tqdm", "jsonl", "none"), default="tqdm",
+                    help="tqdm bar (stderr), JSON lines on stdout (for sadp-tui export --zarr), or none")
+
     up = sub.add_parser(
         "upgrade-bundle",
         help="turn a format-2 or 3 bundle into a format-3 one with the current graphs, fresh parity fixtures",
@@ -215,6 +231,12 @@ def main(argv: list[str] | None = None) -> int:
 
             export_from_checkpoint(args.checkpoint, args.out, precision=args.precision)
             print(f"bundle written to {args.out}")
+        elif args.command == "export-zarr":
+            from sadp_train.zarr_export import export_zarr
+
+            r = export_zarr(args.dataset, args.out, frames=args.frames, progress=args.progress)
+            print(f"zarr store written to {args.out}: {r['episodes']} episodes, {r['frames']} frames ({r['frames_mode']}), "
+                  f"{r['points']} points per frame, {r['bytes'] / 1e6:.1f} MB in {r['seconds']:.1f} s")
         elif args.command == "upgrade-bundle":
             from sadp_train.export import upgrade_bundle
 

@@ -117,7 +117,7 @@ def demonstration_scenes(manifest: dict, episodes: list[int] | None = None) -> d
     return out or None
 
 
-def _check_episodes(t: dict, manifest: dict) -> list[np.ndarray]:
+def episode_rows(t: dict, manifest: dict) -> list[np.ndarray]:
     """Rows of each episode in frame order; refuses gaps and label sequences without a final 0."""
     episode, frame = t["episode"], t["frame"]
     out = []
@@ -164,7 +164,7 @@ def migrate(t: dict, manifest: dict) -> tuple[dict, dict]:
     frames: list[int] = []
     orig_frames: list[int] = []
     dropped = boundaries_in_runs = segments_lost = runs = 0
-    for rows in _check_episodes(t, manifest):
+    for rows in episode_rows(t, manifest):
         label = _episode_label(manifest, int(t["episode"][rows[0]]))
         for name, raw_q, canon in (("proprio TCP", pq, cpq), ("action", aq, caq)):
             d_raw = (raw_q[rows[1:]] * raw_q[rows[:-1]]).sum(axis=1)
@@ -232,6 +232,90 @@ def migrate(t: dict, manifest: dict) -> tuple[dict, dict]:
     return out, report
 
 
+def _validate(t: dict, manifest: dict, path: Path) -> None:
+    """Every tensor of TENSORS with its dtype, rank and row count; finite values; text indices and labels in range."""
+    for name, (dtype, rank) in TENSORS.items():
+        if name not in t:
+            raise DatasetError(f"{path}: tensor `{name}` is missing (have: {', '.join(sorted(t))})")
+        arr = t[name]
+        if arr.dtype != dtype:
+            raise DatasetError(f"{path}: tensor `{name}` has dtype {arr.dtype}, expected {np.dtype(dtype)}")
+        if arr.ndim != rank:
+            raise DatasetError(f"{path}: tensor `{name}` has shape {list(arr.shape)}, expected rank {rank}")
+    n = t["points"].shape[0]
+    if n == 0:
+        raise DatasetError(f"{path}: the training set is empty (0 frames)")
+    if t["points"].shape[2] != 3:
+        raise DatasetError(f"{path}: tensor `points` has shape {list(t['points'].shape)}, expected [N,P,3]")
+    if t["proprio"].shape[1] != 20 or t["action"].shape[1] != 8:
+        raise DatasetError(f"{path}: proprio has {t['proprio'].shape[1]} and action {t['action'].shape[1]} columns, expected 20 and 8")
+    for name in TENSORS:
+        if name != "text_emb" and t[name].shape[0] != n:
+            raise DatasetError(f"{path}: tensor `{name}` has {t[name].shape[0]} rows, `points` has {n}")
+    for name in ("points", "proprio", "action", "text_emb"):
+        if not np.isfinite(t[name]).all():
+            raise DatasetError(f"{path}: tensor `{name}` contains NaN or infinite values")
+    texts = manifest.get("texts")
+    if not isinstance(texts, list) or not all(isinstance(s, str) for s in texts):
+        raise DatasetError(f"{path.parent / 'manifest.json'}: `texts` must be a list of strings")
+    n_text = t["text_emb"].shape[0]
+    if len(texts) != n_text:
+        raise DatasetError(f"manifest.json lists {len(texts)} texts but text_emb has {n_text} rows")
+    for name in ("task_id", "subgoal_id"):
+        bad = (t[name] < 0) | (t[name] >= n_text)
+        if bad.any():
+            row = int(np.argmax(bad))
+            raise DatasetError(f"{path}: `{name}`[{row}] = {int(t[name][row])} is outside texts 0..{n_text - 1}")
+    if (t["subgoal_pos"] < 0).any():
+        raise DatasetError(f"{path}: `subgoal_pos` has a negative value")
+    if not np.isin(t["continuation"], (0, 1)).all():
+        raise DatasetError(f"{path}: `continuation` must hold only 0 and 1")
+
+
+@dataclass
+class StoredSet:
+    """A training set as stored: its tensors (TENSORS, validated, not yet migrated) and manifest."""
+
+    folder: Path
+    tensors: dict
+    manifest: dict
+    manifest_sha256: str
+    texts: list[str]
+    text_encoder: TextEncoderInfo
+
+
+def read_training_set(folder: Path) -> StoredSet:
+    """Read and validate `folder`'s dataset.safetensors + manifest.json (the one reader of the
+    format: TrainingSet, the zarr export); a missing or malformed file, tensor or field is a
+    DatasetError naming it."""
+    folder = Path(folder)
+    tensors_path, manifest_path = folder / "dataset.safetensors", folder / "manifest.json"
+    for path in (tensors_path, manifest_path):
+        if not path.is_file():
+            raise DatasetError(f"{path} not found (a training set is dataset.safetensors + manifest.json)")
+    raw = manifest_path.read_bytes()
+    try:
+        manifest = json.loads(raw)
+    except json.JSONDecodeError as exc:
+        raise DatasetError(f"{manifest_path}: not valid JSON ({exc})") from exc
+    if not isinstance(manifest, dict):
+        raise DatasetError(f"{manifest_path}: expected a JSON object, found {type(manifest).__name__}")
+    try:
+        from safetensors.numpy import load_file
+
+        t = load_file(str(tensors_path))
+    except Exception as exc:  # safetensors raises several types
+        raise DatasetError(f"{tensors_path}: cannot read safetensors ({exc})") from exc
+    _validate(t, manifest, tensors_path)
+    text_encoder = _text_encoder(manifest, t["text_emb"].shape[1])
+    if text_encoder.dim != t["text_emb"].shape[1]:
+        raise DatasetError(
+            f"{manifest_path}: text encoder dim {text_encoder.dim} but text_emb has "
+            f"{t['text_emb'].shape[1]} columns"
+        )
+    return StoredSet(folder, t, manifest, hashlib.sha256(raw).hexdigest(), list(manifest["texts"]), text_encoder)
+
+
 def default_holdout(n_episodes: int) -> int:
     """max(1, 10 % of the episodes), but never every episode."""
     if n_episodes < 2:
@@ -269,32 +353,11 @@ class TrainingSet:
     ) -> None:
         folder = Path(folder)
         self.folder = folder
-        tensors_path, manifest_path = folder / "dataset.safetensors", folder / "manifest.json"
-        for path in (tensors_path, manifest_path):
-            if not path.is_file():
-                raise DatasetError(f"{path} not found (a training set is dataset.safetensors + manifest.json)")
-        raw = manifest_path.read_bytes()
-        self.manifest_sha256 = hashlib.sha256(raw).hexdigest()
-        try:
-            self.manifest = json.loads(raw)
-        except json.JSONDecodeError as exc:
-            raise DatasetError(f"{manifest_path}: not valid JSON ({exc})") from exc
-        try:
-            from safetensors.numpy import load_file
-
-            t = load_file(str(tensors_path))
-        except Exception as exc:  # safetensors raises several types
-            raise DatasetError(f"{tensors_path}: cannot read safetensors ({exc})") from exc
-        self._validate(t, tensors_path)
+        stored = read_training_set(folder)
+        t, self.manifest, self.manifest_sha256 = stored.tensors, stored.manifest, stored.manifest_sha256
         self.n_obs, self.horizon = n_obs, horizon
         self.actions = check_kind(actions)
-        self.texts = list(self.manifest["texts"])
-        self.text_encoder = _text_encoder(self.manifest, t["text_emb"].shape[1])
-        if self.text_encoder.dim != t["text_emb"].shape[1]:
-            raise DatasetError(
-                f"{manifest_path}: text encoder dim {self.text_encoder.dim} but text_emb has "
-                f"{t['text_emb'].shape[1]} columns"
-            )
+        self.texts, self.text_encoder = stored.texts, stored.text_encoder
         t, self.data_report = migrate(t, self.manifest)
         self.observes = observed_objects(self.manifest)
         stored = t["points"].shape[1]
@@ -349,45 +412,6 @@ class TrainingSet:
         self.task_id = torch.from_numpy(t["task_id"])
         self.subgoal_id = torch.from_numpy(t["subgoal_id"])
         self.subgoal_pos = torch.from_numpy(t["subgoal_pos"])
-
-    # ---- validation -------------------------------------------------------------------------
-    def _validate(self, t: dict, path: Path) -> None:
-        for name, (dtype, rank) in TENSORS.items():
-            if name not in t:
-                raise DatasetError(f"{path}: tensor `{name}` is missing (have: {', '.join(sorted(t))})")
-            arr = t[name]
-            if arr.dtype != dtype:
-                raise DatasetError(f"{path}: tensor `{name}` has dtype {arr.dtype}, expected {np.dtype(dtype)}")
-            if arr.ndim != rank:
-                raise DatasetError(f"{path}: tensor `{name}` has shape {list(arr.shape)}, expected rank {rank}")
-        n = t["points"].shape[0]
-        if n == 0:
-            raise DatasetError(f"{path}: the training set is empty (0 frames)")
-        if t["points"].shape[2] != 3:
-            raise DatasetError(f"{path}: tensor `points` has shape {list(t['points'].shape)}, expected [N,P,3]")
-        if t["proprio"].shape[1] != 20 or t["action"].shape[1] != 8:
-            raise DatasetError(f"{path}: proprio has {t['proprio'].shape[1]} and action {t['action'].shape[1]} columns, expected 20 and 8")
-        for name in TENSORS:
-            if name != "text_emb" and t[name].shape[0] != n:
-                raise DatasetError(f"{path}: tensor `{name}` has {t[name].shape[0]} rows, `points` has {n}")
-        for name in ("points", "proprio", "action", "text_emb"):
-            if not np.isfinite(t[name]).all():
-                raise DatasetError(f"{path}: tensor `{name}` contains NaN or infinite values")
-        texts = self.manifest.get("texts")
-        if not isinstance(texts, list) or not all(isinstance(s, str) for s in texts):
-            raise DatasetError(f"{path.parent / 'manifest.json'}: `texts` must be a list of strings")
-        n_text = t["text_emb"].shape[0]
-        if len(texts) != n_text:
-            raise DatasetError(f"manifest.json lists {len(texts)} texts but text_emb has {n_text} rows")
-        for name in ("task_id", "subgoal_id"):
-            bad = (t[name] < 0) | (t[name] >= n_text)
-            if bad.any():
-                row = int(np.argmax(bad))
-                raise DatasetError(f"{path}: `{name}`[{row}] = {int(t[name][row])} is outside texts 0..{n_text - 1}")
-        if (t["subgoal_pos"] < 0).any():
-            raise DatasetError(f"{path}: `subgoal_pos` has a negative value")
-        if not np.isin(t["continuation"], (0, 1)).all():
-            raise DatasetError(f"{path}: `continuation` must hold only 0 and 1")
 
     def _index(self, t: dict) -> None:
         """Per frame: the rows of its observation window and of its action chunk (rows are

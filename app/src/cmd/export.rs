@@ -1,8 +1,11 @@
 //! `sadp-tui export`: the retraining queue → a training set (DESIGN.md §4.5): every `queued`
 //! entry's latest label revision, texts embedded by the ONNX text encoder, written to
 //! `--out DIR` as `dataset.safetensors` + `manifest.json`; the entries move to `exported`.
+//! `--zarr FILE` then converts it to DP3's zarr layout with `sadp-train export-zarr` (run the way
+//! `train` runs the trainer: `super::trainer`).
 
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
+use std::process::Command;
 
 use anyhow::{Context, Result, bail};
 use indicatif::{ProgressBar, ProgressStyle};
@@ -25,9 +28,22 @@ pub(crate) struct ExportArgs {
     /// language model. For tests only: a policy trained on it understands no text.
     #[arg(long, value_name = "N")]
     pub(crate) test_encoder: Option<usize>,
+    /// Also write the training set as a zarr store in DP3's layout (data/point_cloud, state,
+    /// action, meta/episode_ends: DP3 / diffusion_policy baselines), with `sadp-train
+    /// export-zarr` (the assets' .venv, or $SADP_TRAIN). FILE must not exist.
+    #[arg(long, value_name = "FILE")]
+    pub(crate) zarr: Option<PathBuf>,
 }
 
 pub(crate) fn run(global: &GlobalArgs, args: ExportArgs) -> Result<()> {
+    // Refused before anything is exported: the queue entries move only once.
+    let zarr = match &args.zarr {
+        Some(path) => Some(zarr_target(
+            path,
+            &super::trainer::executable(global, None),
+        )?),
+        None => None,
+    };
     let data_dir = global.data_dir();
     let _lock = super::lock_data_folder(global, "export")?;
     let store =
@@ -82,5 +98,192 @@ pub(crate) fn run(global: &GlobalArgs, args: ExportArgs) -> Result<()> {
         report.manifest.dataset_sha256,
         report.export
     );
+    if let Some((path, exe)) = zarr {
+        super::trainer::run(
+            zarr_command(&exe, &report.dir, &path),
+            "zarr {bar:30} {pos}/{len} frames {eta}",
+        )
+        .with_context(|| {
+            format!(
+                "the training set is in {} (its entries exported), but the zarr store was not written; \
+                 rerun `sadp-train export-zarr {} --out {}`",
+                report.dir.display(),
+                report.dir.display(),
+                path.display()
+            )
+        })?;
+    }
     Ok(())
+}
+
+/// The zarr store to write and the executable to write it with, refused in one line when the
+/// store exists, its folder does not, or the executable is a path that is not there.
+fn zarr_target(path: &Path, exe: &Path) -> Result<(PathBuf, PathBuf)> {
+    if path.exists() {
+        bail!(
+            "--zarr {}: already exists (a zarr export is never overwritten)",
+            path.display()
+        );
+    }
+    let parent = path.parent().filter(|p| !p.as_os_str().is_empty());
+    if let Some(dir) = parent.filter(|d| !d.is_dir()) {
+        bail!("--zarr {}: no folder {}", path.display(), dir.display());
+    }
+    if exe.components().count() > 1 && !exe.is_file() {
+        bail!(
+            "--zarr needs sadp-train, and {} does not exist (run `make setup`, or set SADP_TRAIN)",
+            exe.display()
+        );
+    }
+    Ok((path.to_path_buf(), exe.to_path_buf()))
+}
+
+/// `sadp-train export-zarr DIR --out FILE --progress jsonl`.
+fn zarr_command(exe: &Path, dataset: &Path, zarr: &Path) -> Command {
+    let mut cmd = Command::new(exe);
+    cmd.arg("export-zarr").arg(dataset).arg("--out").arg(zarr);
+    cmd.args(["--progress", "jsonl"]);
+    cmd
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use clap::{Parser, Subcommand};
+    use sadp_sessions::QueueState;
+    use std::ffi::OsStr;
+
+    #[derive(Parser)]
+    struct Cli {
+        #[command(flatten)]
+        global: GlobalArgs,
+        #[command(subcommand)]
+        command: Sub,
+    }
+
+    #[derive(Subcommand)]
+    enum Sub {
+        Generate(super::super::generate::GenerateArgs),
+        Review(super::super::review::ReviewArgs),
+        Export(ExportArgs),
+    }
+
+    fn sadp_tui(store: &Path, args: &[&OsStr]) -> Result<()> {
+        let mut argv: Vec<&OsStr> =
+            vec!["sadp-tui".as_ref(), "--store".as_ref(), store.as_os_str()];
+        argv.extend_from_slice(args);
+        let cli = Cli::try_parse_from(argv)?;
+        match cli.command {
+            Sub::Generate(a) => super::super::generate::run(&cli.global, a),
+            Sub::Review(a) => super::super::review::run(&cli.global, a),
+            Sub::Export(a) => run(&cli.global, a),
+        }
+    }
+
+    #[test]
+    fn the_zarr_command_line_and_its_refusals() -> Result<()> {
+        let cmd = zarr_command(
+            Path::new("/v/sadp-train"),
+            Path::new("/d/set"),
+            Path::new("s.zarr"),
+        );
+        let argv: Vec<String> = cmd
+            .get_args()
+            .map(|s| s.to_string_lossy().into_owned())
+            .collect();
+        assert_eq!(
+            argv,
+            [
+                "export-zarr",
+                "/d/set",
+                "--out",
+                "s.zarr",
+                "--progress",
+                "jsonl"
+            ]
+        );
+        let dir = tempfile::tempdir()?;
+        let exe = dir.path().join("sadp-train");
+        std::fs::write(&exe, "")?;
+        let err =
+            |r: Result<(PathBuf, PathBuf)>| r.err().map(|e| format!("{e:#}")).unwrap_or_default();
+        assert!(err(zarr_target(dir.path(), &exe)).contains("already exists"));
+        assert!(err(zarr_target(&dir.path().join("no/s.zarr"), &exe)).contains("no folder"));
+        assert!(
+            err(zarr_target(
+                &dir.path().join("s.zarr"),
+                &dir.path().join("none")
+            ))
+            .contains("run `make setup`")
+        );
+        zarr_target(&dir.path().join("s.zarr"), &exe)?;
+        zarr_target(Path::new("relative-name.zarr"), Path::new("sadp-train"))?; // on PATH, in the working directory
+        Ok(())
+    }
+
+    /// generate → review → export --zarr with the real trainer (workspace .venv): the zarr store
+    /// is DP3's layout; an existing --zarr is refused before any entry is exported.
+    #[test]
+    fn export_writes_the_zarr_store_after_the_training_set() -> Result<()> {
+        let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("..");
+        assert!(
+            root.join(".venv/bin/sadp-train").is_file(),
+            "run `make setup` first"
+        );
+        let dir = tempfile::tempdir()?;
+        let store = dir.path().join("data");
+        let generate = [
+            "generate",
+            "--task",
+            "open_drawer",
+            "--episodes",
+            "2",
+            "--quiet",
+        ];
+        sadp_tui(&store, &generate.map(OsStr::new))?;
+        sadp_tui(
+            &store,
+            &["review", "--accept-unreviewed", "--queue"].map(OsStr::new),
+        )?;
+        let (set, zarr) = (dir.path().join("set"), dir.path().join("set.zarr"));
+        std::fs::create_dir(&zarr)?;
+        let export = |out: &Path| -> Result<()> {
+            let args = [
+                "export".as_ref(),
+                "--out".as_ref(),
+                out.as_os_str(),
+                "--test-encoder".as_ref(),
+                "16".as_ref(),
+                "--zarr".as_ref(),
+                zarr.as_os_str(),
+            ];
+            sadp_tui(&store, &args)
+        };
+        let refused = export(&set)
+            .err()
+            .map(|e| format!("{e:#}"))
+            .unwrap_or_default();
+        assert!(refused.contains("already exists"), "{refused}");
+        let entries = Store::open(&store)?.queue_entries(None)?;
+        assert!(
+            !set.exists()
+                && !entries.is_empty()
+                && entries.iter().all(|e| e.state == QueueState::Queued),
+            "nothing exported"
+        );
+        std::fs::remove_dir(&zarr)?;
+        export(&set)?;
+        assert!(set.join("manifest.json").is_file());
+        let attrs: serde_json::Value =
+            serde_json::from_str(&std::fs::read_to_string(zarr.join(".zattrs"))?)?;
+        assert_eq!(attrs["format"], "sadp-dp3-zarr");
+        assert_eq!(attrs["episodes"].as_array().map(Vec::len), Some(2));
+        let pc: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(
+            zarr.join("data/point_cloud/.zarray"),
+        )?)?;
+        assert_eq!(pc["zarr_format"], 2);
+        assert_eq!(pc["shape"][1], 512);
+        assert!(zarr.join("meta/episode_ends/.zarray").is_file());
+        Ok(())
+    }
 }

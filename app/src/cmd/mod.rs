@@ -13,6 +13,7 @@ pub(crate) mod predict;
 pub(crate) mod review;
 pub(crate) mod setup;
 pub(crate) mod train;
+pub(crate) mod trainer;
 pub(crate) mod warm_start;
 pub(crate) mod workstation;
 

@@ -7,12 +7,10 @@
 //! registered bundle records the tasks it was trained on (provenance `tasks`), so the store can
 //! tell which task a deployed bundle serves.
 
-use std::io::{BufRead, BufReader};
 use std::path::{Path, PathBuf};
-use std::process::{Command, Stdio};
+use std::process::Command;
 
-use anyhow::{Context, Result, anyhow, bail};
-use indicatif::{ProgressBar, ProgressStyle};
+use anyhow::{Context, Result, anyhow};
 use sadp_sessions::{QueueEntryId, Store, StoreError};
 
 use super::warm_start::{manifest_episodes, manifest_tasks, warm_start};
@@ -103,10 +101,7 @@ pub(crate) fn run(global: &GlobalArgs, args: TrainArgs) -> Result<()> {
             other => other.into(),
         })?;
 
-    let exe = args
-        .sadp_train
-        .clone()
-        .unwrap_or_else(|| global.assets().sadp_train());
+    let exe = super::trainer::executable(global, args.sadp_train.as_deref());
     if let Err(err) = run_trainer(&exe, &args, &dataset, &out, init.as_deref()) {
         store.fail_training(&entries, &format!("training failed: {err:#}"))?;
         return Err(err);
@@ -224,123 +219,10 @@ fn run_trainer(
     out: &Path,
     init: Option<&Path>,
 ) -> Result<()> {
-    let mut cmd = fit_command(exe, args, dataset, out, init);
-    cmd.stdout(Stdio::piped()).stderr(Stdio::piped());
-    let mut child = cmd
-        .spawn()
-        .with_context(|| format!("cannot start {} (run `make setup`)", exe.display()))?;
-    let stderr = child.stderr.take().context("no stderr pipe")?;
-    let bar = ProgressBar::new(0).with_style(
-        ProgressStyle::with_template("train {bar:30} step {pos}/{len} {msg} {eta}")
-            .unwrap_or_else(|_| ProgressStyle::default_bar()),
-    );
-    // The trainer's stderr goes through; its last lines name the failure.
-    let err_bar = bar.clone();
-    let tail = std::thread::spawn(move || {
-        let mut last: Vec<String> = Vec::new();
-        for line in BufReader::new(stderr).lines().map_while(Result::ok) {
-            err_bar.suspend(|| eprintln!("{line}"));
-            last.push(line);
-            if last.len() > 8 {
-                last.remove(0);
-            }
-        }
-        last
-    });
-    if let Some(stdout) = child.stdout.take() {
-        for line in BufReader::new(stdout).lines().map_while(Result::ok) {
-            match progress_event(&line) {
-                Some(TrainEvent::Step {
-                    step,
-                    total,
-                    message,
-                }) => {
-                    bar.set_length(total);
-                    bar.set_position(step);
-                    bar.set_message(message);
-                }
-                Some(TrainEvent::Line(text)) => bar.suspend(|| eprintln!("{text}")),
-                None => bar.suspend(|| println!("{line}")),
-            }
-        }
-    }
-    let status = child.wait().context("waiting for sadp-train")?;
-    bar.finish_and_clear();
-    let last = tail.join().unwrap_or_default();
-    if !status.success() {
-        let why = last
-            .iter()
-            .rev()
-            .find(|l| l.starts_with("sadp-train:"))
-            .or(last.last())
-            .cloned()
-            .unwrap_or_default();
-        bail!("sadp-train exited with {status}: {why}");
-    }
-    Ok(())
-}
-
-/// One line of the trainer's JSON-lines progress.
-#[derive(Debug, Clone, PartialEq)]
-enum TrainEvent {
-    /// A training step: the bar's position, length and message.
-    Step {
-        step: u64,
-        total: u64,
-        message: String,
-    },
-    /// A line printed above the bar (start, gate, checkpoint, bundle).
-    Line(String),
-}
-
-fn progress_event(line: &str) -> Option<TrainEvent> {
-    let v: serde_json::Value = serde_json::from_str(line).ok()?;
-    let num = |k: &str| v.get(k).and_then(serde_json::Value::as_f64).unwrap_or(0.0);
-    let count = |k: &str| num(k).max(0.0) as u64;
-    Some(match v.get("event")?.as_str()? {
-        "step" => TrainEvent::Step {
-            step: count("step"),
-            total: count("total"),
-            message: format!(
-                "epoch {}  action {:.4}  continuation {:.4}  {:.0} samples/s",
-                num("epoch"),
-                num("loss_action"),
-                num("loss_cont"),
-                num("samples_per_s")
-            ),
-        },
-        "start" => TrainEvent::Line(format!(
-            "training {} on {} samples ({} episodes), {} steps, {} process(es)",
-            v.get("variant").and_then(|s| s.as_str()).unwrap_or("?"),
-            num("samples"),
-            num("episodes"),
-            num("steps"),
-            num("world_size")
-        )),
-        // The trainer's open-loop gate on held-out demonstrations (first action, continuation).
-        "gate" => {
-            let mut line = format!(
-                "gate at step {}: first action {:.1} mm median, {:.1} mm p90, {:.0} % over 30 mm, gripper {:.0} %",
-                num("step"),
-                num("pos_err_mm_median"),
-                num("pos_err_mm_p90"),
-                100.0 * num("over_30mm"),
-                100.0 * num("gripper_agreement")
-            );
-            if let Some(bacc) = v.get("bacc").and_then(serde_json::Value::as_f64) {
-                line += &format!(
-                    "; continuation BAcc {bacc:.2}, F1 {:.2} at tau {:.2}",
-                    num("f1_switch"),
-                    num("tau")
-                );
-            }
-            TrainEvent::Line(line)
-        }
-        other => TrainEvent::Line(format!(
-            "{other}: {}",
-            v.get("path").and_then(|s| s.as_str()).unwrap_or("")
-        )),
-    })
+    super::trainer::run(
+        fit_command(exe, args, dataset, out, init),
+        "train {bar:30} step {pos}/{len} {msg} {eta}",
+    )
 }
 
 #[cfg(test)]
@@ -365,35 +247,6 @@ mod tests {
         let cli = Cli::try_parse_from(args)?;
         let Sub::Train(train) = cli.command;
         Ok((cli.global, train))
-    }
-
-    #[test]
-    fn progress_lines_are_parsed() {
-        let t = progress_event(
-            r#"{"event":"step","step":5,"total":10,"epoch":1,"loss_action":0.5,"loss_cont":0.01,"samples_per_s":100}"#,
-        );
-        assert_eq!(
-            t,
-            Some(TrainEvent::Step {
-                step: 5,
-                total: 10,
-                message: "epoch 1  action 0.5000  continuation 0.0100  100 samples/s".into()
-            })
-        );
-        assert!(progress_event("not json").is_none());
-        assert_eq!(
-            progress_event(r#"{"event":"bundle","path":"/x/bundle"}"#),
-            Some(TrainEvent::Line("bundle: /x/bundle".into()))
-        );
-        let g = progress_event(
-            r#"{"event":"gate","step":40,"pos_err_mm_median":4.25,"pos_err_mm_p90":12.0,"over_30mm":0.02,"gripper_agreement":0.97,"tau":0.2,"bacc":0.81,"f1_switch":0.7}"#,
-        );
-        assert_eq!(
-            g,
-            Some(TrainEvent::Line(
-                "gate at step 40: first action 4.2 mm median, 12.0 mm p90, 2 % over 30 mm, gripper 97 %; continuation BAcc 0.81, F1 0.70 at tau 0.20".into()
-            ))
-        );
     }
 
     #[test]
