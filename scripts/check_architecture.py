@@ -5,6 +5,10 @@ violation; exit status 1 if there is any.
 - Crate dependencies, from `cargo metadata`: each sadp crate depends only on the sadp crates its
   row of the crate table allows (normal dependencies; dev-dependencies may add test doubles).
 - No file in app/src over 600 lines.
+- One robot factory: outside `#[cfg(test)]` code, app/src opens a backend (`SimRobot::new`,
+  `KinematicRobot::new`, `Ur5eRobot::connect`, the UR5e wiring's `connect_with`, `robots::sim()`)
+  and wraps one in `Limited::new` only in app/src/robots.rs, where every robot a command drives
+  goes behind the safety limits.
 - No cycle between the modules of a crate. The module graph is read from the sources: a module
   `a` depends on module `b` when `a` names `crate::b…`, `super::…` or `self::…` paths (in `use`
   items or inline) that resolve to `b`; names re-exported by a parent (`pub use child::X`) resolve
@@ -72,6 +76,37 @@ def app_sizes() -> list[str]:
         n = len(f.read_text().splitlines())
         if n > MAX_APP_LINES:
             out.append(f"{f.relative_to(ROOT)}: {n} lines (over {MAX_APP_LINES})")
+    return out
+
+
+# Backend constructors and the files of app/src (outside test code) allowed to call them.
+FACTORY_CALLS: dict[str, set[str]] = {
+    r"\bSimRobot::new\(": {"app/src/robots.rs"},
+    r"\bKinematicRobot::new\(": {"app/src/robots.rs"},
+    r"\bUr5eRobot::connect\(": {"app/src/wiring/ur5e.rs"},
+    r"\bur5e::connect_with\(": {"app/src/robots.rs"},
+    r"\brobots::sim\(\)": set(),
+    r"\bLimited::new\(": {"app/src/robots.rs"},
+}
+
+
+def without_test_modules(text: str) -> str:
+    """The text before the first `#[cfg(test)]` module (test modules close the app's files)."""
+    m = re.search(r"#\[cfg\(test\)\]\s*(?:pub(?:\([^)]*\))?\s+)?mod\s", text)
+    return text[: m.start()] if m else text
+
+
+def robot_factory(root: Path = ROOT) -> list[str]:
+    out = []
+    for f in sorted((root / "app" / "src").rglob("*.rs")):
+        rel = f.relative_to(root).as_posix()
+        code = strip_comments(without_test_modules(f.read_text()))
+        for pattern, allowed in FACTORY_CALLS.items():
+            if rel in allowed or (rel == "app/src/robots.rs" and "robots::" in pattern):
+                continue
+            if re.search(pattern, code):
+                call = pattern.replace("\\b", "").replace("\\", "")
+                out.append(f"{rel}: calls {call} outside the one robot factory (app/src/robots.rs)")
     return out
 
 
@@ -292,11 +327,13 @@ def main() -> int:
         print(f"cargo metadata failed: {first}")
         return 1
     meta = json.loads(out.stdout)
-    problems = crate_rules(meta) + app_sizes() + module_cycles(meta, args.verbose)
+    problems = (crate_rules(meta) + app_sizes() + robot_factory()
+                + module_cycles(meta, args.verbose))
     for p in problems:
         print(p)
     if not problems:
-        print("architecture: crate dependencies, app file sizes and module graphs are as the map says")
+        print("architecture: crate dependencies, app file sizes, the one robot factory and module "
+              "graphs are as the map says")
     return 1 if problems else 0
 
 

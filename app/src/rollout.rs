@@ -453,6 +453,12 @@ impl Rollout {
         Ok(())
     }
 
+    /// The robot's judge (`Robot::success_judge`): the simulator's predicates, or sadp-ursim
+    /// --scene's over its control channel; `None` where no judge sees the robot's scene.
+    pub(crate) fn judge(&mut self) -> Option<&mut dyn sadp_robot::SuccessJudge> {
+        self.robot.success_judge()
+    }
+
     /// The robot's judge's verdict on the task now (the simulator's predicate): `None` without
     /// an episode, without a judge, or where the judge cannot tell.
     pub(crate) fn judge_task(&mut self) -> Result<Option<bool>> {

@@ -41,8 +41,9 @@ const DOWN: [f64; 4] = [1.0, 0.0, 0.0, 0.0];
 const REACHED: f64 = 0.004;
 /// Steps the commanded pose is held at each waypoint, for the arm to settle on it.
 const SETTLE: u32 = 2;
-/// Steps the last subgoal waits, once complete, for the task predicate.
-const SETTLE_STEPS: u32 = 15;
+/// Steps the last subgoal waits, once complete, for the task predicate (eval lets a finished
+/// plan's scene settle as long before it judges).
+pub const SETTLE_STEPS: u32 = 15;
 /// Two frames whose every proprio value (rad, rad/s, m, opening) and target point (m) differ by
 /// less than this, under the same command, are the same frame.
 pub(crate) const SAME_FRAME: f64 = 1e-5;

@@ -56,3 +56,18 @@ def test_a_forbidden_crate_dependency_is_reported():
     problems = ca.crate_rules(meta)
     assert "sadp-planner depends on sadp-sim, which its row does not allow" in problems
     assert any(p.startswith("only 1 crates under robot/") for p in problems)
+
+
+def test_a_backend_opened_outside_the_robot_factory_is_reported(tmp_path):
+    src = tmp_path / "app" / "src"
+    (src / "cmd").mkdir(parents=True)
+    (src / "robots.rs").write_text(
+        "pub fn sim() -> SimRobot { SimRobot::new(SimConfig::default()) }\n"
+        "pub fn limited<R>(r: R) -> Limited<R> { Limited::new(r, Limits::default()) }\n")
+    (src / "cmd" / "eval.rs").write_text(
+        "// SimRobot::new( in a comment is not a call\n"
+        "fn open() -> Box<dyn Robot> { Box::new(SimRobot::new(SimConfig::default())) }\n"
+        "#[cfg(test)]\nmod tests {\n    fn t() { let _ = Limited::new(x, y); }\n}\n")
+    problems = ca.robot_factory(tmp_path)
+    assert problems == ["app/src/cmd/eval.rs: calls SimRobot::new( outside the one robot factory "
+                        "(app/src/robots.rs)"], problems

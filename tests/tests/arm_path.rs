@@ -81,6 +81,23 @@ fn eval_on_ursim_runs_task_after_task_and_refuses_a_command_only_gripper() {
         last.contains("observation.gripper") && last.contains("SADP_UR_GRIPPER=robotiq"),
         "{log}"
     );
+
+    // Target points that are not the emulator's scene: nothing judges the rollout, refused in
+    // one line before the first episode.
+    let mut cmd = tui(&ws);
+    cmd.args(["--robot", "ur5e", "eval", "--task", "put_rubbish_in_bin"])
+        .args(["--episodes", "1", "--seeds", "1", "--max-steps", "2"]);
+    let mut cmd = emu.with_env(cmd);
+    cmd.env("SADP_UR_POINTS", "none");
+    let out = output(cmd);
+    let log = String::from_utf8_lossy(&out.stderr);
+    assert!(!out.status.success(), "{log}");
+    let lines: Vec<&str> = log.lines().filter(|l| !l.trim().is_empty()).collect();
+    let last = lines.last().copied().unwrap_or_default();
+    assert!(
+        last.contains("no judge sees this robot's scene") && last.contains("SADP_UR_POINTS=ursim"),
+        "{log}"
+    );
 }
 
 #[test]

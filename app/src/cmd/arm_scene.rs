@@ -17,7 +17,7 @@ use crate::wiring::ur5e::PointsFrom;
 /// The robot `generate` runs the executor on: the simulator, or the UR5e driver with the
 /// emulator's privileged scene.
 pub(crate) enum GenerateRobot {
-    Sim(sadp_sim::SimRobot),
+    Sim(Box<sadp_robot::Limited<sadp_sim::SimRobot>>),
     Arm(ArmScene),
 }
 
@@ -25,7 +25,7 @@ impl GenerateRobot {
     /// Opens `--robot`'s backend for generation (one line when it cannot generate).
     pub(crate) fn open(kind: RobotKind) -> anyhow::Result<Self> {
         match kind {
-            RobotKind::Sim => Ok(Self::Sim(crate::robots::sim())),
+            RobotKind::Sim => Ok(Self::Sim(Box::new(crate::robots::limited_sim()))),
             RobotKind::Ur5e => ArmScene::connect().map(Self::Arm),
             RobotKind::Kinematic => bail!(
                 "generate --robot kinematic: the stand-in has no objects to manipulate (use \
@@ -45,7 +45,7 @@ impl GenerateRobot {
     /// Resets the scene for an attempt and targets the plan's objects.
     pub(crate) fn reset(&mut self, scene: SceneSpec, objects: &[String]) -> anyhow::Result<()> {
         let robot: &mut dyn Robot = match self {
-            Self::Sim(s) => s,
+            Self::Sim(s) => s.as_mut(),
             Self::Arm(a) => a.robot.as_mut(),
         };
         robot.reset(scene)?;
@@ -56,7 +56,7 @@ impl GenerateRobot {
     /// The scene the executor runs in.
     pub(crate) fn demo_scene(&mut self) -> &mut dyn DemoScene {
         match self {
-            Self::Sim(s) => s,
+            Self::Sim(s) => s.as_mut(),
             Self::Arm(a) => a,
         }
     }

@@ -22,7 +22,8 @@ use sadp_sessions::Store;
 
 use super::eval_record::{EpisodeOutcome, failed_line, record_sink, register};
 use super::eval_scenes::{scene_seed, seen_scenes_note};
-use super::judge::{OracleSwitch, Settle, advance, open_judged, task_succeeded};
+use super::judge::{OracleSwitch, Settle, advance, gripper_opening, judge, open_judged};
+use super::judge::{subgoal_complete, task_succeeded};
 use crate::config::GlobalArgs;
 use crate::policy_choice::{bundles_line, choose};
 use crate::policy_runner::PolicyRunner;
@@ -112,7 +113,7 @@ pub(crate) fn run(global: &GlobalArgs, args: EvalArgs) -> Result<()> {
                 .map_err(|e| anyhow::anyhow!("--task {t}: {e}; bundles: {}", bundles_line(&source)))
         })
         .collect::<Result<_>>()?;
-    let (robot, mut judge) = open_judged(robot_kind)?;
+    let robot = open_judged(robot_kind)?;
     let kind = robot.kind().to_owned();
     let gripper = robot.gripper_feedback();
     // Every task's bundle is chosen and loaded (once per folder) before the first episode.
@@ -155,6 +156,7 @@ pub(crate) fn run(global: &GlobalArgs, args: EvalArgs) -> Result<()> {
         dt: 0.1,
     };
     let mut rollout = Rollout::new(robot, ticker, RerunLog::off());
+    judge(&mut rollout)?; // a robot no judge sees: one line before the first episode
     let data_dir = global.data_dir();
     let store = args
         .record
@@ -168,8 +170,6 @@ pub(crate) fn run(global: &GlobalArgs, args: EvalArgs) -> Result<()> {
             .unwrap_or_else(|_| ProgressStyle::default_bar()),
     );
     let mut results = Vec::with_capacity(tasks.len());
-    // Subgoal predicates: the simulator's, or sadp-ursim --scene's over its control channel.
-    let track = matches!(robot_kind, RobotKind::Sim | RobotKind::Ur5e);
     let mut progress = Vec::with_capacity(tasks.len());
     let mut refused = 0u32;
     let mut outcomes: Vec<Vec<EpisodeOutcome>> = Vec::with_capacity(tasks.len());
@@ -210,19 +210,17 @@ pub(crate) fn run(global: &GlobalArgs, args: EvalArgs) -> Result<()> {
                 let mut oracle = OracleSwitch::default();
                 let mut settle = Settle::default();
                 for _ in 0..args.max_steps {
-                    if track {
-                        advance(judge.as_mut(), &plan.subgoals, &mut reached)?;
-                    }
-                    let Some(drive) =
-                        settle.next(rollout.is_done(), || task_succeeded(judge.as_mut()))?
+                    advance(judge(&mut rollout)?, &plan.subgoals, &mut reached)?;
+                    let done = rollout.is_done();
+                    let Some(drive) = settle.next(done, || task_succeeded(judge(&mut rollout)?))?
                     else {
                         break;
                     };
                     if args.switch == SwitchArg::Oracle
                         && let Some(sg) = plan.subgoals.get(rollout.subgoal())
                     {
-                        let holds = judge.subgoal_complete(sg)?;
-                        let gripper = judge.gripper_opening()?;
+                        let holds = subgoal_complete(judge(&mut rollout)?, sg)?;
+                        let gripper = gripper_opening(judge(&mut rollout)?)?;
                         if oracle.update(holds, rollout.tcp().map(|p| p.position), gripper) {
                             rollout.force_switch();
                         }
@@ -252,11 +250,9 @@ pub(crate) fn run(global: &GlobalArgs, args: EvalArgs) -> Result<()> {
                         break;
                     }
                 }
-                if track {
-                    advance(judge.as_mut(), &plan.subgoals, &mut reached)?;
-                    reach.add(reached, rollout.subgoal());
-                }
-                let success = task_succeeded(judge.as_mut())?;
+                advance(judge(&mut rollout)?, &plan.subgoals, &mut reached)?;
+                reach.add(reached, rollout.subgoal());
+                let success = task_succeeded(judge(&mut rollout)?)?;
                 if success {
                     successes += 1;
                 }
@@ -269,7 +265,7 @@ pub(crate) fn run(global: &GlobalArgs, args: EvalArgs) -> Result<()> {
                     scene: scene.seed,
                     success,
                     steps: rollout.step_count(),
-                    reached: track.then_some(reached),
+                    reached: Some(reached),
                     active_at_end: rollout.subgoal(),
                     file,
                 });
@@ -286,9 +282,7 @@ pub(crate) fn run(global: &GlobalArgs, args: EvalArgs) -> Result<()> {
             seeds,
         });
         outcomes.push(episodes);
-        if track {
-            progress.push(reach);
-        }
+        progress.push(reach);
     }
     bar.finish_with_message("done");
     print!("{}", table1(&args.model, &results));

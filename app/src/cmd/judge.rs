@@ -1,129 +1,69 @@
-//! What judges an evaluation rollout (`sadp-tui eval`): a [`SuccessJudge`] that sees the same
-//! scene as the rollout's robot (the simulator, or `sadp-ursim --scene` over its control channel),
-//! the simulator's subgoal predicates for the oracle switch and the progress table, and the
+//! What judges an evaluation rollout (`sadp-tui eval`): the rollout robot's own
+//! [`SuccessJudge`] (`Robot::success_judge`: the simulator's predicates, or `sadp-ursim --scene`'s
+//! over its control channel), for the verdict, the oracle switch and the progress table, and the
 //! oracle's switch rule.
-
-use std::sync::{Arc, Mutex};
 
 use anyhow::{Context, Result, bail};
 
-use sadp_core::{Action as RobotAction, FrameSource, Observation, Subgoal};
-use sadp_robot::{ApplyReport, Robot, RobotError, RobotStatus, SceneSpec, SuccessJudge};
-use sadp_sim::SimRobot;
-use sadp_ursim::RemoteScenePoints;
+use sadp_core::{Action as RobotAction, FrameSource, Subgoal};
+use sadp_robot::SuccessJudge;
 
 use crate::robots::RobotKind;
-use crate::rollout::Drive;
+use crate::rollout::{Drive, Rollout};
 
-/// What judges a rollout: a [`SuccessJudge`] that sees the same scene as the rollout's robot
-/// and, for oracle switching, the simulator's primitive-completion predicate and gripper.
-pub(crate) trait Judge: SuccessJudge {
-    fn subgoal_complete(&mut self, subgoal: &Subgoal) -> Result<bool>;
-    /// The gripper's opening now (0 closed … 1 open), for the oracle's rest rule.
-    fn gripper_opening(&mut self) -> Result<f64>;
+/// The robot eval drives, from the one robot factory (behind its limits); a backend no judge
+/// sees is refused in one line before anything connects.
+pub(crate) fn open_judged(kind: RobotKind) -> Result<Box<dyn sadp_robot::Robot>> {
+    if kind == RobotKind::Kinematic {
+        bail!(
+            "robot {:?} has no success predicate: eval runs on the simulator (--robot sim) \
+             or on sadp-ursim --scene (--robot ur5e)",
+            kind.name()
+        );
+    }
+    let backend =
+        crate::robots::connect(kind).with_context(|| format!("--robot {}", kind.name()))?;
+    Ok(backend.robot)
+}
+
+/// The rollout robot's judge; one line where its robot has none (a UR5e whose target points
+/// are not sadp-ursim's scene).
+pub(crate) fn judge(rollout: &mut Rollout) -> Result<&mut dyn SuccessJudge> {
+    rollout.judge().context(
+        "no judge sees this robot's scene: eval --robot ur5e runs against sadp-ursim --scene \
+         TASK with SADP_UR_POINTS=ursim",
+    )
 }
 
 /// The judge's verdict on the whole task; a judge that cannot tell is an error that says why.
-pub(crate) fn task_succeeded(judge: &mut dyn Judge) -> Result<bool> {
+pub(crate) fn task_succeeded(judge: &mut dyn SuccessJudge) -> Result<bool> {
     judge.task_success()?.with_context(
         || "the controller cannot judge task success: run sadp-ursim with --scene TASK",
     )
 }
 
-/// A robot for the rollout loop plus the judge that sees the same scene.
-pub(crate) fn open_judged(kind: RobotKind) -> Result<(Box<dyn Robot>, Box<dyn Judge>)> {
-    match kind {
-        RobotKind::Sim => {
-            let sim = SharedSim(Arc::new(Mutex::new(crate::robots::sim())));
-            Ok((Box::new(sim.clone()), Box::new(sim)))
-        }
-        // A real arm has no success predicate; `sadp-ursim --scene` judges its embedded world.
-        RobotKind::Ur5e => {
-            let (cfg, base, _) = crate::wiring::ur5e::from_vars(|k| std::env::var(k).ok())?;
-            let control = std::net::SocketAddr::new(cfg.host, base.wrapping_add(6));
-            let robot = crate::robots::connect(kind).context("--robot ur5e")?.robot;
-            let judge = RemoteScenePoints::new(control, cfg.connect_timeout);
-            Ok((robot, Box::new(judge)))
-        }
-        RobotKind::Kinematic => bail!(
-            "robot {:?} has no success predicate: eval runs on the simulator (--robot sim) \
-             or on sadp-ursim --scene (--robot ur5e)",
-            kind.name()
-        ),
-    }
+/// Whether `subgoal`'s predicate holds now, as the judge sees it.
+pub(crate) fn subgoal_complete(judge: &mut dyn SuccessJudge, subgoal: &Subgoal) -> Result<bool> {
+    judge
+        .subgoal_complete(subgoal)?
+        .with_context(|| format!("the judge cannot tell whether {:?} holds", subgoal.text))
 }
 
-/// `sadp-ursim --scene`'s embedded simulator judges the task, its subgoals and reads its fingers
-/// over the control channel (`complete`, `opening`).
-impl Judge for RemoteScenePoints {
-    fn subgoal_complete(&mut self, subgoal: &Subgoal) -> Result<bool> {
-        Ok(self.primitive_complete(subgoal)?)
-    }
-    fn gripper_opening(&mut self) -> Result<f64> {
-        Ok(RemoteScenePoints::gripper_opening(self)?)
-    }
-}
-
-/// The simulator shared by the rollout loop (as its `Robot`) and the judge.
-#[derive(Clone)]
-struct SharedSim(Arc<Mutex<SimRobot>>);
-
-impl SharedSim {
-    fn lock(&self) -> std::sync::MutexGuard<'_, SimRobot> {
-        self.0.lock().unwrap_or_else(|e| e.into_inner())
-    }
-}
-
-impl Robot for SharedSim {
-    fn kind(&self) -> &str {
-        "sim"
-    }
-    fn reset(&mut self, scene: SceneSpec) -> Result<Observation, RobotError> {
-        self.lock().reset(scene)
-    }
-    fn set_target_objects(&mut self, names: &[String]) -> Result<(), RobotError> {
-        self.lock().set_target_objects(names)
-    }
-    fn observe(&mut self) -> Result<Observation, RobotError> {
-        self.lock().observe()
-    }
-    fn apply(&mut self, action: &RobotAction) -> Result<ApplyReport, RobotError> {
-        self.lock().apply(action)
-    }
-    fn stop(&mut self) -> Result<(), RobotError> {
-        self.lock().stop()
-    }
-    fn status(&self) -> RobotStatus {
-        self.lock().status()
-    }
-    fn gripper_feedback(&self) -> sadp_robot::GripperFeedback {
-        self.lock().gripper_feedback()
-    }
-}
-
-impl SuccessJudge for SharedSim {
-    fn task_success(&mut self) -> Result<Option<bool>, RobotError> {
-        SuccessJudge::task_success(&mut *self.lock())
-    }
-}
-
-impl Judge for SharedSim {
-    fn subgoal_complete(&mut self, subgoal: &Subgoal) -> Result<bool> {
-        Ok(self.lock().primitive_complete(subgoal))
-    }
-    fn gripper_opening(&mut self) -> Result<f64> {
-        Ok(self.lock().gripper_opening())
-    }
+/// The scene's gripper opening now, as the judge sees it.
+pub(crate) fn gripper_opening(judge: &mut dyn SuccessJudge) -> Result<f64> {
+    judge
+        .gripper_opening()?
+        .context("the judge cannot read the scene's gripper")
 }
 
 /// Advances `reached` (subgoals whose predicate held, in plan order) as far as the judge allows.
 pub(crate) fn advance(
-    judge: &mut dyn Judge,
+    judge: &mut dyn SuccessJudge,
     subgoals: &[Subgoal],
     reached: &mut usize,
 ) -> Result<()> {
     while let Some(sg) = subgoals.get(*reached)
-        && judge.subgoal_complete(sg)?
+        && subgoal_complete(judge, sg)?
     {
         *reached += 1;
     }
@@ -191,9 +131,9 @@ impl OracleSwitch {
     }
 }
 
-/// Steps the scene may settle after the plan finished before success is judged (the scripted
-/// executor's SETTLE_STEPS).
-pub(crate) const SETTLE_STEPS: u32 = 15;
+/// Steps the scene may settle after the plan finished before success is judged: the scripted
+/// executor's, one definition.
+pub(crate) use sadp_executor::SETTLE_STEPS;
 
 /// What drives an evaluation step. Until the plan finishes, the policy. When it finishes before
 /// the step limit, the scene settles (a dropped object lands) with the arm holding its last

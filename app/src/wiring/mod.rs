@@ -75,7 +75,7 @@ pub(crate) const ENVIRONMENT: &[(&str, &str)] = &[
     ),
     (
         "SADP_TRAIN",
-        "train: the sadp-train executable (--sadp-train)",
+        "train, export --zarr: the sadp-train executable (train --sadp-train)",
     ),
     ("SADP_FONT", "the TrueType font of metrics plots"),
     (

@@ -15,7 +15,7 @@ use sadp_ursim::RemoteScenePoints;
 #[error("{0}")]
 pub(crate) struct ConfigError(String);
 
-/// Where [`connect_from_env`] takes target points from.
+/// Where [`connect_with`] takes target points from.
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub(crate) enum PointsFrom {
     /// No perception configured: observations carry no target points.
@@ -102,17 +102,24 @@ pub(crate) fn from_vars(
     Ok((cfg, base, points))
 }
 
-/// Connects as `--robot ur5e` does, configured by the environment (see [`from_vars`]); with a
-/// camera, also returns the handle of its perception pipeline.
-pub(crate) fn connect_from_env() -> anyhow::Result<(Ur5eRobot, Option<PerceptionHandle>)> {
-    let (cfg, base, points) = from_vars(|k| std::env::var(k).ok())?;
+/// The safety limits the workstation wraps the UR5e in ([`sadp_robot::Limited`]): the driver's
+/// own workspace box and largest step, one definition for both (the driver keeps clamping with
+/// them too, as the last line before the controller).
+pub(crate) fn limits(cfg: &sadp_ur5e::Ur5eConfig) -> sadp_robot::Limits {
+    sadp_robot::Limits::with_max_step(cfg.workspace.min, cfg.workspace.max, cfg.max_step)
+}
+
+/// Connects as `--robot ur5e` does, configured by the variables `var` reads (the environment;
+/// see [`from_vars`]); with a camera, also returns the handle of its perception pipeline.
+pub(crate) fn connect_with(
+    var: impl Fn(&str) -> Option<String> + Copy,
+) -> anyhow::Result<(Ur5eRobot, Option<PerceptionHandle>)> {
+    let (cfg, base, points) = from_vars(var)?;
     let control = SocketAddr::new(cfg.host, base.saturating_add(6));
     let timeout = cfg.connect_timeout;
     // A camera opens before the arm connects: no camera or a wrong calibration stops here.
     let camera = match &points {
-        PointsFrom::Camera(spec) => Some(super::perception::source_from_env(spec, |k| {
-            std::env::var(k).ok()
-        })?),
+        PointsFrom::Camera(spec) => Some(super::perception::source_from_env(spec, var)?),
         _ => None,
     };
     let robot = Ur5eRobot::connect(cfg)?;

@@ -7,9 +7,11 @@
 
 use sadp_core::{Action, Observation};
 
+use sadp_core::Subgoal;
+
 use crate::{
-    ApplyReport, Recovery, Robot, RobotError, RobotStatus, SceneSpec, SceneView, StopHandle,
-    SuccessJudge,
+    ApplyReport, DemoScene, Recovery, Robot, RobotError, RobotStatus, SceneSpec, SceneView,
+    StopHandle, SuccessJudge,
 };
 
 /// Workspace box and speed limit.
@@ -34,6 +36,24 @@ impl Default for Limits {
             max_tcp_speed: 0.5,
             period: 0.1,
         }
+    }
+}
+
+impl Limits {
+    /// A workspace box whose TCP step per control period is at most `max_step` (m).
+    pub fn with_max_step(min: [f64; 3], max: [f64; 3], max_step: f64) -> Self {
+        let period = crate::CONTROL_PERIOD;
+        Self {
+            min,
+            max,
+            max_tcp_speed: max_step / period,
+            period,
+        }
+    }
+
+    /// The largest TCP step one action may command (m).
+    pub fn max_step(&self) -> f64 {
+        self.max_tcp_speed * self.period
     }
 }
 
@@ -164,5 +184,42 @@ impl<R: Robot> Robot for Limited<R> {
 
     fn success_judge(&mut self) -> Option<&mut dyn SuccessJudge> {
         self.inner.success_judge()
+    }
+}
+
+impl<R: Robot + SuccessJudge> SuccessJudge for Limited<R> {
+    fn task_success(&mut self) -> Result<Option<bool>, RobotError> {
+        SuccessJudge::task_success(&mut self.inner)
+    }
+    fn subgoal_complete(&mut self, subgoal: &Subgoal) -> Result<Option<bool>, RobotError> {
+        SuccessJudge::subgoal_complete(&mut self.inner, subgoal)
+    }
+    fn gripper_opening(&mut self) -> Result<Option<f64>, RobotError> {
+        SuccessJudge::gripper_opening(&mut self.inner)
+    }
+}
+
+/// The scripted executor's privileged scene, with its actions through the same limits as a
+/// policy's (a clamp is not an error: the executor sees where the arm went).
+impl<R: Robot + DemoScene> DemoScene for Limited<R> {
+    fn observe(&mut self) -> Result<Observation, String> {
+        Robot::observe(self).map_err(|e| e.to_string())
+    }
+    fn apply(&mut self, action: &Action) -> Result<(), String> {
+        Robot::apply(self, action)
+            .map(|_| ())
+            .map_err(|e| e.to_string())
+    }
+    fn object_aabb(&self, name: &str) -> Option<([f64; 3], [f64; 3])> {
+        self.inner.object_aabb(name)
+    }
+    fn drop_point(&self, name: &str) -> Option<[f64; 3]> {
+        self.inner.drop_point(name)
+    }
+    fn drawer_opening(&self) -> Option<f64> {
+        self.inner.drawer_opening()
+    }
+    fn primitive_complete(&self, subgoal: &Subgoal) -> bool {
+        self.inner.primitive_complete(subgoal)
     }
 }

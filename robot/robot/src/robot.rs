@@ -97,3 +97,44 @@ pub trait Robot: Send {
         None
     }
 }
+
+/// A boxed robot is a robot (so the one safety wrapper, [`crate::Limited`], wraps whatever
+/// backend a factory opened).
+impl<R: Robot + ?Sized> Robot for Box<R> {
+    fn kind(&self) -> &str {
+        (**self).kind()
+    }
+    fn reset(&mut self, scene: SceneSpec) -> Result<Observation, RobotError> {
+        (**self).reset(scene)
+    }
+    fn set_target_objects(&mut self, names: &[String]) -> Result<(), RobotError> {
+        (**self).set_target_objects(names)
+    }
+    fn observe(&mut self) -> Result<Observation, RobotError> {
+        (**self).observe()
+    }
+    fn apply(&mut self, action: &Action) -> Result<ApplyReport, RobotError> {
+        (**self).apply(action)
+    }
+    fn stop(&mut self) -> Result<(), RobotError> {
+        (**self).stop()
+    }
+    fn status(&self) -> RobotStatus {
+        (**self).status()
+    }
+    fn gripper_feedback(&self) -> crate::GripperFeedback {
+        (**self).gripper_feedback()
+    }
+    fn stop_handle(&self) -> Option<Arc<dyn StopHandle>> {
+        (**self).stop_handle()
+    }
+    fn recover(&mut self, recovery: Recovery) -> Result<(), RobotError> {
+        (**self).recover(recovery)
+    }
+    fn scene_view(&self) -> Option<SceneView> {
+        (**self).scene_view()
+    }
+    fn success_judge(&mut self) -> Option<&mut dyn SuccessJudge> {
+        (**self).success_judge()
+    }
+}

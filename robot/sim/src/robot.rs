@@ -428,6 +428,12 @@ impl SuccessJudge for SimRobot {
     fn task_success(&mut self) -> Result<Option<bool>, RobotError> {
         Ok(Some(SimRobot::task_success(self)))
     }
+    fn subgoal_complete(&mut self, subgoal: &Subgoal) -> Result<Option<bool>, RobotError> {
+        Ok(Some(SimRobot::primitive_complete(self, subgoal)))
+    }
+    fn gripper_opening(&mut self) -> Result<Option<f64>, RobotError> {
+        Ok(Some(SimRobot::gripper_opening(self)))
+    }
 }
 
 /// The scripted executor's privileged view of the simulated scene.

@@ -270,6 +270,11 @@ impl Ur5eRobot {
         }
     }
 
+    /// How this driver was configured (its workspace and step limits, ports, gripper).
+    pub fn config(&self) -> &Ur5eConfig {
+        &self.config
+    }
+
     /// The controller's `PolyscopeVersion` reply.
     pub fn polyscope_version(&self) -> &str {
         &self.polyscope

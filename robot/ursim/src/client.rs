@@ -91,4 +91,13 @@ impl SuccessJudge for RemoteScenePoints {
     fn task_success(&mut self) -> Result<Option<bool>, RobotError> {
         crate::parse_success_reply(&self.request("success")?)
     }
+    fn subgoal_complete(
+        &mut self,
+        subgoal: &sadp_core::Subgoal,
+    ) -> Result<Option<bool>, RobotError> {
+        RemoteScenePoints::primitive_complete(self, subgoal).map(Some)
+    }
+    fn gripper_opening(&mut self) -> Result<Option<f64>, RobotError> {
+        RemoteScenePoints::gripper_opening(self).map(Some)
+    }
 }

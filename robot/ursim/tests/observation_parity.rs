@@ -159,3 +159,52 @@ fn simulator_and_ursim_observe_the_same_frames() {
         worst[4]
     );
 }
+
+/// A cell configured for a Robotiq gripper whose URCap server does not answer is refused at
+/// connect in one line naming the gripper and the way out; a raw client speaks the URCap's ASCII
+/// protocol to the emulator as public drivers do.
+#[test]
+fn the_robotiq_server_speaks_the_urcap_protocol_and_a_missing_one_is_one_line() {
+    use std::io::{BufRead, BufReader, Write};
+    let emu = UrSim::start(UrSimConfig {
+        powered: true,
+        ..UrSimConfig::default()
+    })
+    .unwrap();
+    let stream = std::net::TcpStream::connect(emu.addr(emu.ports().gripper)).unwrap();
+    let mut reader = BufReader::new(stream.try_clone().unwrap());
+    let mut out = stream;
+    let mut ask = |line: &str| {
+        out.write_all(format!("{line}\n").as_bytes()).unwrap();
+        let mut reply = String::new();
+        reader.read_line(&mut reply).unwrap();
+        reply.trim().to_owned()
+    };
+    assert_eq!(ask("GET STA"), "STA 0");
+    assert_eq!(ask("SET ACT 1"), "ack");
+    let deadline = std::time::Instant::now() + std::time::Duration::from_secs(5);
+    while ask("GET STA") != "STA 3" {
+        assert!(std::time::Instant::now() < deadline, "never activated");
+    }
+    assert_eq!(ask("SET GTO 1 SPE 255 POS 255"), "ack");
+    assert_eq!(ask("GET PRE"), "PRE 255");
+    let deadline = std::time::Instant::now() + std::time::Duration::from_secs(5);
+    while ask("GET POS") != "POS 255" {
+        assert!(
+            std::time::Instant::now() < deadline,
+            "the fingers never closed"
+        );
+    }
+    assert_eq!(ask("GET OBJ"), "OBJ 3");
+    assert_eq!(ask("SET XYZ 1"), "?");
+    assert_eq!(ask("HELLO"), "?");
+
+    let mut cfg = config(&emu);
+    cfg.gripper = GripperConfig::Robotiq;
+    cfg.ports.gripper = emu.ports().control.wrapping_add(1000);
+    let err = Ur5eRobot::connect(cfg).unwrap_err().to_string();
+    assert!(
+        err.contains("gripper") && err.contains("SADP_UR_GRIPPER=digital") && !err.contains('\n'),
+        "{err}"
+    );
+}
