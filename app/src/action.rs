@@ -169,6 +169,12 @@ pub(crate) enum Action {
     Unmark,
     /// Saves the demonstration with the marks as its label revision.
     TeleopFinish,
+    /// Takeover, on the Rollout screen: pauses the policy and hands the arm to teleop from where
+    /// it is — no reset, the same episode, the active subgoal kept (`m` marks its end).
+    TakeOver,
+    /// Hands a taken-over episode back to the policy (it resumes at the active subgoal on the
+    /// next step or run).
+    HandBack,
 
     // ── episodes ──
     RefreshEpisodes,
@@ -281,7 +287,8 @@ impl Action {
             | A::TauDown
             | A::SaveEpisode
             | A::SaveEpisodeFailed
-            | A::LoadPolicy(_) => Scope::Rollout,
+            | A::LoadPolicy(_)
+            | A::TakeOver => Scope::Rollout,
             A::TeleopStart
             | A::Twist(..)
             | A::TeleopStep(_)
@@ -289,7 +296,8 @@ impl Action {
             | A::GripperToggle
             | A::MarkSubgoalEnd
             | A::Unmark
-            | A::TeleopFinish => Scope::Teleop,
+            | A::TeleopFinish
+            | A::HandBack => Scope::Teleop,
             A::RefreshEpisodes
             | A::EpisodeUp
             | A::EpisodeDown

@@ -41,6 +41,12 @@ pub(crate) enum Event {
     Recovered(String),
     /// A subgoal end was marked at this frame; the next active subgoal.
     Marked(u32, Option<usize>),
+    /// Who drives the episode now (true: the operator took over; false: handed back to the
+    /// policy), after this many recorded steps.
+    Control {
+        operator: bool,
+        step: u32,
+    },
     /// The robot's judge's verdict on the task when a run of steps ended (true: achieved).
     Judged(bool),
     /// The episode file was closed: its frames, who drove it, and the success it records (the
@@ -127,6 +133,8 @@ pub(crate) struct StepReport {
     pub(crate) p_t: Option<f32>,
     pub(crate) action: [f32; 8],
     pub(crate) latency_ms: f64,
+    /// Who drove the step (the policy, the operator's teleop, a script).
+    pub(crate) source: sadp_core::FrameSource,
     /// Clamps the robot applied to the commanded action.
     pub(crate) clamped: Vec<String>,
 }
@@ -141,4 +149,6 @@ pub(crate) struct EpisodeOpened {
     pub(crate) review: String,
     /// Recorded p_t per frame (None where no policy scored the frame).
     pub(crate) scores: Vec<Option<f32>>,
+    /// Per frame: whether the operator drove it (source `teleop`).
+    pub(crate) operator: Vec<bool>,
 }

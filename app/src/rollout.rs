@@ -98,6 +98,9 @@ pub(crate) struct Rollout {
     step: u32,
     recorder: Option<Recorder>,
     tcp: Option<Pose>,
+    /// The operator has taken over this episode ([`Rollout::set_operator`]): policy steps are
+    /// refused until they hand back.
+    operator: bool,
 }
 
 impl Rollout {
@@ -117,6 +120,7 @@ impl Rollout {
             step: 0,
             recorder: None,
             tcp: None,
+            operator: false,
         }
     }
 
@@ -228,6 +232,7 @@ impl Rollout {
         self.history.push_back(obs);
         self.switcher = SubgoalSwitcher::new(plan.subgoals.len(), self.switch_mode());
         self.step = 0;
+        self.operator = false;
         let t = self.ticker.now();
         self.rerun.new_episode(t)?;
         self.rerun.log_subgoal(0, t, 0, &plan.subgoals[0].text)?;
@@ -260,6 +265,9 @@ impl Rollout {
         self.history.push_back(obs);
         let subgoal = self.switcher.active().min(plan.subgoals.len() - 1);
         let (action, p_t, source, mut clamped) = match drive {
+            Drive::Policy if self.operator => {
+                bail!("the operator has the arm: hand back to the policy first (o on Teleop)")
+            }
             Drive::Policy => {
                 let Some(policy) = self.policy.as_mut() else {
                     bail!("no policy loaded: use teleop (3) or scripted steps");
@@ -315,6 +323,7 @@ impl Rollout {
             p_t,
             action: frame.action,
             latency_ms: started.elapsed().as_secs_f64() * 1e3,
+            source,
             clamped: {
                 clamped.extend(report.clamped);
                 clamped
@@ -373,6 +382,32 @@ impl Rollout {
         if let Some(rec) = &self.recorder {
             rec.event(t, text, false);
         }
+    }
+
+    /// Takeover (`operator` true): the operator drives this episode from where the arm is — no
+    /// reset, the same file, the active subgoal kept — and policy steps are refused until they
+    /// hand back (false). Each change is an episode event and a `control` band in Rerun; the
+    /// frames record their source (`teleop` while the operator drives).
+    pub(crate) fn set_operator(&mut self, operator: bool) -> Result<()> {
+        if self.plan.is_none() {
+            bail!("no episode to take over: accept a plan and start the policy first");
+        }
+        if self.operator == operator {
+            return Ok(());
+        }
+        self.operator = operator;
+        let (text, band) = if operator {
+            (
+                format!("operator takes over after step {}", self.step),
+                "operator",
+            )
+        } else {
+            let text = format!("operator hands back to the policy after step {}", self.step);
+            (text, "policy")
+        };
+        self.event(&text);
+        self.rerun.log_control(self.step, self.ticker.now(), band)?;
+        Ok(())
     }
 
     /// Operator override: the next step ends the current subgoal (the switcher's force).

@@ -58,6 +58,10 @@ pub(crate) struct Recording {
     pub(crate) subgoals: Vec<u32>,
     /// Frames marked as subgoal ends (teleop).
     pub(crate) marks: Vec<u32>,
+    /// The operator has taken over this policy episode (takeover: teleop drives it now).
+    pub(crate) operator: bool,
+    /// Takeovers so far in this episode.
+    pub(crate) takeovers: u32,
     pub(crate) plan: Plan,
 }
 

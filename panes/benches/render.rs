@@ -22,6 +22,8 @@ fn state() -> RolloutState {
                 p_t: Some(((i % 37) as f32 / 37.0).clamp(0.0, 1.0)),
                 subgoal: i / 128,
                 switched: i % 128 == 127,
+                // One takeover span among the policy's steps.
+                operator: (200..240).contains(&i),
             })
             .collect(),
         tau: 0.2,

@@ -31,6 +31,8 @@ pub struct AnnotationState {
     pub revision: String,
     pub dirty: bool,
     pub review: String,
+    /// Per frame: whether the operator drove it (teleop, or a takeover's intervention span).
+    pub operator: Vec<bool>,
 }
 
 const PALETTE: [Color; 6] = [

@@ -74,6 +74,8 @@ pub struct ScoreSample {
     pub subgoal: usize,
     /// Whether the switcher ended that subgoal on this step.
     pub switched: bool,
+    /// Whether the operator drove the step (a takeover's intervention span).
+    pub operator: bool,
 }
 
 /// What the rollout pane shows.
@@ -100,6 +102,8 @@ pub struct RolloutState {
     /// The robot's judge's verdict on the task when the last run ended (true: achieved; None:
     /// no judge, or nothing ran yet).
     pub judged: Option<bool>,
+    /// The operator has taken over the episode, after this many steps (None: the policy's).
+    pub operator_since: Option<u32>,
 }
 
 /// Draws the rollout pane.
@@ -157,10 +161,13 @@ fn render_info(state: &RolloutState, area: Rect, buf: &mut Buffer) {
         SwitchControl::Auto => "auto",
         SwitchControl::Hold => "HOLD",
     };
-    let rec = state
+    let mut rec = state
         .recording
         .as_deref()
         .map_or("not recording".to_owned(), |f| format!("rec {f}"));
+    if let Some(step) = state.operator_since {
+        rec = format!("OPERATOR has the arm since step {step} (Teleop: o hands back)   {rec}");
+    }
     let w = area.width as usize;
     let lines = vec![
         Line::from(clip(&format!("robot: {}   {policy}", state.robot), w)),
@@ -176,6 +183,9 @@ fn render_info(state: &RolloutState, area: Rect, buf: &mut Buffer) {
     ];
     Paragraph::new(lines).render(area, buf);
 }
+
+/// The band-row mark of a step the operator drove (a takeover).
+pub const OPERATOR_MARK: &str = "▒";
 
 /// Gutter width of the chart's labels (`1.0`, `tau`, `0.0`, `sg`).
 const GUTTER: u16 = 5;
@@ -219,6 +229,17 @@ fn render_chart(state: &RolloutState, area: Rect, buf: &mut Buffer) {
         .map(|c| shown.get(2 * c).map(|s| s.subgoal))
         .collect();
     render_bands(&bands, plot.x, band_y, &|_| String::new(), &band_style, buf);
+    // Intervention spans: the columns the operator drove read `op` shading in the band row.
+    for c in 0..usize::from(plot.width) {
+        if shown[(2 * c).min(shown.len())..(2 * c + 2).min(shown.len())]
+            .iter()
+            .any(|s| s.operator)
+        {
+            buf[(plot.x + c as u16, band_y)]
+                .set_symbol(OPERATOR_MARK)
+                .set_style(Style::default().fg(Color::White).bg(Color::Red));
+        }
+    }
     let dim = Style::default().fg(Color::DarkGray);
     buf.set_string(area.x, plot.y, "1.0", dim);
     buf.set_string(area.x, plot.bottom() - 1, "0.0", dim);

@@ -25,11 +25,15 @@ pub struct TeleopState {
     pub current: usize,
     /// Frames the operator marked as subgoal ends.
     pub marks: Vec<u32>,
+    /// The operator has taken over a policy episode (the same file; `o` hands it back).
+    pub takeover: bool,
 }
 
 /// Draws the teleop pane.
 pub fn render(state: &TeleopState, area: Rect, buf: &mut Buffer) {
-    let title = if state.recording {
+    let title = if state.takeover {
+        " Teleop [TAKEOVER: operator drives the policy's episode — o hands back] "
+    } else if state.recording {
         " Teleop [recording demonstration] "
     } else {
         " Teleop "

@@ -46,6 +46,9 @@ pub struct TimelineState {
     pub review: Review,
     /// The last message (an edit's reason or why it was refused).
     pub message: String,
+    /// Per frame: whether the operator drove it (a takeover's intervention spans read `o` on
+    /// the plot's bottom row); empty when unknown.
+    pub operator: Vec<bool>,
 }
 
 impl TimelineState {
@@ -62,6 +65,7 @@ impl TimelineState {
             marking: None,
             review: Review::Unreviewed,
             message: String::new(),
+            operator: Vec::new(),
         }
     }
 
@@ -366,10 +370,16 @@ pub fn render(state: &TimelineState, area: Rect, buf: &mut Buffer) {
         "tau",
         Style::default().fg(TAU_COLOR),
     );
-    // Frames without a score (no policy ran) read `?` on the bottom row.
+    // Frames the operator drove read `o` on the bottom row (intervention spans); other frames
+    // without a score (no policy ran) read `?`.
     for col in 0..width {
         let r = frames_of(col);
-        if r.start < n && r.clone().all(|f| score(f).is_none()) {
+        let operator = |f: u32| state.operator.get(f as usize).copied().unwrap_or(false);
+        if r.start < n && r.clone().any(operator) {
+            buf[(x0 + col, plot.bottom() - 1)]
+                .set_symbol("o")
+                .set_style(Style::default().fg(Color::White).bg(Color::Red));
+        } else if r.start < n && r.clone().all(|f| score(f).is_none()) {
             buf[(x0 + col, plot.bottom() - 1)]
                 .set_symbol("?")
                 .set_style(Style::default().fg(Color::DarkGray));

@@ -57,6 +57,7 @@ fn rollout_state() -> RolloutState {
                 }),
                 subgoal: i / 20,
                 switched: i % 20 == 19,
+                operator: false,
             })
             .collect(),
         tau: 0.2,
@@ -66,6 +67,7 @@ fn rollout_state() -> RolloutState {
         latency_ms: Some(23.4),
         recording: Some("20261213T034000Z-put_rubbish_in_bin-s0.mcap".into()),
         judged: None,
+        operator_since: None,
     }
 }
 
@@ -180,6 +182,7 @@ fn rollout_chart_draws_p_t_as_a_line_with_tau_and_the_switch() {
         p_t: Some(p),
         subgoal,
         switched,
+        operator: false,
     };
     let state = RolloutState {
         scores: vec![
@@ -240,6 +243,7 @@ fn teleop_pane() {
         subgoals: rubbish_rows().into_iter().map(|r| r.text).collect(),
         current: 2,
         marks: vec![12, 25],
+        takeover: false,
     };
     insta::assert_snapshot!(
         "teleop_recording",
@@ -330,6 +334,7 @@ fn episodes_pane() {
 #[test]
 fn annotation_pane() {
     let open = AnnotationState {
+        operator: Vec::new(),
         episode: "#3 put_rubbish_in_bin".into(),
         n_frames: 40,
         segments: vec![
@@ -710,4 +715,39 @@ fn the_log_scrolls_up_to_the_oldest_message_and_no_further() {
             assert_eq!(at(0), at(99), "{w}x{h}: everything fits");
         }
     }
+}
+
+#[test]
+fn a_takeover_shows_on_the_rollout_pane_and_in_the_teleop_title() {
+    // 20 policy steps, 10 the operator drove (no score), 10 policy steps again.
+    let mut state = rollout_state();
+    state.scores = (0..40)
+        .map(|i| ScoreSample {
+            p_t: (!(20..30).contains(&i)).then_some(0.9),
+            subgoal: usize::from(i >= 30),
+            switched: i == 29,
+            operator: (20..30).contains(&i),
+        })
+        .collect();
+    state.operator_since = Some(20);
+    let pane = draw(80, 14, |a, b| sadp_panes::rollout::render(&state, a, b));
+    assert!(
+        pane.contains("OPERATOR has the arm since step 20"),
+        "{pane}"
+    );
+    let band = pane
+        .lines()
+        .find(|l| l.contains("sg"))
+        .unwrap_or_else(|| panic!("a band row in\n{pane}"));
+    // Two steps a column: the operator's 10 steps are 5 marked columns.
+    let marks = band.matches(sadp_panes::rollout::OPERATOR_MARK).count();
+    assert_eq!(marks, 5, "{band}");
+
+    let teleop = TeleopState {
+        recording: true,
+        takeover: true,
+        ..TeleopState::default()
+    };
+    let pane = draw(100, 11, |a, b| sadp_panes::teleop::render(&teleop, a, b));
+    assert!(pane.contains("TAKEOVER"), "{pane}");
 }

@@ -179,6 +179,16 @@ impl RerunLog {
         Ok(())
     }
 
+    /// Logs who drives from this step on (`policy` / `operator`): a `control` band, the
+    /// intervention spans of a takeover.
+    pub(crate) fn log_control(&self, step: u32, t: f64, who: &str) -> Result<()> {
+        let Some(rec) = self.at(step, t) else {
+            return Ok(());
+        };
+        rec.log("control", &rerun::StateChange::single(who.to_owned()))?;
+        Ok(())
+    }
+
     /// Logs an operator or worker event.
     pub(crate) fn log_event(&self, step: u32, t: f64, text: &str) -> Result<()> {
         let Some(rec) = self.at(step, t) else {

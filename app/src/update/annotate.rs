@@ -116,6 +116,7 @@ impl AppState {
             self.ui.rollout.tau,
         );
         timeline.selected = a.selected;
+        timeline.operator = a.operator.clone();
         self.ui.timeline = Some(timeline);
     }
 }

@@ -99,6 +99,7 @@ impl AppState {
                 self.set_active(next);
                 self.info(format!("subgoal end marked at frame {frame}"));
             }
+            Event::Control { operator, step } => self.on_control(operator, step),
             Event::Judged(achieved) => self.ui.rollout.judged = Some(achieved),
             Event::EpisodeClosed {
                 path,
@@ -131,6 +132,7 @@ impl AppState {
                 self.ui.annotation.episode = format!("#{} {}", ep.id, ep.task);
                 self.ui.annotation.revision = ep.revision.clone();
                 self.ui.annotation.review = ep.review.clone();
+                self.ui.annotation.operator = ep.operator.clone();
                 self.ui.annotation.selected = 0;
                 self.sync_editor();
                 self.ui.screen = Screen::Annotate;
@@ -205,6 +207,9 @@ impl AppState {
             Ok(labels) => {
                 let reason = match source {
                     FrameSource::Teleop => "operator-marked subgoal ends (teleop)",
+                    _ if rec.takeovers > 0 => {
+                        "recorded subgoal switches, operator-marked ends while taken over"
+                    }
                     _ => "recorded subgoal switches",
                 };
                 self.io(IoCmd::Register {

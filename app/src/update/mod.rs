@@ -14,6 +14,8 @@ mod perception_tests;
 mod plan;
 mod queue;
 mod rollout;
+#[cfg(test)]
+mod takeover_tests;
 mod teleop;
 #[cfg(test)]
 mod tests;

@@ -66,6 +66,7 @@ impl AppState {
             Action::TauDown => self.set_tau(self.ui.rollout.tau - 0.05),
             Action::SaveEpisode => self.finish_episode(None),
             Action::SaveEpisodeFailed => self.finish_episode(Some(false)),
+            Action::TakeOver => self.take_over(),
             Action::LoadPolicy(dir) => {
                 // Like --policy: this bundle now serves every task.
                 if let Some(source) = self.settings.policy.as_mut() {
@@ -133,8 +134,12 @@ impl AppState {
             teleop,
             subgoals: Vec::new(),
             marks: Vec::new(),
+            operator: false,
+            takeovers: 0,
             plan: plan.clone(),
         });
+        self.ui.rollout.operator_since = None;
+        self.ui.teleop.takeover = false;
         self.ui.rollout.step = 0;
         self.ui.rollout.scores.clear();
         self.ui.rollout.last_action = None;
@@ -163,6 +168,10 @@ impl AppState {
             self.warn("accept a plan first (Plan screen: p, then a)");
             return None;
         }
+        if self.recording.as_ref().is_some_and(|r| r.operator) {
+            self.warn("the operator has the arm: hand it back first (o on the Teleop screen)");
+            return None;
+        }
         let continuous = n > 1 || until_done;
         if self.running() && continuous {
             self.info("already running; pause with space");
@@ -187,6 +196,53 @@ impl AppState {
             paced: self.settings.paced && n > 1,
         });
         None
+    }
+
+    /// Takeover: the operator drives the running policy episode from where the arm is (the
+    /// worker ends a run in progress first); the screen changes when the worker confirms.
+    fn take_over(&mut self) -> Option<Action> {
+        match self.recording.as_ref() {
+            None => self.warn("nothing to take over: accept a plan and run the policy first"),
+            Some(r) if r.teleop => self.warn("a teleop demonstration is already the operator's"),
+            Some(r) if r.operator => {
+                self.info("the operator already has the arm (o on Teleop hands back)")
+            }
+            Some(_) => self.robot(RobotCmd::Operator(true)),
+        }
+        None
+    }
+
+    /// The worker's word on who drives the episode now.
+    pub(super) fn on_control(&mut self, operator: bool, step: u32) {
+        let Some(rec) = self.recording.as_mut() else {
+            return;
+        };
+        rec.operator = operator;
+        self.ui.teleop.takeover = operator;
+        self.ui.teleop.recording = operator || rec.teleop;
+        if operator {
+            rec.takeovers += 1;
+            self.ui.rollout.operator_since = Some(step);
+            self.ui.teleop.marks = rec.marks.clone();
+            self.ui.teleop.current = self
+                .ui
+                .rollout
+                .active
+                .as_ref()
+                .map_or(self.ui.teleop.subgoals.len(), |(i, _)| *i);
+            self.ui.screen = sadp_panes::Screen::Teleop;
+            self.info(format!(
+                "takeover after step {step}: the operator drives (jog, g, m marks the subgoal's \
+                 end); o hands back, f saves"
+            ));
+        } else {
+            self.ui.rollout.operator_since = None;
+            self.ui.screen = sadp_panes::Screen::Rollout;
+            self.info(format!(
+                "handed back after step {step}: s / r runs the policy from the active subgoal"
+            ));
+        }
+        self.refresh_help();
     }
 
     fn set_tau(&mut self, tau: f32) -> Option<Action> {
@@ -223,6 +279,7 @@ impl AppState {
             p_t: r.p_t,
             subgoal: r.subgoal,
             switched: r.next_subgoal != Some(r.subgoal),
+            operator: r.source == FrameSource::Teleop,
         });
         if ro.scores.len() > P_HISTORY {
             ro.scores.drain(..ro.scores.len() - P_HISTORY);

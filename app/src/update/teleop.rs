@@ -11,9 +11,23 @@ use sadp_panes::Screen;
 impl AppState {
     pub(super) fn update_teleop(&mut self, action: Action) -> Option<Action> {
         match action {
+            Action::TeleopStart if self.recording.as_ref().is_some_and(|r| r.operator) => {
+                self.warn("taken over: o hands back to the policy, f saves this episode");
+                None
+            }
             Action::TeleopStart => {
                 self.ui.screen = Screen::Teleop;
                 self.begin_episode(true)
+            }
+            Action::HandBack => {
+                if self.recording.as_ref().is_some_and(|r| r.operator) {
+                    self.robot(RobotCmd::Operator(false));
+                } else {
+                    self.warn(
+                        "nothing to hand back: take over a policy episode first (o on Rollout)",
+                    );
+                }
+                None
             }
             Action::Twist(vx, vy, vz, wx, wy, wz) => {
                 let t = [vx, vy, vz, wx, wy, wz];
@@ -62,8 +76,12 @@ impl AppState {
     }
 
     fn teleop_steps(&mut self, n: u32, twist: [f32; 6]) -> Option<Action> {
-        if !self.recording.as_ref().is_some_and(|r| r.teleop) {
-            self.warn("start a demonstration first (t)");
+        if !self
+            .recording
+            .as_ref()
+            .is_some_and(|r| r.teleop || r.operator)
+        {
+            self.warn("start a demonstration first (t), or take over a policy episode (o)");
             return None;
         }
         self.ui.teleop.twist = twist;

@@ -4,7 +4,8 @@
 //!
 //! Mapping: left stick = x / y, right stick vertical = z, right stick horizontal = yaw;
 //! South (A) = gripper toggle, right bumper (RB) = mark subgoal end, North (Y) = finish the
-//! demonstration, East (B) = e-stop, Start = start a demonstration.
+//! demonstration, East (B) = e-stop, Start = start a demonstration, West (X) = take over the
+//! running policy episode, Select (Back) = hand it back to the policy.
 
 use std::sync::mpsc::Sender;
 use std::time::Duration;
@@ -64,6 +65,9 @@ fn poll(mut gilrs: Gilrs, tx: Sender<Report>) {
                 EventType::ButtonPressed(Button::North, _) => Some(Action::TeleopFinish),
                 EventType::ButtonPressed(Button::East, _) => Some(Action::Estop),
                 EventType::ButtonPressed(Button::Start, _) => Some(Action::TeleopStart),
+                // Takeover of a running policy episode, and the hand-back.
+                EventType::ButtonPressed(Button::West, _) => Some(Action::TakeOver),
+                EventType::ButtonPressed(Button::Select, _) => Some(Action::HandBack),
                 EventType::AxisChanged(axis, value, _) => {
                     let i = match axis {
                         Axis::LeftStickX => Some(0),

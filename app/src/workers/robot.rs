@@ -50,6 +50,9 @@ pub(crate) enum RobotCmd {
     Hold(bool),
     Tau(f32),
     Mark,
+    /// Takeover: the operator drives the episode from where the arm is (true) / hands back to
+    /// the policy (false). A run in progress ends first (it is interrupted, like a reset).
+    Operator(bool),
     /// Closes the episode (`success`) and reports the file.
     Finish {
         success: Option<bool>,
@@ -308,6 +311,16 @@ fn handle(rollout: &mut Rollout, cmd: RobotCmd, send: &dyn Fn(Event, bool)) {
             let t = rollout.set_tau(t);
             send(Event::Notice(format!("tau = {t:.2}")), true);
         }
+        RobotCmd::Operator(operator) => match rollout.set_operator(operator) {
+            Ok(()) => send(
+                Event::Control {
+                    operator,
+                    step: rollout.step_count(),
+                },
+                true,
+            ),
+            Err(e) => send(Event::WorkerError(format!("{e:#}")), true),
+        },
         RobotCmd::Mark => match rollout.mark_subgoal_end() {
             Ok(frame) => send(
                 Event::Marked(frame, (!rollout.is_done()).then(|| rollout.subgoal())),

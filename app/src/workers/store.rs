@@ -169,8 +169,10 @@ impl StoreOps {
         let reader = EpisodeReader::open_or_recover(&rec.path)
             .with_context(|| format!("reading {}", rec.path.display()))?;
         let mut scores = Vec::with_capacity(rec.n_frames as usize);
+        let mut operator = Vec::with_capacity(rec.n_frames as usize);
         reader.for_each_step(|s| {
             scores.push(s.frame.p_t);
+            operator.push(s.frame.source == sadp_core::FrameSource::Teleop);
             Ok(())
         })?;
         let (labels, revision) = match latest {
@@ -194,6 +196,7 @@ impl StoreOps {
             revision,
             review: rec.review.as_str().to_owned(),
             scores,
+            operator,
         })
     }
 
