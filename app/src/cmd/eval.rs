@@ -20,7 +20,7 @@ use sadp_core::{SteppedClock, TaskId};
 use sadp_robot::SceneSpec;
 use sadp_sessions::Store;
 
-use super::eval_record::{EpisodeOutcome, failed_line, record_sink, register};
+use super::eval_record::{Clamps, EpisodeOutcome, episode_notes, record_sink, register};
 use super::eval_scenes::{scene_seed, seen_scenes_note};
 use super::judge::{OracleSwitch, Settle, advance, gripper_opening, judge, open_judged};
 use super::judge::{subgoal_complete, task_succeeded};
@@ -208,7 +208,7 @@ pub(crate) fn run(global: &GlobalArgs, args: EvalArgs) -> Result<()> {
                 }
                 let mut reached = 0;
                 let mut oracle = OracleSwitch::default();
-                let mut settle = Settle::default();
+                let (mut settle, mut clamps) = (Settle::default(), Clamps::default());
                 for _ in 0..args.max_steps {
                     advance(judge(&mut rollout)?, &plan.subgoals, &mut reached)?;
                     let done = rollout.is_done();
@@ -229,6 +229,7 @@ pub(crate) fn run(global: &GlobalArgs, args: EvalArgs) -> Result<()> {
                     if let Ok(report) = &step {
                         settle.stepped(report.action);
                         subgoals.push(report.subgoal as u32);
+                        clamps.add(&report.clamped);
                     }
                     if let Err(err) = step {
                         // The robot refused the policy's action (unreachable target, limits):
@@ -267,6 +268,7 @@ pub(crate) fn run(global: &GlobalArgs, args: EvalArgs) -> Result<()> {
                     steps: rollout.step_count(),
                     reached: Some(reached),
                     active_at_end: rollout.subgoal(),
+                    clamps,
                     file,
                 });
                 bar.inc(1);
@@ -287,7 +289,7 @@ pub(crate) fn run(global: &GlobalArgs, args: EvalArgs) -> Result<()> {
     bar.finish_with_message("done");
     print!("{}", table1(&args.model, &results));
     for (task, episodes) in tasks.iter().zip(&outcomes) {
-        if let Some(line) = failed_line(task.name(), episodes, store.is_some()) {
+        for line in episode_notes(task.name(), episodes, store.is_some()) {
             println!("{line}");
         }
     }
@@ -538,6 +540,7 @@ mod tests {
                 steps: 150,
                 reached: Some(1),
                 active_at_end: 1,
+                clamps: Clamps::default(),
                 file: Some("episodes/x.mcap".into()),
             }]],
         );

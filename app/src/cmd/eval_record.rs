@@ -28,8 +28,56 @@ pub(crate) struct EpisodeOutcome {
     pub(crate) reached: Option<usize>,
     /// The active subgoal at the end (0-based; the plan's length when it finished).
     pub(crate) active_at_end: usize,
+    /// The steps whose action the safety limits clamped (`robots::limited`).
+    pub(crate) clamps: Clamps,
     /// The recorded episode file (`--record`).
     pub(crate) file: Option<PathBuf>,
+}
+
+/// How often the safety limits changed a rollout's actions: the clamped steps and the first
+/// step's notes (`--json`'s `clamps`).
+#[derive(Debug, Clone, Default, PartialEq, serde::Serialize)]
+pub(crate) struct Clamps {
+    pub(crate) steps: u32,
+    pub(crate) first: Option<String>,
+}
+
+impl Clamps {
+    /// Counts a step whose report carries `notes` (none: not clamped).
+    pub(crate) fn add(&mut self, notes: &[String]) {
+        if !notes.is_empty() {
+            self.steps += 1;
+            self.first.get_or_insert_with(|| notes.join("; "));
+        }
+    }
+}
+
+/// The lines eval prints under the table for a task: its failed scenes, then its clamped steps.
+pub(crate) fn episode_notes(
+    task: &str,
+    episodes: &[EpisodeOutcome],
+    recorded: bool,
+) -> Vec<String> {
+    let failed = failed_line(task, episodes, recorded);
+    failed
+        .into_iter()
+        .chain(clamped_line(task, episodes))
+        .collect()
+}
+
+/// The episodes whose actions the safety limits clamped, in one line (None when none were), so a
+/// figure that the limits shaped says so.
+pub(crate) fn clamped_line(task: &str, episodes: &[EpisodeOutcome]) -> Option<String> {
+    let hit: Vec<&EpisodeOutcome> = episodes.iter().filter(|e| e.clamps.steps > 0).collect();
+    let first = hit.first()?;
+    let steps: u32 = hit.iter().map(|e| e.clamps.steps).sum();
+    Some(format!(
+        "{task}: the safety limits clamped {steps} steps in {} of {} episodes (first, scene {}: {})",
+        hit.len(),
+        episodes.len(),
+        first.scene,
+        first.clamps.first.as_deref().unwrap_or("")
+    ))
 }
 
 /// The scenes that failed, in one line (None when none did); without `--record` it says how to
@@ -111,4 +159,43 @@ pub(crate) fn register(
         }
     }
     Ok(Some(path))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn outcome(scene: u64, clamps: Clamps) -> EpisodeOutcome {
+        EpisodeOutcome {
+            seed: 7,
+            scene,
+            success: true,
+            steps: 10,
+            reached: Some(4),
+            active_at_end: 4,
+            clamps,
+            file: None,
+        }
+    }
+
+    #[test]
+    fn clamped_steps_are_counted_and_said_in_one_line() {
+        let mut c = Clamps::default();
+        c.add(&[]);
+        assert_eq!(c, Clamps::default(), "a step without notes is not clamped");
+        c.add(&["tcp.z -0.0024 m clamped to workspace [0, 0.6]".to_owned()]);
+        c.add(&["tcp.z -0.0010 m clamped to workspace [0, 0.6]".to_owned()]);
+        assert_eq!(c.steps, 2);
+        assert!(c.first.as_deref().is_some_and(|f| f.contains("-0.0024")));
+        let clean = [outcome(1, Clamps::default()), outcome(2, Clamps::default())];
+        assert_eq!(clamped_line("t", &clean), None);
+        assert!(episode_notes("t", &clean, false).is_empty());
+        let hit = [outcome(1, Clamps::default()), outcome(2, c)];
+        let line = clamped_line("t", &hit).expect("a line");
+        assert!(
+            line.starts_with("t: the safety limits clamped 2 steps in 1 of 2 episodes")
+                && line.contains("scene 2: tcp.z -0.0024"),
+            "{line}"
+        );
+    }
 }
