@@ -4,7 +4,7 @@
 //! calibration (required for a RealSense; for a replay it replaces the recorded camera pose),
 //! `SADP_PERCEPTION_MAX_AGE` the stale-frame limit in seconds (default 0.5) and
 //! `SADP_UR_PICK=object=index,…` picks clusters of the first frame without the TUI (headless runs)
-//! and `SADP_SEGMENTER_URL=http://…` lets a segmentation service pick the others (default off).
+//! and `SADP_SEGMENTER_URL=http[s]://…` lets a segmentation service pick the others (default off).
 
 use std::path::Path;
 use std::sync::Arc;

@@ -1,9 +1,7 @@
-//! Reads with a cap on length and, for sockets, an overall deadline: what a sidecar or a service
-//! sends is never taken on trust (docs/RELIABILITY.md, "Bounded inputs").
+//! Reads with a cap on length: what a sidecar or a service sends is never taken on trust
+//! (docs/RELIABILITY.md, "Bounded inputs"); a service's overall deadline is its HTTP client's.
 
 use std::io::{BufRead, Read};
-use std::net::TcpStream;
-use std::time::{Duration, Instant};
 
 /// One line of at most `max` bytes (without its newline); a longer line is an error and the
 /// rest of it is not read. `Ok(None)` at the end of the stream.
@@ -24,42 +22,17 @@ pub(crate) fn read_line(r: &mut impl BufRead, max: usize) -> Result<Option<Strin
     Ok(Some(String::from_utf8_lossy(&line).into_owned()))
 }
 
-/// Everything until the peer closes, at most `max` bytes, all of it before `deadline`: a peer
-/// that sends one byte at a time cannot hold the caller past it.
-pub(crate) fn read_to_end_by(
-    s: &mut TcpStream,
-    max: usize,
-    deadline: Instant,
-) -> Result<Vec<u8>, String> {
+/// Everything `r` gives until its end, at most `max` bytes: more is an error, and no more than
+/// one byte past the cap is read.
+pub(crate) fn read_all(r: &mut impl Read, max: usize) -> Result<Vec<u8>, String> {
     let mut out = Vec::new();
-    let mut buf = vec![0u8; 64 * 1024];
-    loop {
-        let left = time_left(deadline)?;
-        s.set_read_timeout(Some(left)).map_err(|e| e.to_string())?;
-        match s.read(&mut buf) {
-            Ok(0) => return Ok(out),
-            Ok(n) if out.len() + n > max => return Err(format!("reply longer than {max} bytes")),
-            Ok(n) => out.extend_from_slice(&buf[..n]),
-            Err(e) if e.kind() == std::io::ErrorKind::Interrupted => {}
-            Err(e)
-                if matches!(
-                    e.kind(),
-                    std::io::ErrorKind::WouldBlock | std::io::ErrorKind::TimedOut
-                ) =>
-            {
-                return Err("the deadline passed".into());
-            }
-            Err(e) => return Err(e.to_string()),
-        }
+    r.take(max as u64 + 1)
+        .read_to_end(&mut out)
+        .map_err(|e| e.to_string())?;
+    if out.len() > max {
+        return Err(format!("reply longer than {max} bytes"));
     }
-}
-
-/// What is left until `deadline`, or an error once it has passed.
-pub(crate) fn time_left(deadline: Instant) -> Result<Duration, String> {
-    deadline
-        .checked_duration_since(Instant::now())
-        .filter(|d| !d.is_zero())
-        .ok_or_else(|| "the deadline passed".to_string())
+    Ok(out)
 }
 
 #[cfg(test)]
@@ -76,5 +49,12 @@ mod tests {
         let mut r = std::io::Cursor::new(b"last".to_vec());
         assert_eq!(read_line(&mut r, 8).unwrap().as_deref(), Some("last"));
         assert_eq!(read_line(&mut r, 8).unwrap(), None);
+    }
+
+    #[test]
+    fn a_reply_is_read_whole_or_refused_past_the_cap() {
+        assert_eq!(read_all(&mut &b"12345678"[..], 8).unwrap(), b"12345678");
+        let err = read_all(&mut &b"123456789"[..], 8).unwrap_err();
+        assert!(err.contains("longer than 8 bytes"), "{err}");
     }
 }

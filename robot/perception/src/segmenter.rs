@@ -1,5 +1,5 @@
 //! [`HttpSegmenter`]: an open-vocabulary segmentation service behind [`TargetSegmenter`]
-//! (default off; `SADP_SEGMENTER_URL=http://host:port/path` turns it on). One `POST` per object
+//! (default off; `SADP_SEGMENTER_URL=http[s]://host:port/path` turns it on). One `POST` per object
 //! not yet picked, JSON in and out:
 //!
 //! request `{"object": "bin", "width": W, "height": H, "image_rgb8_base64": "...",
@@ -7,27 +7,25 @@
 //! reply `{"index": 1}` (the cluster showing the object) or `{"index": null}`.
 //!
 //! The timeout is an overall deadline for the call (resolve, connect, send, the last byte of the
-//! reply), and the reply is capped at [`MAX_REPLY_BYTES`]: a slow or endless service cannot hold
-//! the robot worker.
+//! reply), and the reply's body is capped at [`MAX_REPLY_BYTES`]: a slow or endless service
+//! cannot hold the robot worker. Sized and chunked replies, over http or https (reqwest).
 
-use std::io::Write;
-use std::net::{TcpStream, ToSocketAddrs};
-use std::time::{Duration, Instant};
+use std::time::Duration;
 
 use super::PerceptionError;
 use super::select::{ClusterSummary, TargetSegmenter};
 use crate::bounded;
 use sadp_robot::camera::CameraFrame;
 
-/// The most bytes of a segmenter reply (headers and body; the answer is one small JSON object).
+/// The most bytes of a segmenter reply's body (the answer is one small JSON object).
 pub(crate) const MAX_REPLY_BYTES: usize = 1 << 20;
 
-/// A segmentation service at a plain `http://` URL.
+/// A segmentation service at an `http://` or `https://` URL (reqwest: TLS with the bundled
+/// roots, chunked or sized replies, one overall deadline per call).
 #[derive(Debug, Clone)]
 pub struct HttpSegmenter {
-    host: String,
-    port: u16,
-    path: String,
+    url: reqwest::Url,
+    client: reqwest::blocking::Client,
     timeout: Duration,
 }
 
@@ -36,37 +34,61 @@ fn err(m: impl Into<String>) -> PerceptionError {
 }
 
 impl HttpSegmenter {
-    /// Parses `http://host[:port][/path]`.
+    /// Parses `http[s]://host[:port][/path]`; anything else is refused in one line.
     pub fn new(url: &str, timeout: Duration) -> Result<Self, PerceptionError> {
-        let rest = url
-            .strip_prefix("http://")
-            .ok_or_else(|| err(format!("segmenter URL {url:?}: only http:// is supported")))?;
-        let (authority, path) = rest
-            .split_once('/')
-            .map_or((rest, "/".to_string()), |(a, p)| (a, format!("/{p}")));
-        let (host, port) = match authority.rsplit_once(':') {
-            Some((h, p)) => (
-                h,
-                p.parse()
-                    .map_err(|_| err(format!("segmenter URL {url:?}: bad port")))?,
-            ),
-            None => (authority, 80),
-        };
-        if host.is_empty() {
+        let parsed =
+            reqwest::Url::parse(url).map_err(|e| err(format!("segmenter URL {url:?}: {e}")))?;
+        if !matches!(parsed.scheme(), "http" | "https") {
+            return Err(err(format!(
+                "segmenter URL {url:?}: expected http:// or https://"
+            )));
+        }
+        if parsed.host_str().is_none_or(str::is_empty) {
             return Err(err(format!("segmenter URL {url:?}: no host")));
         }
+        let client = reqwest::blocking::Client::builder()
+            // From the start of the connection to the last byte of the reply.
+            .timeout(timeout)
+            .connect_timeout(timeout)
+            .build()
+            .map_err(|e| err(format!("segmenter URL {url:?}: HTTP client: {e}")))?;
         Ok(Self {
-            host: host.into(),
-            port,
-            path,
+            url: parsed,
+            client,
             timeout,
         })
     }
 
-    fn post(&self, body: &[u8]) -> Result<String, String> {
-        let deadline = Instant::now() + self.timeout;
-        let late = |e: String| {
-            if e.contains("deadline") {
+    fn post(&self, body: Vec<u8>) -> Result<String, String> {
+        let late = |e: reqwest::Error| {
+            if e.is_timeout() {
+                format!(
+                    "no complete reply within {:.1} s",
+                    self.timeout.as_secs_f64()
+                )
+            } else {
+                let mut text = e.to_string();
+                let mut cause = std::error::Error::source(&e);
+                while let Some(c) = cause {
+                    text = format!("{text}: {c}");
+                    cause = c.source();
+                }
+                text
+            }
+        };
+        let mut reply = self
+            .client
+            .post(self.url.clone())
+            .header(reqwest::header::CONTENT_TYPE, "application/json")
+            .body(body)
+            .send()
+            .map_err(late)?;
+        let status = reply.status();
+        if !status.is_success() {
+            return Err(format!("HTTP status {status}"));
+        }
+        let bytes = bounded::read_all(&mut reply, MAX_REPLY_BYTES).map_err(|e| {
+            if e.contains("timed out") || e.contains("deadline") {
                 format!(
                     "no complete reply within {:.1} s",
                     self.timeout.as_secs_f64()
@@ -74,46 +96,8 @@ impl HttpSegmenter {
             } else {
                 e
             }
-        };
-        let addr = (self.host.as_str(), self.port)
-            .to_socket_addrs()
-            .map_err(|e| e.to_string())?
-            .next()
-            .ok_or("no address")?;
-        let left = || bounded::time_left(deadline).map_err(late);
-        let mut s = TcpStream::connect_timeout(&addr, left()?).map_err(|e| e.to_string())?;
-        s.set_write_timeout(Some(left()?))
-            .map_err(|e| e.to_string())?;
-        let head = format!(
-            "POST {} HTTP/1.1\r\nHost: {}:{}\r\nContent-Type: application/json\r\nContent-Length: {}\r\nConnection: close\r\n\r\n",
-            self.path,
-            self.host,
-            self.port,
-            body.len()
-        );
-        s.write_all(head.as_bytes())
-            .and_then(|()| s.write_all(body))
-            .map_err(|e| e.to_string())?;
-        let reply = bounded::read_to_end_by(&mut s, MAX_REPLY_BYTES, deadline).map_err(late)?;
-        let text = String::from_utf8_lossy(&reply);
-        let (head, body) = text
-            .split_once("\r\n\r\n")
-            .ok_or("no HTTP header in the reply")?;
-        let status = head.lines().next().unwrap_or_default();
-        if !status
-            .split_whitespace()
-            .nth(1)
-            .is_some_and(|c| c.starts_with('2'))
-        {
-            return Err(format!("HTTP status {status:?}"));
-        }
-        if head
-            .to_ascii_lowercase()
-            .contains("transfer-encoding: chunked")
-        {
-            return Err("chunked replies are not supported: send Content-Length".into());
-        }
-        Ok(body.to_string())
+        })?;
+        Ok(String::from_utf8_lossy(&bytes).into_owned())
     }
 }
 
@@ -156,9 +140,9 @@ impl TargetSegmenter for HttpSegmenter {
             "image_rgb8_base64": base64(&frame.rgb.data),
             "clusters": list,
         });
-        let url = format!("http://{}:{}{}", self.host, self.port, self.path);
+        let url = self.url.as_str();
         let reply = self
-            .post(body.to_string().as_bytes())
+            .post(body.to_string().into_bytes())
             .map_err(|e| err(format!("segmenter {url} for {object:?}: {e}")))?;
         let v: serde_json::Value = serde_json::from_str(reply.trim()).map_err(|e| {
             err(format!(
@@ -197,16 +181,22 @@ mod tests {
     fn urls_are_parsed_or_refused_in_one_line() {
         let s =
             HttpSegmenter::new("http://127.0.0.1:8080/segment", Duration::from_secs(1)).unwrap();
+        assert_eq!(s.url.as_str(), "http://127.0.0.1:8080/segment");
+        let s = HttpSegmenter::new("https://seg.example/v1/pick", Duration::from_secs(1)).unwrap();
         assert_eq!(
-            (s.host.as_str(), s.port, s.path.as_str()),
-            ("127.0.0.1", 8080, "/segment")
+            (s.url.port_or_known_default(), s.url.path()),
+            (Some(443), "/v1/pick")
         );
-        let s = HttpSegmenter::new("http://seg.local", Duration::from_secs(1)).unwrap();
-        assert_eq!((s.port, s.path.as_str()), (80, "/"));
-        let e = HttpSegmenter::new("https://x", Duration::from_secs(1))
-            .unwrap_err()
-            .to_string();
-        assert!(e.contains("only http://"), "{e}");
+        for (bad, why) in [
+            ("ftp://x/y", "expected http:// or https://"),
+            ("seg.local:8080", "segmenter URL"),
+            ("http://", "segmenter URL"),
+        ] {
+            let e = HttpSegmenter::new(bad, Duration::from_secs(1))
+                .unwrap_err()
+                .to_string();
+            assert!(e.contains(why) && !e.contains('\n'), "{bad}: {e}");
+        }
     }
 
     fn frame() -> CameraFrame {
@@ -246,6 +236,7 @@ mod tests {
             let mut buf = [0u8; 4096];
             // The request is small: one read takes its head (the body is not needed).
             let _ = std::io::Read::read(&mut s, &mut buf);
+            use std::io::Write;
             loop {
                 for c in reply.chunks(piece) {
                     std::thread::sleep(pause);
@@ -267,7 +258,10 @@ mod tests {
         url
     }
 
-    fn pick(url: &str, timeout: Duration) -> (Result<Option<usize>, PerceptionError>, Duration) {
+    fn pick(
+        url: &str,
+        timeout: Duration,
+    ) -> (Result<Option<usize>, PerceptionError>, std::time::Duration) {
         let mut seg = HttpSegmenter::new(url, timeout).unwrap();
         let clusters = [ClusterSummary {
             index: 0,
@@ -276,7 +270,7 @@ mod tests {
             size: [0.1; 3],
             points: 10,
         }];
-        let started = Instant::now();
+        let started = std::time::Instant::now();
         (seg.pick("bin", &frame(), &clusters), started.elapsed())
     }
 
@@ -293,10 +287,40 @@ mod tests {
 
     #[test]
     fn an_endless_segmenter_reply_is_cut_at_the_cap() {
-        let url = service(&[b'x'; 64 * 1024], 64 * 1024, Duration::ZERO, true);
+        // A header that promises 100 MB, then a body that never ends.
+        let listener = std::net::TcpListener::bind("127.0.0.1:0").unwrap();
+        let url = format!("http://{}/segment", listener.local_addr().unwrap());
+        std::thread::spawn(move || {
+            use std::io::Write;
+            let (mut s, _) = listener.accept().unwrap();
+            let mut buf = [0u8; 4096];
+            let _ = std::io::Read::read(&mut s, &mut buf);
+            let _ = s.write_all(b"HTTP/1.1 200 OK\r\nContent-Length: 100000000\r\n\r\n");
+            while s.write_all(&[b'x'; 64 * 1024]).is_ok() {}
+        });
         let (result, _) = pick(&url, Duration::from_secs(30));
         let err = result.unwrap_err().to_string();
         assert!(err.contains("reply longer than 1048576 bytes"), "{err}");
+    }
+
+    #[test]
+    fn a_chunked_segmenter_reply_is_read() {
+        let reply = b"HTTP/1.1 200 OK\r\nTransfer-Encoding: chunked\r\n\r\n5\r\n{\"ind\r\n7\r\nex\": 0}\r\n0\r\n\r\n";
+        let url = service(reply, 9, Duration::from_millis(1), false);
+        let (result, _) = pick(&url, Duration::from_secs(5));
+        assert_eq!(result.unwrap(), Some(0));
+    }
+
+    #[test]
+    fn a_segmenter_error_status_is_one_line() {
+        let reply = b"HTTP/1.1 503 Service Unavailable\r\nContent-Length: 4\r\n\r\nbusy";
+        let url = service(reply, 64, Duration::ZERO, false);
+        let (result, _) = pick(&url, Duration::from_secs(5));
+        let err = result.unwrap_err().to_string();
+        assert!(
+            err.contains("HTTP status 503") && !err.contains('\n'),
+            "{err}"
+        );
     }
 
     #[test]
