@@ -57,3 +57,62 @@ fn task_entry_steps_and_quit_in_tmux() {
     assert!(exited.contains("sadp-tui-exited-0"), "{exited}");
     assert!(tmux.alive());
 }
+
+/// Takeover in a real terminal: the shipped policy steps, `o` hands the arm to the operator
+/// (Teleop, `TAKEOVER`, no reset: the step count goes on), a jog moves it, `s` is refused while
+/// the operator has the arm, `o` hands back and `s` steps the policy again; `w` saves one episode.
+#[test]
+fn takeover_and_hand_back_in_tmux() {
+    let ws = Workspace::new();
+    let bin = sadp_tui();
+    let cmd = format!(
+        "{} --robot sim --store {} --policy {} ; echo sadp-tui-exited-$? ; sleep 30",
+        bin.display(),
+        ws.data().display(),
+        sadp_e2e::workspace_root()
+            .join("policies/put_rubbish_in_bin")
+            .display()
+    );
+    let tmux = Tmux::start("takeover", &cmd);
+    let limit = Duration::from_secs(60);
+    tmux.wait_for("the first screen", limit, |s| s.contains("1:Plan"));
+    tmux.keys(&["i"]);
+    tmux.literal("put the rubbish in the bin");
+    tmux.keys(&["Enter"]);
+    tmux.wait_for("the plan", limit, |s| s.contains("Plan (review"));
+    tmux.keys(&["a"]);
+    tmux.wait_for("the rollout screen", limit, |s| s.contains("Rollout ["));
+    tmux.wait_for("the policy", limit, |s| {
+        s.contains("policies/put_rubbish_in_bin: ")
+    });
+    for _ in 0..3 {
+        tmux.keys(&["s"]);
+    }
+    tmux.wait_for("three policy steps", limit, |s| s.contains("step 3/"));
+    tmux.keys(&["o"]);
+    let taken = tmux.wait_for("the takeover", limit, |s| s.contains("TAKEOVER"));
+    assert!(taken.contains("takeover after step 3"), "{taken}");
+    tmux.keys(&["PageDown"]);
+    tmux.wait_for("an operator step", limit, |s| s.contains("step 4"));
+    tmux.keys(&["2"]);
+    tmux.wait_for("the rollout screen", limit, |s| {
+        s.contains("OPERATOR has the arm")
+    });
+    tmux.keys(&["s"]);
+    tmux.wait_for("the refusal", limit, |s| {
+        s.contains("the operator has the arm: hand it back")
+    });
+    tmux.keys(&["3", "o"]);
+    let back = tmux.wait_for("the hand-back", limit, |s| {
+        s.contains("handed back after step 4")
+    });
+    assert!(back.contains("Rollout ["), "{back}");
+    tmux.keys(&["s"]);
+    tmux.wait_for("a policy step again", limit, |s| s.contains("step 5/"));
+    tmux.keys(&["w"]);
+    tmux.wait_for("saved", limit, |s| s.contains("saved to the store"));
+    tmux.keys(&["q"]);
+    let exited = tmux.wait_for("exit", limit, |s| s.contains("sadp-tui-exited-"));
+    assert!(exited.contains("sadp-tui-exited-0"), "{exited}");
+    assert_eq!(ws.episode_files().len(), 1, "one episode, never reset");
+}
