@@ -69,13 +69,19 @@ install: setup
 	cargo install --locked --path robot/ursim --root $(PREFIX)
 	$(PREFIX)/bin/sadp-tui setup --from $(CURDIR) --to $(PREFIX)/share/sadp --force
 
+# The tests build nothing themselves: `cargo test --workspace` builds every binary, test and
+# example once, and the end-to-end and Python tests run them from SADP_TEST_BINS.
+TEST_BINS := $(or $(CARGO_TARGET_DIR),$(CURDIR)/target)/debug
+
 test-rust:
-	cargo test --workspace --no-fail-fast
+	cargo test --workspace --no-run
+	SADP_TEST_BINS=$(TEST_BINS) cargo test --workspace --no-fail-fast
 
 PY_TEST_DIRS = $(wildcard train/tests tests/python)
 
 test-python:
-	@if [ -n "$(PY_TEST_DIRS)" ]; then $(PY) -m pytest -q $(PY_TEST_DIRS); else echo "no Python tests yet"; fi
+	cargo test --workspace --no-run
+	@if [ -n "$(PY_TEST_DIRS)" ]; then SADP_TEST_BINS=$(TEST_BINS) $(PY) -m pytest -q $(PY_TEST_DIRS); else echo "no Python tests yet"; fi
 
 bench:
 	cargo bench --workspace
@@ -101,7 +107,8 @@ fuzz:
 # against the killed run's durable count; figures (name=value): docs/RELIABILITY.md.
 SOAK_KILLS ?= 100
 soak:
-	SADP_SOAK_KILLS=$(SOAK_KILLS) cargo test --workspace --test sigkill_soak -- --ignored --nocapture
+	cargo test --workspace --no-run
+	SADP_TEST_BINS=$(TEST_BINS) SADP_SOAK_KILLS=$(SOAK_KILLS) cargo test --workspace --test sigkill_soak -- --ignored --nocapture
 
 # The episode writer with and without its per-chunk fsync (steps/s, MB/s, p99 step write);
 # figures: docs/PERFORMANCE.md. Dev profile (dependencies at opt-level 3), like the tests.

@@ -5,6 +5,8 @@ violation; exit status 1 if there is any.
 - Crate dependencies, from `cargo metadata`: each sadp crate depends only on the sadp crates its
   row of the crate table allows (normal dependencies; dev-dependencies may add test doubles).
 - No file in app/src over 600 lines.
+- No test runs cargo: the Rust and Python tests take the built binaries from `SADP_TEST_BINS`
+  (`make test` builds the workspace once).
 - One robot factory: outside `#[cfg(test)]` code, app/src opens a backend (`SimRobot::new`,
   `KinematicRobot::new`, `Ur5eRobot::connect`, the UR5e wiring's `connect_with`, `robots::sim()`)
   and wraps one in `Limited::new` only in app/src/robots.rs, where every robot a command drives
@@ -88,6 +90,24 @@ FACTORY_CALLS: dict[str, set[str]] = {
     r"\brobots::sim\(\)": set(),
     r"\bLimited::new\(": {"app/src/robots.rs"},
 }
+
+
+CARGO_CALL = re.compile(r'(?:Command::new\(\s*"cargo"|which\(\s*"cargo"|env::var\(\s*"CARGO"\)|'
+                        r'\[\s*"cargo"|\bcargo\b\s*,\s*\*)')
+
+
+def no_cargo_in_tests(root: Path = ROOT) -> list[str]:
+    out = []
+    files = [*root.glob("*/tests/**/*.rs"), *root.glob("*/*/tests/**/*.rs"), *root.glob("tests/src/*.rs"),
+             *root.glob("tests/python/*.py"), *root.glob("train/tests/*.py")]
+    for f in sorted(set(files)):
+        # This checker's own test holds a cargo call as its fixture.
+        if "target" in f.parts or ".venv" in f.parts or f.name == "test_architecture.py":
+            continue
+        if CARGO_CALL.search(strip_comments(f.read_text()) if f.suffix == ".rs" else f.read_text()):
+            out.append(f"{f.relative_to(root).as_posix()}: runs cargo (tests take the built binaries "
+                       "from SADP_TEST_BINS)")
+    return out
 
 
 def without_test_modules(text: str) -> str:
@@ -327,7 +347,7 @@ def main() -> int:
         print(f"cargo metadata failed: {first}")
         return 1
     meta = json.loads(out.stdout)
-    problems = (crate_rules(meta) + app_sizes() + robot_factory()
+    problems = (crate_rules(meta) + app_sizes() + robot_factory() + no_cargo_in_tests()
                 + module_cycles(meta, args.verbose))
     for p in problems:
         print(p)

@@ -71,3 +71,12 @@ def test_a_backend_opened_outside_the_robot_factory_is_reported(tmp_path):
     problems = ca.robot_factory(tmp_path)
     assert problems == ["app/src/cmd/eval.rs: calls SimRobot::new( outside the one robot factory "
                         "(app/src/robots.rs)"], problems
+
+
+def test_a_test_that_runs_cargo_is_reported(tmp_path):
+    (tmp_path / "tests" / "python").mkdir(parents=True)
+    (tmp_path / "tests" / "python" / "test_x.py").write_text(
+        'import shutil, subprocess\nsubprocess.run([shutil.which("cargo"), "build"])\n')
+    (tmp_path / "tests" / "python" / "test_ok.py").write_text("import os\n")
+    assert ca.no_cargo_in_tests(tmp_path) == [
+        "tests/python/test_x.py: runs cargo (tests take the built binaries from SADP_TEST_BINS)"]

@@ -1,10 +1,10 @@
 //! End-to-end tests live in `tests/tests/*.rs`; this library holds their shared helpers: the
-//! `sadp-tui` and `sadp-ursim` binaries (built once per test run), running headless scripts in a
+//! `sadp-tui` and `sadp-ursim` binaries (built once by the test command, found through
+//! [`BINS_VAR`]), running headless scripts in a
 //! fresh data folder, the emulator and its control port ([`ursim`]) and tmux ([`tmux`]).
 
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
-use std::sync::OnceLock;
 
 pub mod tmux;
 pub mod ursim;
@@ -17,52 +17,30 @@ pub fn workspace_root() -> PathBuf {
         .unwrap_or_else(|| PathBuf::from(".."))
 }
 
-/// The command that builds every binary, test and example of the workspace: the same selection
-/// as the test command itself (`cargo test --workspace`), so cargo resolves the same features and
-/// finds everything fresh (`sadp-tui` and `sadp-ursim` are built for their crates' integration
-/// tests). A narrower `cargo build -p sadp-tui` resolves other features and compiles much of the
-/// dependency tree a second time (15 minutes on a 2-core CI machine). The Python tests build with
-/// the same command (`tests/python/workspace_build.py`).
-pub const BUILD_ALL: [&str; 3] = ["test", "--workspace", "--no-run"];
+/// The variable naming the folder that holds the workspace's built binaries and examples
+/// (`target/debug`): `make test` sets it after `cargo test --workspace` has built everything once.
+/// No test builds anything itself.
+pub const BINS_VAR: &str = "SADP_TEST_BINS";
 
-/// A binary of the workspace (`sadp-tui`, `sadp-ursim`), built with [`BUILD_ALL`] the first time
-/// one is asked for in this process.
+/// What to run when the binaries are not there.
+const HOW: &str = "run `make test` (or `cargo test --workspace --no-run` and then \
+                   SADP_TEST_BINS=target/debug cargo test --workspace)";
+
+/// A binary of the workspace (`sadp-tui`, `sadp-ursim`) or an example (`examples/NAME`) from
+/// [`BINS_VAR`]'s folder; a missing variable or file is a failure that names the command to run.
 pub fn workspace_bin(name: &str) -> PathBuf {
-    static BUILT: OnceLock<PathBuf> = OnceLock::new();
-    let target = BUILT.get_or_init(|| {
-        let root = workspace_root();
-        let cargo = std::env::var("CARGO").unwrap_or_else(|_| "cargo".into());
-        let mut build = Command::new(cargo);
-        build.args(BUILD_ALL).current_dir(&root);
-        // `cargo test` runs this process with the package's variables (CARGO_MANIFEST_DIR,
-        // CARGO_PKG_NAME, …). Build scripts that watch them (ring's: `rerun-if-env-changed`)
-        // would see them changed from the outer build and rerun, and everything above them
-        // would be rebuilt, back and forth between the two builds.
-        for (key, _) in std::env::vars_os() {
-            let key = key.to_string_lossy();
-            if key == "OUT_DIR"
-                || key.starts_with("CARGO_PKG_")
-                || key.starts_with("CARGO_BIN_")
-                || key.starts_with("CARGO_MANIFEST_")
-                || matches!(
-                    &*key,
-                    "CARGO_CRATE_NAME" | "CARGO_PRIMARY_PACKAGE" | "CARGO_TARGET_TMPDIR"
-                )
-            {
-                build.env_remove(&*key);
-            }
-        }
-        let status = build.status();
-        assert!(
-            status.is_ok_and(|s| s.success()),
-            "cargo {} failed",
-            BUILD_ALL.join(" ")
-        );
-        std::env::var_os("CARGO_TARGET_DIR")
-            .map(PathBuf::from)
-            .unwrap_or_else(|| root.join("target"))
-    });
-    target.join("debug").join(name)
+    let Some(dir) = std::env::var_os(BINS_VAR) else {
+        panic!("{BINS_VAR} is not set: the end-to-end tests run the built binaries; {HOW}");
+    };
+    let dir = PathBuf::from(dir);
+    let dir = if dir.is_relative() {
+        workspace_root().join(dir)
+    } else {
+        dir
+    };
+    let path = dir.join(name);
+    assert!(path.is_file(), "{} is not built: {HOW}", path.display());
+    path
 }
 
 /// The `sadp-tui` binary (see [`workspace_bin`]).
