@@ -114,6 +114,9 @@ impl AppState {
                     ));
                 }
                 self.on_episode_closed(path, frames, source);
+                // A takeover ends with its episode.
+                self.ui.teleop.takeover = false;
+                self.ui.rollout.operator_since = None;
             }
             Event::EpisodeSaved(id) => {
                 self.info(format!("episode {id} saved to the store"));

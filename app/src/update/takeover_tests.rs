@@ -83,6 +83,33 @@ fn take_over_hands_the_episode_to_teleop_and_back_without_a_reset() {
         }]
     ));
     assert_eq!(app.recording.as_ref().map(|r| r.takeovers), Some(1));
+
+    // Saved while taken over: the takeover ends with its episode.
+    run(&mut app, Action::TakeOver);
+    event(
+        &mut app,
+        Event::Control {
+            operator: true,
+            step: 9,
+        },
+    );
+    run(&mut app, Action::TeleopFinish);
+    assert!(matches!(
+        drain(&rx).as_slice(),
+        [RobotCmd::Operator(true), RobotCmd::Finish { .. }]
+    ));
+    event(
+        &mut app,
+        Event::EpisodeClosed {
+            path: std::env::temp_dir().join("x.mcap"),
+            frames: 9,
+            source: sadp_core::FrameSource::Policy,
+            success: None,
+        },
+    );
+    assert!(!app.ui.teleop.takeover);
+    assert_eq!(app.ui.rollout.operator_since, None);
+    assert!(app.recording.is_none());
 }
 
 #[test]
