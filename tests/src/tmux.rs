@@ -81,6 +81,20 @@ impl Tmux {
         }
     }
 
+    /// Types like an operator from the first screen: `i`, the instruction, Enter, waits for the
+    /// plan, `a` accepts it; returns once the Rollout screen shows.
+    pub fn plan_and_accept(&self, instruction: &str, limit: Duration) -> String {
+        self.wait_for("the first screen", limit, |s| {
+            s.contains("1:Plan") && s.contains("Task")
+        });
+        self.keys(&["i"]);
+        self.literal(instruction);
+        self.keys(&["Enter"]);
+        self.wait_for("the plan", limit, |s| s.contains("Plan (review"));
+        self.keys(&["a"]);
+        self.wait_for("the rollout screen", limit, |s| s.contains("Rollout ["))
+    }
+
     /// Whether the session still exists.
     pub fn alive(&self) -> bool {
         Command::new("tmux")

@@ -38,6 +38,21 @@ fn shipped(task: &str) -> bool {
     ok
 }
 
+/// `eval --robot ur5e` against `emu` with one variable changed: it must fail; its last line and
+/// its whole log.
+fn refused_eval(ws: &Workspace, emu: &Emulator, (key, value): (&str, &str)) -> (String, String) {
+    let mut cmd = tui(ws);
+    cmd.args(["--robot", "ur5e", "eval", "--task", "put_rubbish_in_bin"])
+        .args(["--episodes", "1", "--seeds", "1", "--max-steps", "2"]);
+    let mut cmd = emu.with_env(cmd);
+    cmd.env(key, value);
+    let out = output(cmd);
+    let log = String::from_utf8_lossy(&out.stderr).into_owned();
+    assert!(!out.status.success(), "{log}");
+    let last = log.lines().rfind(|l| !l.trim().is_empty());
+    (last.unwrap_or_default().to_owned(), log)
+}
+
 #[test]
 fn eval_on_ursim_runs_task_after_task_and_refuses_a_command_only_gripper() {
     if !shipped("put_rubbish_in_bin") || !shipped("slide_block_to_target") {
@@ -67,16 +82,7 @@ fn eval_on_ursim_runs_task_after_task_and_refuses_a_command_only_gripper() {
 
     // The shipped bundles were trained on the fingers' measured opening: a gripper on a
     // digital output reports only its command, and the bundle is refused in one line.
-    let mut cmd = tui(&ws);
-    cmd.args(["--robot", "ur5e", "eval", "--task", "put_rubbish_in_bin"])
-        .args(["--episodes", "1", "--seeds", "1", "--max-steps", "2"]);
-    let mut cmd = emu.with_env(cmd);
-    cmd.env("SADP_UR_GRIPPER", "digital");
-    let out = output(cmd);
-    let log = String::from_utf8_lossy(&out.stderr);
-    assert!(!out.status.success(), "{log}");
-    let lines: Vec<&str> = log.lines().filter(|l| !l.trim().is_empty()).collect();
-    let last = lines.last().copied().unwrap_or_default();
+    let (last, log) = refused_eval(&ws, &emu, ("SADP_UR_GRIPPER", "digital"));
     assert!(
         last.contains("observation.gripper") && last.contains("SADP_UR_GRIPPER=robotiq"),
         "{log}"
@@ -84,16 +90,7 @@ fn eval_on_ursim_runs_task_after_task_and_refuses_a_command_only_gripper() {
 
     // Target points that are not the emulator's scene: nothing judges the rollout, refused in
     // one line before the first episode.
-    let mut cmd = tui(&ws);
-    cmd.args(["--robot", "ur5e", "eval", "--task", "put_rubbish_in_bin"])
-        .args(["--episodes", "1", "--seeds", "1", "--max-steps", "2"]);
-    let mut cmd = emu.with_env(cmd);
-    cmd.env("SADP_UR_POINTS", "none");
-    let out = output(cmd);
-    let log = String::from_utf8_lossy(&out.stderr);
-    assert!(!out.status.success(), "{log}");
-    let lines: Vec<&str> = log.lines().filter(|l| !l.trim().is_empty()).collect();
-    let last = lines.last().copied().unwrap_or_default();
+    let (last, log) = refused_eval(&ws, &emu, ("SADP_UR_POINTS", "none"));
     assert!(
         last.contains("no judge sees this robot's scene") && last.contains("SADP_UR_POINTS=ursim"),
         "{log}"

@@ -75,13 +75,7 @@ fn takeover_and_hand_back_in_tmux() {
     );
     let tmux = Tmux::start("takeover", &cmd);
     let limit = Duration::from_secs(60);
-    tmux.wait_for("the first screen", limit, |s| s.contains("1:Plan"));
-    tmux.keys(&["i"]);
-    tmux.literal("put the rubbish in the bin");
-    tmux.keys(&["Enter"]);
-    tmux.wait_for("the plan", limit, |s| s.contains("Plan (review"));
-    tmux.keys(&["a"]);
-    tmux.wait_for("the rollout screen", limit, |s| s.contains("Rollout ["));
+    tmux.plan_and_accept("put the rubbish in the bin", limit);
     tmux.wait_for("the policy", limit, |s| {
         s.contains("policies/put_rubbish_in_bin: ")
     });

@@ -95,15 +95,7 @@ fn estop_in_the_interactive_tui_stops_ursim_within_150_ms_and_the_emulator_alway
 
     let tmux = Tmux::start("ursim", &cmd);
     let limit = Duration::from_secs(120);
-    tmux.wait_for("the first screen", limit, |s| {
-        s.contains("1:Plan") && s.contains("Task")
-    });
-    tmux.keys(&["i"]);
-    tmux.literal("put the rubbish in the bin");
-    tmux.keys(&["Enter"]);
-    tmux.wait_for("the plan", limit, |s| s.contains("Plan (review"));
-    tmux.keys(&["a"]);
-    tmux.wait_for("the rollout screen", limit, |s| s.contains("Rollout ["));
+    tmux.plan_and_accept("put the rubbish in the bin", limit);
     tmux.keys(&["r"]);
     let running = tmux.wait_for("policy steps", limit, |s| {
         step_of(s).is_some_and(|n| n >= STEPS)

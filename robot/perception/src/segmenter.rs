@@ -60,12 +60,15 @@ impl HttpSegmenter {
     }
 
     fn post(&self, body: Vec<u8>) -> Result<String, String> {
+        let no_reply = || {
+            format!(
+                "no complete reply within {:.1} s",
+                self.timeout.as_secs_f64()
+            )
+        };
         let late = |e: reqwest::Error| {
             if e.is_timeout() {
-                format!(
-                    "no complete reply within {:.1} s",
-                    self.timeout.as_secs_f64()
-                )
+                no_reply()
             } else {
                 let mut text = e.to_string();
                 let mut cause = std::error::Error::source(&e);
@@ -89,10 +92,7 @@ impl HttpSegmenter {
         }
         let bytes = bounded::read_all(&mut reply, MAX_REPLY_BYTES).map_err(|e| {
             if e.contains("timed out") || e.contains("deadline") {
-                format!(
-                    "no complete reply within {:.1} s",
-                    self.timeout.as_secs_f64()
-                )
+                no_reply()
             } else {
                 e
             }
@@ -226,9 +226,15 @@ mod tests {
         }
     }
 
-    /// A service that reads the request, then sends `reply` in pieces of `piece` bytes every
-    /// `pause`, forever when `endless`.
-    fn service(reply: &'static [u8], piece: usize, pause: Duration, endless: bool) -> String {
+    /// A service that reads the request, then sends `head` and `reply` in pieces of `piece`
+    /// bytes every `pause`; when `endless`, `reply` again and again after one `head`.
+    fn service(
+        head: &'static [u8],
+        reply: &'static [u8],
+        piece: usize,
+        pause: Duration,
+        endless: bool,
+    ) -> String {
         let listener = std::net::TcpListener::bind("127.0.0.1:0").unwrap();
         let url = format!("http://{}/segment", listener.local_addr().unwrap());
         std::thread::spawn(move || {
@@ -237,8 +243,9 @@ mod tests {
             // The request is small: one read takes its head (the body is not needed).
             let _ = std::io::Read::read(&mut s, &mut buf);
             use std::io::Write;
+            let mut first = head;
             loop {
-                for c in reply.chunks(piece) {
+                for c in first.chunks(piece).chain(reply.chunks(piece)) {
                     std::thread::sleep(pause);
                     if s.write_all(c).is_err() {
                         return;
@@ -253,6 +260,7 @@ mod tests {
                     while matches!(std::io::Read::read(&mut s, &mut buf), Ok(n) if n > 0) {}
                     return;
                 }
+                first = b"";
             }
         });
         url
@@ -278,7 +286,7 @@ mod tests {
     fn a_slow_drip_segmenter_is_cut_at_the_overall_deadline() {
         // Every byte arrives within any per-read timeout; the whole reply would take 10 s.
         let reply = b"HTTP/1.1 200 OK\r\nContent-Length: 14\r\n\r\n{\"index\": 0}  ";
-        let url = service(reply, 1, Duration::from_millis(200), false);
+        let url = service(b"", reply, 1, Duration::from_millis(200), false);
         let (result, took) = pick(&url, Duration::from_millis(600));
         let err = result.unwrap_err().to_string();
         assert!(err.contains("no complete reply within 0.6 s"), "{err}");
@@ -288,16 +296,8 @@ mod tests {
     #[test]
     fn an_endless_segmenter_reply_is_cut_at_the_cap() {
         // A header that promises 100 MB, then a body that never ends.
-        let listener = std::net::TcpListener::bind("127.0.0.1:0").unwrap();
-        let url = format!("http://{}/segment", listener.local_addr().unwrap());
-        std::thread::spawn(move || {
-            use std::io::Write;
-            let (mut s, _) = listener.accept().unwrap();
-            let mut buf = [0u8; 4096];
-            let _ = std::io::Read::read(&mut s, &mut buf);
-            let _ = s.write_all(b"HTTP/1.1 200 OK\r\nContent-Length: 100000000\r\n\r\n");
-            while s.write_all(&[b'x'; 64 * 1024]).is_ok() {}
-        });
+        let head = b"HTTP/1.1 200 OK\r\nContent-Length: 100000000\r\n\r\n";
+        let url = service(head, &[b'x'; 64 * 1024], 64 * 1024, Duration::ZERO, true);
         let (result, _) = pick(&url, Duration::from_secs(30));
         let err = result.unwrap_err().to_string();
         assert!(err.contains("reply longer than 1048576 bytes"), "{err}");
@@ -306,7 +306,7 @@ mod tests {
     #[test]
     fn a_chunked_segmenter_reply_is_read() {
         let reply = b"HTTP/1.1 200 OK\r\nTransfer-Encoding: chunked\r\n\r\n5\r\n{\"ind\r\n7\r\nex\": 0}\r\n0\r\n\r\n";
-        let url = service(reply, 9, Duration::from_millis(1), false);
+        let url = service(b"", reply, 9, Duration::from_millis(1), false);
         let (result, _) = pick(&url, Duration::from_secs(5));
         assert_eq!(result.unwrap(), Some(0));
     }
@@ -314,7 +314,7 @@ mod tests {
     #[test]
     fn a_segmenter_error_status_is_one_line() {
         let reply = b"HTTP/1.1 503 Service Unavailable\r\nContent-Length: 4\r\n\r\nbusy";
-        let url = service(reply, 64, Duration::ZERO, false);
+        let url = service(b"", reply, 64, Duration::ZERO, false);
         let (result, _) = pick(&url, Duration::from_secs(5));
         let err = result.unwrap_err().to_string();
         assert!(
@@ -326,7 +326,7 @@ mod tests {
     #[test]
     fn a_prompt_segmenter_reply_is_read() {
         let reply = b"HTTP/1.1 200 OK\r\nContent-Length: 12\r\n\r\n{\"index\": 0}";
-        let url = service(reply, 7, Duration::from_millis(1), false);
+        let url = service(b"", reply, 7, Duration::from_millis(1), false);
         let (result, _) = pick(&url, Duration::from_secs(5));
         assert_eq!(result.unwrap(), Some(0));
     }
