@@ -34,13 +34,14 @@ apt:
 venv: $(STAMPS)/venv
 
 # Every package at the version of constraints.txt (pip freeze of the venv the tests passed on).
-$(STAMPS)/venv: requirements.txt constraints.txt $(wildcard train/pyproject.toml)
+$(STAMPS)/venv: requirements.txt constraints.txt $(wildcard train/pyproject.toml) scripts/pyproject.toml
 	@py=$(PY); test -x $$py || py=$(PYTHON); \
 	v=$$($$py -c 'import sys; print("%d.%d" % sys.version_info[:2])') || exit 1; \
 	case " $(PY_SUPPORTED) " in *" $$v "*) ;; *) echo "make setup: $$py is Python $$v; the pinned environment (constraints.txt) supports CPython $(PY_SUPPORTED): make setup PYTHON=python3.11 (remove $(VENV) first if it was made with $$v)" >&2; exit 1;; esac
 	@test -x $(PY) || $(PYTHON) -m venv $(VENV)
 	$(PY) -m pip install -q -r requirements.txt -c constraints.txt
 	@if [ -f train/pyproject.toml ]; then $(PY) -m pip install -q -c constraints.txt -e train; fi
+	$(PY) -m pip install -q -c constraints.txt -e scripts
 	@mkdir -p $(STAMPS) && touch $@
 
 # Refresh constraints.txt: the newest versions requirements.txt allows, installed into the venv
@@ -138,4 +139,4 @@ default-policy: setup
 #   make experiments [EXPERIMENTS_ARGS="--only sadp,task_only --seeds 0 --budget 3"]
 experiments: setup
 	cargo build --release -p sadp-tui
-	$(PY) scripts/experiments.py $(EXPERIMENTS_ARGS)
+	$(VENV)/bin/sadp-experiments $(EXPERIMENTS_ARGS)

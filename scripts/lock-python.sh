@@ -15,6 +15,7 @@ if [ ! -x "$py" ]; then
 fi
 "$py" -m pip install -q --upgrade --upgrade-strategy eager -r requirements.txt
 if [ -f train/pyproject.toml ]; then "$py" -m pip install -q -e train; fi
+"$py" -m pip install -q -e scripts
 frozen=$("$py" -m pip freeze --exclude-editable)
 interp=$("$py" -c 'import platform, sys; print(f"{platform.python_implementation()} {platform.python_version()}, {sys.platform} {platform.machine()}")')
 tmp=$(mktemp constraints.txt.XXXXXX)

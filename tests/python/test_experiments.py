@@ -1,4 +1,4 @@
-"""scripts/experiments.py on a tiny per-task protocol (one task, two episodes, a tiny network trained
+"""`sadp-experiments` (scripts/sadp_experiments/) on a tiny per-task protocol (one task, two episodes, a tiny network trained
 for one epoch), in a temporary work folder, through the real binaries: each unit writes its JSON,
 a second run skips every unit, RESULTS.md shows the paper's numbers beside ours with each cell
 naming its runs and the missing runs listed, the figures are PNGs, prose outside the generated
@@ -13,17 +13,19 @@ from pathlib import Path
 
 import pytest
 
-ROOT = Path(__file__).resolve().parents[2]
-BIN = ROOT / "target" / "debug" / "sadp-tui"
-TRAIN = ROOT / ".venv" / "bin" / "sadp-train"
-ENCODER = ROOT / "models" / "text-encoder" / "encoder.json"
-SCRIPT = ROOT / "scripts" / "experiments.py"
+from workspace_build import artifact
 
-pytestmark = [
-    pytest.mark.skipif(not BIN.exists(), reason="build sadp-tui first (cargo build -p sadp-tui)"),
-    pytest.mark.skipif(not TRAIN.exists(), reason="make setup installs sadp-train"),
-    pytest.mark.skipif(not ENCODER.exists(), reason="make setup exports the text encoder"),
-]
+ROOT = Path(__file__).resolve().parents[2]
+ENCODER = ROOT / "models" / "text-encoder" / "encoder.json"
+# The console scripts `make setup` installs into the venv (train/ and scripts/ editable).
+TOOLS = Path(sys.executable).parent
+
+
+@pytest.fixture(autouse=True)
+def installed():
+    for what in (TOOLS / "sadp-experiments", TOOLS / "sadp-train", ENCODER):
+        if not what.exists():
+            pytest.fail(f"{what} is missing: run `make setup`")
 
 TINY = """
 protocol = "per_task"
@@ -45,8 +47,8 @@ lambda_task = "open_drawer"
 def run(tmp: Path, work: Path, *extra: str, existing: str = "existing = []") -> subprocess.CompletedProcess:
     cfg = tmp / f"tiny-{work.name}.toml"
     cfg.write_text(TINY.format(existing=existing))
-    cmd = [sys.executable, str(SCRIPT), "--config", str(cfg), "--work", str(work), "--results", str(work / "results"),
-           "--bin", str(BIN),
+    cmd = [str(TOOLS / "sadp-experiments"), "--config", str(cfg), "--work", str(work), "--results", str(work / "results"),
+           "--bin", str(artifact("sadp-tui")), "--sadp-train", str(TOOLS / "sadp-train"),
            "--results-md", str(tmp / "RESULTS.md"), "--figures", str(tmp / "figures"), "--quiet", *extra]
     env = {k: v for k, v in os.environ.items() if k not in ("SADP_POLICY", "SADP_STORE")}
     return subprocess.run(cmd, cwd=ROOT, capture_output=True, text=True, env=env, timeout=600)

@@ -5,15 +5,13 @@ existing per-task bundles, its result folder and summaries (runner), and the com
 --dry-run (cli)."""
 
 import json
-import sys
 from pathlib import Path
 
 import pytest
 
-ROOT = Path(__file__).resolve().parents[2]
-sys.path.insert(0, str(ROOT / "scripts"))
+from sadp_experiments import cli, plan, render, runner
 
-from experiments import cli, plan, render, runner  # noqa: E402
+ROOT = Path(__file__).resolve().parents[2]
 
 TINY = """
 protocol = "multi_task"
@@ -411,7 +409,7 @@ def metric_row(f1: float, missed: float) -> dict:
 
 
 def plan_metric_keys():
-    from experiments.paper import METRIC_KEYS
+    from sadp_experiments.paper import METRIC_KEYS
 
     return METRIC_KEYS
 

@@ -206,6 +206,31 @@ def load_init_weights(path: Path) -> tuple[dict, dict]:
     return state["ema"]["model"], dict(state["model_cfg"])
 
 
+def init_chain(path: Path) -> dict:
+    """The training chain a warm start continues: `seconds` of training (optimiser steps, gates and
+    the head stage) of the runs before this one, how many `runs`, and whether the chain is
+    `complete` (false when a run of it was itself a warm start whose time was not recorded)."""
+    path = Path(path)
+    if path.is_dir():
+        prov = dict(json.loads((path / "policy.json").read_text()).get("provenance") or {})
+        gates, head, earlier = [prov["gate"]] if prov.get("gate") else [], prov.get("head_stage"), prov.get("init")
+        recorded = prov.get("training_chain")
+    else:
+        state = torch.load(path, map_location="cpu", weights_only=False)
+        gates, head, earlier = list(state.get("gates") or []), state.get("head_stage"), (state.get("train_cfg") or {}).get("init")
+        recorded = state.get("training_chain")
+    if recorded:
+        return {"seconds": float(recorded["seconds"]), "runs": int(recorded["runs"]), "complete": bool(recorded["complete"])}
+    return {"seconds": run_seconds(gates, head), "runs": 1, "complete": earlier is None}
+
+
+def run_seconds(gates: list[dict], head_stage: dict | None) -> float:
+    """One run's training time: its optimiser steps (the last gate row carries them, resumed runs
+    included), every gate's evaluation and the head-only stage."""
+    train = float(gates[-1].get("train_seconds", 0.0)) if gates else 0.0
+    return train + sum(float(g.get("seconds", 0.0)) for g in gates) + (float(head_stage.get("seconds", 0.0)) if head_stage else 0.0)
+
+
 def apply_init(model: torch.nn.Module, weights: dict, source: Path) -> None:
     """Load `weights` into `model`; one line naming the first tensor that does not fit."""
     own = model.state_dict()
@@ -282,8 +307,12 @@ def fit(
     dims = data.dims
     init_weights = None
     base = model_cfg or ModelConfig()
+    chain_before = {"seconds": 0.0, "runs": 0, "complete": True}
+    if state is not None and state.get("chain_before"):
+        chain_before = state["chain_before"]
     if cfg.init and state is None:
         init_weights, init_net = load_init_weights(Path(cfg.init))
+        chain_before = init_chain(Path(cfg.init))
         # The warm start's widths win (its weights must fit); the data decides the dimensions.
         base = ModelConfig(**{**base.to_dict(), **init_net})
     model_cfg = ModelConfig(**{**base.to_dict(), "variant": cfg.variant, "proprio_dim": dims["proprio"], "action_dim": dims["action"], "text_dim": dims["text"], "n_points": dims["points"]})
@@ -345,6 +374,12 @@ def fit(
         prog.event(event="gate", **row)
         return row
 
+    def chain() -> dict:
+        """This run and the runs it warm-started from (`init_chain`), for the provenance."""
+        seconds = run_seconds(gates, head_stage[0])
+        return {"seconds": chain_before["seconds"] + seconds, "runs": chain_before["runs"] + 1, "complete": chain_before["complete"],
+                "this_run_seconds": seconds}
+
     def write_gate_json() -> None:
         if rank != 0:
             return
@@ -360,6 +395,7 @@ def fit(
                           "model_cfg": model_cfg.to_dict(), "train_cfg": asdict(cfg), "history": history, "gates": gates,
                           "data_cfg": data.options(), "data_report": data.data_report,
                           "dataset": str(Path(dataset).resolve()), "manifest_sha256": data.manifest_sha256, "world_size": world,
+                          "chain_before": chain_before, "training_chain": chain(),
                           **({"head_stage": head_stage[0]} if head_stage[0] else {})}, ckpt_path)
             write_curves(history, out, gates)
             write_gate_json()
@@ -445,7 +481,8 @@ def fit(
                           "init": str(cfg.init) if cfg.init else None, "val": cfg.val,
                           "final_loss_action": history[-1]["loss_action"] if history else None,
                           "final_loss_cont": history[-1]["loss_cont"] if history else None,
-                          "data_report": data.data_report, "gate": gates[-1] if gates else None}
+                          "data_report": data.data_report, "gate": gates[-1] if gates else None,
+                          "training_chain": chain()}
             if head_stage[0]:
                 prov_gate_fit = next((g for g in reversed(gates) if g.get("after") is None), gate_fit)
                 provenance.update({"head_stage": head_stage[0], "gate_fit": prov_gate_fit})

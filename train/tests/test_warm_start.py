@@ -54,3 +54,31 @@ def test_init_refuses_a_shape_mismatch_naming_the_tensor(trained, small_set, tmp
         fit(small_set, tmp_path / "bad", cfg, None, progress="none", export=False, threads=1)
     with pytest.raises(SadpTrainError, match="not found"):
         fit(small_set, tmp_path / "bad2", TrainConfig(init=str(tmp_path / "nope.pt")), None, progress="none", export=False, threads=1)
+
+
+def test_a_warm_start_records_the_whole_chain_of_training_time(trained, small_set, tmp_path):
+    # The first run's bundle: one run, complete, its seconds the optimiser steps + gates + head stage.
+    first = json.loads((trained.bundle / "policy.json").read_text())["provenance"]["training_chain"]
+    assert first["runs"] == 1 and first["complete"] is True
+    assert first["seconds"] == pytest.approx(first["this_run_seconds"]) and first["seconds"] > 0
+    # A warm start from that bundle adds its own time to the first run's.
+    cfg = TrainConfig(epochs=1, batch_size=64, lr=1e-3, init=str(trained.bundle), checkpoint_every=1000, head_epochs=0)
+    res = fit(small_set, tmp_path / "second", cfg, None, progress="none", threads=1)
+    second = json.loads((res.bundle / "policy.json").read_text())["provenance"]["training_chain"]
+    assert second["runs"] == 2 and second["complete"] is True
+    assert second["seconds"] == pytest.approx(first["seconds"] + second["this_run_seconds"])
+    # A bundle warm-started from a run whose time was never recorded says its chain is incomplete.
+    old = tmp_path / "old"
+    old.mkdir()
+    for name in ("weights.safetensors", "policy.json"):
+        (old / name).write_bytes((trained.bundle / name).read_bytes())
+    pj = json.loads((old / "policy.json").read_text())
+    del pj["provenance"]["training_chain"]
+    pj["provenance"]["init"] = "/somewhere/earlier/init"
+    (old / "policy.json").write_text(json.dumps(pj))
+    from sadp_train.fit import init_chain
+
+    # Its time is what the bundle kept: the last gate's training seconds and evaluation, the head stage.
+    prov = pj["provenance"]
+    kept = prov["gate"]["train_seconds"] + prov["gate"]["seconds"] + prov["head_stage"]["seconds"]
+    assert init_chain(old) == {"seconds": pytest.approx(kept), "runs": 1, "complete": False}

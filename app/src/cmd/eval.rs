@@ -74,7 +74,7 @@ pub(crate) struct EvalArgs {
     #[arg(long, value_name = "DIR")]
     pub(crate) out: Option<PathBuf>,
     /// Also write the results as JSON to this file (bundle, switching, per-task per-seed
-    /// successes, mean and std), for scripts such as scripts/experiments.py.
+    /// successes, mean and std), for scripts such as sadp-experiments.
     #[arg(long, value_name = "FILE")]
     pub(crate) json: Option<PathBuf>,
     /// Record every rollout as an episode in the store (`<data>/episodes/`), registered with the

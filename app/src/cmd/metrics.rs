@@ -46,7 +46,7 @@ pub(crate) struct MetricsArgs {
     #[arg(long, default_value_t = 4)]
     pub(crate) timelines: usize,
     /// Also write the results as JSON to this file: per task the Table III row at `--tau` and
-    /// the tau sweep (for scripts such as scripts/experiments.py).
+    /// the tau sweep (for scripts such as sadp-experiments).
     #[arg(long, value_name = "FILE")]
     pub(crate) json: Option<PathBuf>,
 }

@@ -1,7 +1,7 @@
 """The paper's experiments on our simulator (issue 10, item 3; issue 16, item 7): a resumable runner.
 
     make experiments [EXPERIMENTS_ARGS="--only sadp,task_only --seeds 0 --budget 2"]
-    .venv/bin/python scripts/experiments.py --help
+    .venv/bin/sadp-experiments --help
 
 Each unit of work (make a data set, train a variant for a seed, evaluate a variant on a task for
 a seed, continuation metrics on the held-out demonstrations) runs the real binaries
@@ -37,7 +37,8 @@ policies/<task> bundles for (sadp, 0, task), policies/default for the multi-task
 
 # Layout: plan.py (the protocol as units), runner.py (running them resumably), paper.py (the
 # paper's numbers), render.py (docs/RESULTS.md and the figures), cli.py (the command line);
-# scripts/experiments.py and `python -m experiments` (from scripts/) are its entry points.
+# `sadp-experiments` (installed editable by `make setup` from scripts/pyproject.toml) and
+# `python -m sadp_experiments` are its entry points.
 
 from pathlib import Path
 

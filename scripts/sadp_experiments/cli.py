@@ -1,4 +1,4 @@
-"""The command line (`scripts/experiments.py --help`)."""
+"""The command line (`sadp-experiments --help`)."""
 
 from __future__ import annotations
 
@@ -23,7 +23,7 @@ def parser(prog: str | None = None) -> argparse.ArgumentParser:
                                 epilog="Names for --only: " + ", ".join(ONLY_NAMES) + ". Example: --only sadp,task_only "
                                 "--seeds 0 --episodes 20 --budget 3")
     p.add_argument("--config", type=Path,
-                   help="TOML file overriding the protocol defaults (see DEFAULTS in scripts/experiments/plan.py)")
+                   help="TOML file overriding the protocol defaults (see DEFAULTS in scripts/sadp_experiments/plan.py)")
     p.add_argument("--work", default=str(ROOT / "target/experiments"),
                    help="work folder (runs/, data/, logs/, raw/, reports/; results/ of older runs is still read)")
     p.add_argument("--results", default=str(ROOT / "docs/results"),
