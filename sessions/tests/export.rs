@@ -51,6 +51,7 @@ fn two_queued_episodes_export_with_the_contract_shapes_and_labels() {
         ("subgoal_id", Dtype::I64, vec![n]),
         ("subgoal_pos", Dtype::I64, vec![n]),
         ("text_emb", Dtype::F32, vec![texts.len(), 384]),
+        ("source", Dtype::U8, vec![n]),
     ] {
         let t = st.tensor(name).unwrap();
         assert_eq!(t.dtype(), dtype, "{name}");
@@ -79,6 +80,7 @@ fn two_queued_episodes_export_with_the_contract_shapes_and_labels() {
     let points = f32s(&st.tensor("points").unwrap());
     let proprio = f32s(&st.tensor("proprio").unwrap());
     let emb = f32s(&st.tensor("text_emb").unwrap());
+    let source = st.tensor("source").unwrap().data().to_vec();
 
     for (k, id) in ids.iter().enumerate() {
         let m = &manifest.episodes[k];
@@ -93,6 +95,14 @@ fn two_queued_episodes_export_with_the_contract_shapes_and_labels() {
         assert_eq!(latest.revision, 2);
         assert_eq!(m.label_revision, latest.id.0);
         let rows = m.first_row as usize..=m.last_row as usize;
+        // The fixture's frames cycle policy, teleop, script: 14 + 13 + 13 of 40, a correction.
+        let counts: Vec<(&str, u32)> = m
+            .frames_by_source
+            .iter()
+            .map(|(k, &v)| (k.as_str(), v))
+            .collect();
+        assert_eq!(counts, [("policy", 14), ("script", 13), ("teleop", 13)]);
+        assert!(m.corrected());
         // Continuation labels are those of the latest revision.
         assert_eq!(
             &continuation[rows.clone()],
@@ -116,6 +126,13 @@ fn two_queued_episodes_export_with_the_contract_shapes_and_labels() {
                 &proprio[row * 20..row * 20 + 20],
                 steps[i].frame.proprio.as_slice()
             );
+            // Who drove the frame: 0 policy, 1 teleop, 2 script.
+            let code = match steps[i].frame.source {
+                sadp_core::FrameSource::Policy => 0,
+                sadp_core::FrameSource::Teleop => 1,
+                sadp_core::FrameSource::Script => 2,
+            };
+            assert_eq!(source[row], code, "row {row}");
             let sampled: Vec<f32> = farthest_point_sample(&steps[i].target_points, 512)
                 .unwrap()
                 .into_iter()

@@ -49,6 +49,7 @@ def test_shapes_and_dtypes_follow_the_contract(export):
         "subgoal_id": ((n,), np.int64),
         "subgoal_pos": ((n,), np.int64),
         "text_emb": ((n_texts, dim), np.float32),
+        "source": ((n,), np.uint8),
     }
     assert set(t) == set(want)
     for name, (shape, dtype) in want.items():
@@ -81,6 +82,9 @@ def test_continuation_and_indices_match_the_label_revisions(export):
         rows = slice(ep["first_row"], ep["last_row"] + 1)
         assert t["continuation"][rows].tolist() == want["continuation"]
         assert (t["episode"][rows] == k).all()
+        # The fixture's frames cycle policy (0), teleop (1), script (2); the manifest counts them.
+        assert t["source"][rows].tolist() == [i % 3 for i in range(ep["n_frames"])]
+        assert ep["frames_by_source"] == {"policy": 14, "teleop": 13, "script": 13}
         assert t["frame"][rows].tolist() == list(range(ep["n_frames"]))
         assert {texts[i] for i in t["task_id"][rows]} == {ep["instruction"]}
         for pos, seg in enumerate(want["segments"]):

@@ -75,6 +75,10 @@ def _parser() -> argparse.ArgumentParser:
     fit.add_argument("--tau", type=float, default=None, help="the gate's continuation threshold (0.2)")
     fit.add_argument("--head-epochs", type=int, default=None, metavar="N",
                      help="full-batch steps of the head-only stage after the fit (3000; 0: none; see fit-head)")
+    fit.add_argument("--correction-weight", type=float, default=None, metavar="W",
+                     help="loss weight of the operator's frames in corrected episodes (takeovers; 2; corrections.py)")
+    fit.add_argument("--pre-intervention", type=int, default=None, metavar="K",
+                     help="policy frames before each takeover weighted 0 (8; corrections.py)")
     fit.add_argument("--init", type=Path, default=None, metavar="PATH",
                      help="warm start from a checkpoint.pt or a bundle folder (weights.safetensors); fresh optimiser and schedule")
     fit.add_argument("--no-export", action="store_true", help="skip writing the bundle at the end")

@@ -21,6 +21,7 @@ import numpy as np
 import torch
 
 from sadp_train.actions import TCP, action_space_json, check_kind, encode_chunks, first_step
+from sadp_train.corrections import DEFAULT_CORRECTION_WEIGHT, DEFAULT_PRE_INTERVENTION, correction_weights
 from sadp_train.errors import DatasetError
 from sadp_train.normalizer import ACTION_FLAT_HALF_WIDTH, MinMax
 from sadp_train.rotation import canonical_quaternion
@@ -38,6 +39,8 @@ TENSORS = {
     "subgoal_pos": (np.int64, 1),
     "text_emb": (np.float32, 2),
 }
+# Optional tensors (absent in sets exported before they existed): name -> (dtype, rank).
+OPTIONAL_TENSORS = {"source": (np.uint8, 1)}
 
 
 @dataclass
@@ -249,9 +252,14 @@ def _validate(t: dict, manifest: dict, path: Path) -> None:
         raise DatasetError(f"{path}: tensor `points` has shape {list(t['points'].shape)}, expected [N,P,3]")
     if t["proprio"].shape[1] != 20 or t["action"].shape[1] != 8:
         raise DatasetError(f"{path}: proprio has {t['proprio'].shape[1]} and action {t['action'].shape[1]} columns, expected 20 and 8")
-    for name in TENSORS:
+    for name, (dtype, rank) in OPTIONAL_TENSORS.items():
+        if name in t and (t[name].dtype != dtype or t[name].ndim != rank):
+            raise DatasetError(f"{path}: tensor `{name}` has dtype {t[name].dtype} and rank {t[name].ndim}, expected {np.dtype(dtype)} rank {rank}")
+    for name in [*TENSORS, *(k for k in OPTIONAL_TENSORS if k in t)]:
         if name != "text_emb" and t[name].shape[0] != n:
             raise DatasetError(f"{path}: tensor `{name}` has {t[name].shape[0]} rows, `points` has {n}")
+    if "source" in t and not np.isin(t["source"], (0, 1, 2)).all():
+        raise DatasetError(f"{path}: `source` must hold only 0 (policy), 1 (teleop) and 2 (script)")
     for name in ("points", "proprio", "action", "text_emb"):
         if not np.isfinite(t[name]).all():
             raise DatasetError(f"{path}: tensor `{name}` contains NaN or infinite values")
@@ -350,6 +358,8 @@ class TrainingSet:
         points_cap: int | None = None,
         holdout: int | None = 0,
         fit_from: "TrainingSet | None" = None,
+        correction_weight: float = DEFAULT_CORRECTION_WEIGHT,
+        pre_intervention: int = DEFAULT_PRE_INTERVENTION,
     ) -> None:
         folder = Path(folder)
         self.folder = folder
@@ -359,6 +369,11 @@ class TrainingSet:
         self.actions = check_kind(actions)
         self.texts, self.text_encoder = stored.texts, stored.text_encoder
         t, self.data_report = migrate(t, self.manifest)
+        try:
+            weight, self.data_report["corrections"] = correction_weights(t, correction_weight, pre_intervention)
+        except ValueError as exc:
+            raise DatasetError(str(exc)) from exc
+        self.correction_options = {"correction_weight": float(correction_weight), "pre_intervention": int(pre_intervention)}
         self.observes = observed_objects(self.manifest)
         stored = t["points"].shape[1]
         if points is None and points_cap is not None and stored > points_cap:
@@ -408,6 +423,7 @@ class TrainingSet:
         self.proprio = torch.from_numpy(self.normaliser["proprio"].normalise(t["proprio"]))
         self.action = torch.from_numpy(self.normaliser["action"].normalise(self.chunks_raw))  # [N,H,A]
         self.continuation = torch.from_numpy(t["continuation"].astype(np.float32))
+        self.weight = torch.from_numpy(weight)
         self.text_emb = torch.from_numpy(t["text_emb"])
         self.task_id = torch.from_numpy(t["task_id"])
         self.subgoal_id = torch.from_numpy(t["subgoal_id"])
@@ -447,7 +463,7 @@ class TrainingSet:
 
     def options(self) -> dict:
         """What a checkpoint stores to rebuild this set (export, fit-head)."""
-        return {"actions": self.actions, "points": int(self.points.shape[1]), "holdout": len(self.holdout)}
+        return {"actions": self.actions, "points": int(self.points.shape[1]), "holdout": len(self.holdout), **self.correction_options}
 
     def batch(self, rows: torch.Tensor) -> dict:
         """Normalised tensors for the samples centred on `rows` (frame rows)."""
@@ -457,6 +473,7 @@ class TrainingSet:
             "proprio": self.proprio[obs],  # [B,N_obs,20]
             "action": self.action[rows],  # [B,H,A]
             "continuation": self.continuation[rows],
+            "weight": self.weight[rows],
             "task_emb": self.text_emb[self.task_id[rows]],
             "subgoal_emb": self.text_emb[self.subgoal_id[rows]],
             "subgoal_pos": self.subgoal_pos[rows],

@@ -27,6 +27,7 @@ import torch
 import torch.distributed as dist
 import torch.nn.functional as F
 
+from sadp_train.corrections import DEFAULT_CORRECTION_WEIGHT, DEFAULT_PRE_INTERVENTION
 from sadp_train.dataset import TrainingSet
 from sadp_train.ema import EMA
 from sadp_train.errors import DatasetError, SadpTrainError
@@ -70,6 +71,8 @@ class TrainConfig:
     val: str | None = None  # a second training set for the gate
     head_epochs: int = 3000  # the head-only stage at the end (fit_head.py); 0: none
     head_lr: float = 1e-2
+    correction_weight: float = DEFAULT_CORRECTION_WEIGHT  # operator frames of corrected episodes (corrections.py)
+    pre_intervention: int = DEFAULT_PRE_INTERVENTION  # policy frames before a takeover weighted 0
 
 
 @dataclass
@@ -206,6 +209,14 @@ def load_init_weights(path: Path) -> tuple[dict, dict]:
     return state["ema"]["model"], dict(state["model_cfg"])
 
 
+def weighted_mse(pred: torch.Tensor, target: torch.Tensor, weight: torch.Tensor, k_draws: int) -> torch.Tensor:
+    """The denoiser loss with per-frame weights (corrections.py): the mean squared error of each
+    (frame, draw) sample, averaged with its frame's weight; equal weights give the plain mean."""
+    per_sample = (pred - target).pow(2).flatten(1).mean(dim=1)
+    w = weight.to(per_sample.dtype).repeat_interleave(k_draws) if k_draws > 1 else weight.to(per_sample.dtype)
+    return (per_sample * w).sum() / w.sum().clamp_min(1e-12)
+
+
 def init_chain(path: Path) -> dict:
     """The training chain a warm start continues: `seconds` of training (optimiser steps, gates and
     the head stage) of the runs before this one, how many `runs`, and whether the chain is
@@ -252,7 +263,9 @@ def data_from_state(state: dict, checkpoint: Path | str) -> TrainingSet:
     if opts is None:
         raise SadpTrainError(f"{checkpoint}: written by a trainer before bundle format 2 (absolute, un-migrated actions); "
                              "retrain it with this sadp-train (`--init` cannot use it either)")
-    data = TrainingSet(Path(state["dataset"]), actions=opts["actions"], points=opts["points"], holdout=opts["holdout"])
+    data = TrainingSet(Path(state["dataset"]), actions=opts["actions"], points=opts["points"], holdout=opts["holdout"],
+                       correction_weight=opts.get("correction_weight", DEFAULT_CORRECTION_WEIGHT),
+                       pre_intervention=opts.get("pre_intervention", DEFAULT_PRE_INTERVENTION))
     if data.manifest_sha256 != state["manifest_sha256"]:
         raise SadpTrainError(f"{state['dataset']}/manifest.json changed since training (hash differs)")
     return data
@@ -296,13 +309,15 @@ def fit(
         state = torch.load(ckpt_path, map_location="cpu", weights_only=False)
         saved_d = {**asdict(TrainConfig()), **state["train_cfg"]}
         saved = TrainConfig(**{**saved_d, "betas": tuple(saved_d["betas"])})
-        for name in ("variant", "seed", "batch_size", "lr", "lambda_max", "bf16", "actions", "noise_draws", "points", "holdout"):
+        for name in ("variant", "seed", "batch_size", "lr", "lambda_max", "bf16", "actions", "noise_draws", "points", "holdout",
+                     "correction_weight", "pre_intervention"):
             if getattr(saved, name) != getattr(cfg, name):
                 raise SadpTrainError(f"--resume: {name} is {getattr(cfg, name)!r} but the checkpoint was trained with {getattr(saved, name)!r}")
         cfg = TrainConfig(**{**asdict(saved), "epochs": cfg.epochs, "max_steps": cfg.max_steps, "checkpoint_every": cfg.checkpoint_every})
         model_cfg = ModelConfig(**state["model_cfg"])
 
-    data = TrainingSet(dataset, actions=cfg.actions, points=cfg.points, points_cap=DEFAULT_POINTS, holdout=cfg.holdout)
+    data = TrainingSet(dataset, actions=cfg.actions, points=cfg.points, points_cap=DEFAULT_POINTS, holdout=cfg.holdout,
+                       correction_weight=cfg.correction_weight, pre_intervention=cfg.pre_intervention)
     val = TrainingSet(Path(cfg.val), actions=cfg.actions, points=data.dims["points"], fit_from=data) if cfg.val else None
     dims = data.dims
     init_weights = None
@@ -424,7 +439,7 @@ def fit(
             lam = lambda_at(step, total, cfg.lambda_max)
             with torch.autocast(autocast_dev, dtype=torch.bfloat16, enabled=cfg.bf16):
                 eps, logit = train_model(batch, noisy, t, k_draws)
-            loss_action = F.mse_loss(eps.float(), noise)
+            loss_action = weighted_mse(eps.float(), noise, batch["weight"], k_draws)
             loss_cont = focal_loss(logit.float(), batch["continuation"], cfg.focal_beta, cfg.focal_gamma) if logit is not None else torch.zeros((), device=dev)
             loss = loss_action + lam * loss_cont
             opt.zero_grad(set_to_none=True)
@@ -499,7 +514,8 @@ def fit_from_args(args) -> FitResult:
     if args.epochs is not None and args.epochs < 1:
         raise SadpTrainError(f"--epochs must be at least 1 (got {args.epochs})")
     cfg = TrainConfig(variant=args.variant, epochs=args.epochs or DEFAULT_EPOCHS, seed=args.seed, bf16=args.bf16)
-    for name in ("lambda_max", "batch_size", "lr", "checkpoint_every", "max_steps", "actions", "noise_draws", "points", "holdout", "tau", "head_epochs"):
+    for name in ("lambda_max", "batch_size", "lr", "checkpoint_every", "max_steps", "actions", "noise_draws", "points", "holdout", "tau", "head_epochs",
+                 "correction_weight", "pre_intervention"):
         val = getattr(args, name, None)
         if val is not None:
             setattr(cfg, name, val)

@@ -34,8 +34,11 @@ def write_synthetic(
     seed: int = 0,
     tasks: int | None = None,
     segment_len: tuple[int, int] = (6, 10),
+    corrected: int | None = None,
 ) -> Path:
-    """Write dataset.safetensors + manifest.json to `folder`; returns the folder."""
+    """Write dataset.safetensors + manifest.json to `folder`; returns the folder. `corrected`: write
+    the `source` tensor, the first `corrected` episodes as corrections (policy frames, then the
+    operator's from the middle on), the others scripted; None: no `source` tensor (older sets)."""
     from safetensors.numpy import save_file
 
     rng = np.random.default_rng(seed)
@@ -49,6 +52,7 @@ def write_synthetic(
 
     cols: dict[str, list] = {k: [] for k in ("points", "proprio", "action", "continuation", "episode", "frame", "task_id", "subgoal_id", "subgoal_pos")}
     manifest_eps = []
+    sources: list[list[int]] = []
     row = 0
     for e in range(episodes):
         task = task_names[e % len(task_names)]
@@ -86,6 +90,8 @@ def write_synthetic(
             cols["proprio"].append(np.concatenate([joints, vel, start[t], quat[t], [grip[max(0, t - 1)]]]).astype(np.float32))
             cols["action"].append(np.concatenate([traj[t], quat[t], [grip[t]]]).astype(np.float32))
         cols["continuation"] += labels
+        half = length // 2
+        sources.append([0] * half + [1] * (length - half) if corrected and e < corrected else [2] * length)
         cols["episode"] += [e] * length
         cols["frame"] += list(range(length))
         cols["task_id"] += [tid] * length
@@ -104,6 +110,8 @@ def write_synthetic(
     }
     for k in ("episode", "frame", "task_id", "subgoal_id", "subgoal_pos"):
         tensors[k] = np.asarray(cols[k], dtype=np.int64)
+    if corrected is not None:
+        tensors["source"] = np.asarray([v for ep in sources for v in ep], dtype=np.uint8)
     folder = Path(folder)
     folder.mkdir(parents=True, exist_ok=True)
     save_file(tensors, str(folder / "dataset.safetensors"))

@@ -54,6 +54,10 @@ pub struct ManifestEpisode {
     /// Row of the instruction in [`Manifest::texts`] (the value of `task_id[n]`).
     pub task_text_id: usize,
     pub robot_kind: String,
+    /// Where the episode's target points came from (`sadp.episode` `points_source`: `truth`,
+    /// `camera`, `camera:ideal`, `none`); absent for episodes recorded before 2026-12-22.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub points_source: Option<String>,
     /// The episode's scene seed (`sadp.episode` `seed`; with `task` it names the scene it was
     /// recorded on; absent in manifests exported before 2026-12-21 noon).
     #[serde(default)]
@@ -67,6 +71,19 @@ pub struct ManifestEpisode {
     pub last_row: u64,
     pub n_frames: u32,
     pub segments: Vec<ManifestSegment>,
+    /// Frames per `sadp.Frame.source` (`policy`, `teleop`, `script`; a source with no frame is
+    /// left out). An episode with both policy and teleop frames is a correction: the operator
+    /// took over a rollout (absent in manifests exported before 2026-12-22).
+    #[serde(default)]
+    pub frames_by_source: BTreeMap<String, u32>,
+}
+
+impl ManifestEpisode {
+    /// Whether the operator took over a policy rollout in this episode.
+    pub fn corrected(&self) -> bool {
+        let has = |s: &str| self.frames_by_source.get(s).is_some_and(|&n| n > 0);
+        has("policy") && has("teleop")
+    }
 }
 
 /// The manifest of a training set.

@@ -117,14 +117,14 @@ pub fn export_training_set(
     let partial = out_dir.join(format!("{DATASET_FILE}.partial"));
     let result = (|| {
         let mut file = File::create(&partial).map_err(|e| io(&partial, "cannot create", e))?;
-        plan.write_tensors(&mut file, &partial, progress)?;
+        let sources = plan.write_tensors(&mut file, &partial, progress)?;
         file.sync_all()
             .map_err(|e| io(&partial, "cannot sync", e))?;
         drop(file);
         let sha = crate::sha256_file(&partial).map_err(|e| io(&partial, "cannot hash", e))?;
         std::fs::rename(&partial, &dataset).map_err(|e| io(&dataset, "cannot rename", e))?;
         sadp_core::durable::sync_dir(&out_dir).map_err(|e| io(&out_dir, "cannot sync", e))?;
-        let manifest = plan.manifest(store, &sha);
+        let manifest = plan.manifest(store, &sha, &sources);
         let json = serde_json::to_string_pretty(&manifest).map_err(|e| ExportError::Io {
             path: manifest_path.clone(),
             action: "cannot serialise",

@@ -5,7 +5,7 @@ use std::collections::{BTreeMap, HashMap};
 use std::fs::File;
 use std::path::Path;
 
-use sadp_core::{LabelSet, PROPRIO_DIM, TextEncoder, farthest_point_sample_into};
+use sadp_core::{FrameSource, LabelSet, PROPRIO_DIM, TextEncoder, farthest_point_sample_into};
 
 use super::manifest::{
     EncoderInfo, MANIFEST_FORMAT, MANIFEST_VERSION, Manifest, ManifestEpisode, ManifestSegment,
@@ -17,6 +17,18 @@ use crate::{
     EpisodeReader, EpisodeRecord, EpisodeStatus, LabelRevision, QueueEntry, QueueState,
     ReviewState, Store,
 };
+
+/// Frames per source name (`sadp.Frame.source`) of one episode.
+pub(crate) type SourceCounts = BTreeMap<String, u32>;
+
+/// The `source` tensor's value of a frame (docs/FORMATS.md).
+fn source_code(source: FrameSource) -> u8 {
+    match source {
+        FrameSource::Policy => 0,
+        FrameSource::Teleop => 1,
+        FrameSource::Script => 2,
+    }
+}
 
 struct PlannedEpisode {
     entry: QueueEntry,
@@ -131,6 +143,7 @@ impl ExportPlan {
                 vec![self.texts.len(), self.encoder.dim],
             ),
             ("continuation", Dtype::U8, vec![n]),
+            ("source", Dtype::U8, vec![n]),
         ]
     }
 
@@ -140,7 +153,7 @@ impl ExportPlan {
         file: &mut File,
         path: &Path,
         progress: &mut dyn FnMut(ExportProgress),
-    ) -> Result<(), ExportError> {
+    ) -> Result<Vec<SourceCounts>, ExportError> {
         let io = |source| ExportError::Io {
             path: path.to_path_buf(),
             action: "cannot write",
@@ -156,9 +169,11 @@ impl ExportPlan {
         f32_bytes(&flat, &mut bytes);
         layout.write_rows(file, "text_emb", 0, &bytes).map_err(io)?;
         let mut rows = EpisodeRows::default();
+        let mut sources = Vec::with_capacity(self.episodes.len());
         let mut done = 0u64;
         for (i, ep) in self.episodes.iter().enumerate() {
             rows.fill(i, ep)?;
+            sources.push(rows.counts());
             rows.write(&layout, file, ep.first_row).map_err(io)?;
             done += u64::from(ep.record.n_frames);
             progress(ExportProgress {
@@ -168,10 +183,16 @@ impl ExportPlan {
                 n_frames: self.n_frames,
             });
         }
-        Ok(())
+        Ok(sources)
     }
 
-    pub(crate) fn manifest(&self, store: &Store, dataset_sha256: &str) -> Manifest {
+    /// The manifest of the written set; `sources` is what [`Self::write_tensors`] counted.
+    pub(crate) fn manifest(
+        &self,
+        store: &Store,
+        dataset_sha256: &str,
+        sources: &[SourceCounts],
+    ) -> Manifest {
         let tensors = self
             .tensors()
             .into_iter()
@@ -189,7 +210,8 @@ impl ExportPlan {
             .episodes
             .iter()
             .enumerate()
-            .map(|(i, ep)| ManifestEpisode {
+            .zip(sources)
+            .map(|((i, ep), counts)| ManifestEpisode {
                 index: i,
                 store_id: ep.record.id.0,
                 queue_entry: ep.entry.id.0,
@@ -201,6 +223,7 @@ impl ExportPlan {
                 instruction: ep.record.meta.instruction.clone(),
                 task_text_id: ep.task_text,
                 robot_kind: ep.record.meta.robot_kind.clone(),
+                points_source: ep.record.meta.points_source.clone(),
                 seed: Some(ep.record.meta.seed),
                 objects: ep.record.meta.plan.objects.clone(),
                 first_row: ep.first_row,
@@ -219,6 +242,7 @@ impl ExportPlan {
                         last: s.last,
                     })
                     .collect(),
+                frames_by_source: counts.clone(),
             })
             .collect();
         Manifest {
@@ -279,6 +303,8 @@ struct EpisodeRows {
     proprio: Vec<f32>,
     action: Vec<f32>,
     continuation: Vec<u8>,
+    source: Vec<FrameSource>,
+    source_bytes: Vec<u8>,
     /// The episode's raw target points, one cloud per frame.
     raw: Vec<Vec<[f32; 3]>>,
     bytes: Vec<u8>,
@@ -323,6 +349,7 @@ impl EpisodeRows {
             v.clear();
         }
         self.points.clear();
+        self.source.clear();
         self.raw.clear();
         self.proprio.clear();
         self.action.clear();
@@ -355,6 +382,7 @@ impl EpisodeRows {
             self.task_id.push(ep.task_text as i64);
             self.subgoal_id.push(ep.segment_texts[seg] as i64);
             self.subgoal_pos.push(seg as i64);
+            self.source.push(step.frame.source);
             self.raw.push(step.target_points);
             Ok(())
         })?;
@@ -390,7 +418,20 @@ impl EpisodeRows {
             f32_bytes(values, &mut self.bytes);
             layout.write_rows(file, name, row, &self.bytes)?;
         }
-        layout.write_rows(file, "continuation", row, &self.continuation)
+        layout.write_rows(file, "continuation", row, &self.continuation)?;
+        self.source_bytes.clear();
+        self.source_bytes
+            .extend(self.source.iter().map(|&s| source_code(s)));
+        layout.write_rows(file, "source", row, &self.source_bytes)
+    }
+
+    /// Frames per source of the episode last filled.
+    fn counts(&self) -> SourceCounts {
+        let mut counts = SourceCounts::new();
+        for s in &self.source {
+            *counts.entry(s.as_str().to_string()).or_default() += 1;
+        }
+        counts
     }
 }
 

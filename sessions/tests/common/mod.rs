@@ -58,6 +58,7 @@ pub fn meta(seed: u64) -> EpisodeMeta {
         instruction: plan.instruction.clone(),
         plan,
         robot_kind: "sim".into(),
+        points_source: Some("truth".into()),
         scene: "put_rubbish_in_bin".into(),
         seed,
         policy: None,
