@@ -10,6 +10,8 @@ use sadp_core::{Action as RobotAction, Observation};
 use sadp_perception::PerceptionHandle;
 use sadp_robot::{ApplyReport, Limited, Limits, Robot, RobotError, RobotStatus, SceneSpec};
 
+use crate::wiring::sim::SimPoints;
+
 /// A robot backend (`--robot`).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
 pub(crate) enum RobotKind {
@@ -33,8 +35,9 @@ impl RobotKind {
     }
 }
 
-/// The simulator with its default configuration (`--robot sim`), unwrapped: only [`connect`],
-/// [`limited`] and tests call it.
+/// The simulator with its default configuration (`--robot sim`), unwrapped and on its
+/// ground-truth points: only this factory (which gives it its `SADP_SIM_POINTS`) and tests call
+/// it.
 pub(crate) fn sim() -> sadp_sim::SimRobot {
     sadp_sim::SimRobot::new(sadp_sim::SimConfig::default())
 }
@@ -52,9 +55,20 @@ pub(crate) fn limited<R: Robot>(robot: R, limits: Limits) -> Limited<R> {
     Limited::new(robot, limits)
 }
 
-/// The simulator behind its limits (for `generate`, which needs its privileged scene too).
-pub(crate) fn limited_sim() -> Limited<sadp_sim::SimRobot> {
-    limited(sim(), default_limits())
+/// The simulator as `SADP_SIM_POINTS` (read through `var`) configures it, with its camera
+/// pipeline's handle when a camera gives its target points ([`crate::wiring::sim`]).
+fn configured_sim(
+    var: impl Fn(&str) -> Option<String>,
+) -> anyhow::Result<(sadp_sim::SimRobot, Option<PerceptionHandle>)> {
+    let points = SimPoints::from_vars(var)?;
+    Ok(crate::wiring::sim::with_points(sim(), points)?)
+}
+
+/// The simulator behind its limits, as `SADP_SIM_POINTS` configures it (for `generate`, which
+/// needs its privileged scene too).
+pub(crate) fn limited_sim() -> anyhow::Result<Limited<sadp_sim::SimRobot>> {
+    let (robot, _) = configured_sim(|k| std::env::var(k).ok())?;
+    Ok(limited(robot, default_limits()))
 }
 
 /// An opened backend: the robot, and the perception pipeline its target points come from when a
@@ -80,11 +94,22 @@ pub(crate) fn connect_with(
         perception: None,
     };
     Ok(match kind {
-        RobotKind::Sim => plain(Box::new(sim())),
-        RobotKind::Kinematic => plain(Box::new(crate::kinematic_robot::KinematicRobot::new())),
+        // SADP_SIM_POINTS: the scene's samples or its camera through perception.
+        RobotKind::Sim => {
+            let (robot, perception) = configured_sim(var)?;
+            Backend {
+                robot: Box::new(limited(robot, default_limits())),
+                perception,
+            }
+        }
+        RobotKind::Kinematic => {
+            SimPoints::refuse_for(kind.name(), var)?;
+            plain(Box::new(crate::kinematic_robot::KinematicRobot::new()))
+        }
         // SADP_UR_HOST, SADP_UR_PORT_BASE, SADP_UR_POINTS, SADP_UR_LATE_MS (see
         // docs/OPERATOR.md); a real arm or `sadp-ursim`.
         RobotKind::Ur5e => {
+            SimPoints::refuse_for(kind.name(), var)?;
             let (robot, perception) = crate::wiring::ur5e::connect_with(var).context("UR5e")?;
             let limits = crate::wiring::ur5e::limits(robot.config());
             Backend {

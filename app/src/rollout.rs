@@ -197,6 +197,11 @@ impl Rollout {
         self.robot.kind().to_owned()
     }
 
+    /// Where the robot's target points come from (`truth`, `camera`, …; episodes record it).
+    pub(crate) fn points_source(&self) -> String {
+        self.robot.points_source().to_owned()
+    }
+
     /// What the robot's gripper opening reports (bundles must have been trained on the same).
     pub(crate) fn gripper_feedback(&self) -> sadp_robot::GripperFeedback {
         self.robot.gripper_feedback()

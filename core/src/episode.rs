@@ -24,6 +24,11 @@ pub struct EpisodeMeta {
     pub plan: Plan,
     /// `sim`, `ur5e`, … (names the proprio layout).
     pub robot_kind: String,
+    /// Where the target points came from (`Robot::points_source`: `truth`, `camera`,
+    /// `camera:ideal`, `none`); `None` in files recorded before 2026-12-22, which had no camera
+    /// on the simulator (their simulator points are `truth`).
+    #[serde(default)]
+    pub points_source: Option<String>,
     /// Scene name (a task id for the simulator).
     pub scene: String,
     pub seed: u64,
@@ -45,6 +50,9 @@ impl EpisodeMeta {
             serde_json::to_string(&self.plan).unwrap_or_default(),
         );
         m.insert("robot_kind".into(), self.robot_kind.clone());
+        if let Some(p) = &self.points_source {
+            m.insert("points_source".into(), p.clone());
+        }
         m.insert("scene".into(), self.scene.clone());
         m.insert("seed".into(), self.seed.to_string());
         if let Some(p) = &self.policy {
@@ -105,6 +113,7 @@ impl EpisodeMeta {
             instruction: get("instruction")?,
             plan,
             robot_kind: get("robot_kind")?,
+            points_source: m.get("points_source").cloned(),
             scene: get("scene")?,
             seed,
             policy,
@@ -136,6 +145,7 @@ mod tests {
             instruction: plan.instruction.clone(),
             plan,
             robot_kind: "sim".into(),
+            points_source: Some("camera".into()),
             scene: "open_drawer".into(),
             seed: 7,
             policy: Some(PolicyRef {
@@ -149,6 +159,13 @@ mod tests {
         assert_eq!(
             EpisodeMeta::from_metadata(&meta.to_metadata()).unwrap(),
             meta
+        );
+        // Files from before the field: no source recorded.
+        let mut old = meta.to_metadata();
+        old.remove("points_source");
+        assert_eq!(
+            EpisodeMeta::from_metadata(&old).unwrap().points_source,
+            None
         );
         let mut broken = meta.to_metadata();
         broken.insert("seed".into(), "-1".into());

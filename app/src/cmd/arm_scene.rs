@@ -25,7 +25,7 @@ impl GenerateRobot {
     /// Opens `--robot`'s backend for generation (one line when it cannot generate).
     pub(crate) fn open(kind: RobotKind) -> anyhow::Result<Self> {
         match kind {
-            RobotKind::Sim => Ok(Self::Sim(Box::new(crate::robots::limited_sim()))),
+            RobotKind::Sim => Ok(Self::Sim(Box::new(crate::robots::limited_sim()?))),
             RobotKind::Ur5e => ArmScene::connect().map(Self::Arm),
             RobotKind::Kinematic => bail!(
                 "generate --robot kinematic: the stand-in has no objects to manipulate (use \
@@ -39,6 +39,14 @@ impl GenerateRobot {
         match self {
             Self::Sim(_) => "sim",
             Self::Arm(_) => "ur5e",
+        }
+    }
+
+    /// Where the observations' target points come from (the episodes' `points_source`).
+    pub(crate) fn points_source(&self) -> String {
+        match self {
+            Self::Sim(s) => s.points_source().to_owned(),
+            Self::Arm(a) => a.robot.points_source().to_owned(),
         }
     }
 

@@ -115,6 +115,7 @@ pub(crate) fn run(global: &GlobalArgs, args: EvalArgs) -> Result<()> {
         .collect::<Result<_>>()?;
     let robot = open_judged(robot_kind)?;
     let kind = robot.kind().to_owned();
+    let points_source = robot.points_source().to_owned();
     let gripper = robot.gripper_feedback();
     // Every task's bundle is chosen and loaded (once per folder) before the first episode.
     let mut pool: HashMap<PathBuf, PolicyRunner> = HashMap::new();
@@ -196,7 +197,14 @@ pub(crate) fn run(global: &GlobalArgs, args: EvalArgs) -> Result<()> {
                     seed: scene_seed(seed, e),
                 };
                 let sink = match &store {
-                    Some(_) => Some(record_sink(&data_dir, &plan, scene, &bundle.policy, &kind)?),
+                    Some(_) => Some(record_sink(
+                        &data_dir,
+                        &plan,
+                        scene,
+                        &bundle.policy,
+                        &kind,
+                        &points_source,
+                    )?),
                     None => None,
                 };
                 rollout.begin(plan.clone(), scene, sink)?;

@@ -114,11 +114,13 @@ pub(crate) fn record_sink(
     scene: SceneSpec,
     policy: &sadp_core::PolicyRef,
     robot_kind: &str,
+    points_source: &str,
 ) -> Result<Box<dyn EpisodeSink>> {
     let meta = EpisodeMeta {
         instruction: plan.instruction.clone(),
         plan: plan.clone(),
         robot_kind: robot_kind.to_owned(),
+        points_source: Some(points_source.to_owned()),
         scene: scene.task.name().to_owned(),
         seed: scene.seed,
         policy: Some(policy.clone()),

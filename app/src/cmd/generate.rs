@@ -143,7 +143,7 @@ pub(crate) fn run(global: &GlobalArgs, args: GenerateArgs) -> anyhow::Result<()>
             bail!("executing {task} seed {seed}: the scene's privileged view failed: {e}");
         }
         if demo.success {
-            save(&store, robot.kind(), task, seed, &plan, &demo)
+            save(&store, &robot, task, seed, &plan, &demo)
                 .with_context(|| format!("saving {task} seed {seed}"))?;
             kept += 1;
         } else if first_failure.is_none() {
@@ -195,7 +195,7 @@ fn observe_only(plan: Plan, observe: &[String]) -> anyhow::Result<Plan> {
 /// Writes one successful demonstration and registers it with its label revision.
 fn save(
     store: &Store,
-    robot_kind: &str,
+    robot: &super::arm_scene::GenerateRobot,
     task: TaskId,
     seed: u64,
     plan: &Plan,
@@ -206,7 +206,8 @@ fn save(
     let meta = EpisodeMeta {
         instruction: plan.instruction.clone(),
         plan: plan.clone(),
-        robot_kind: robot_kind.into(),
+        robot_kind: robot.kind().into(),
+        points_source: Some(robot.points_source()),
         scene: task.name().into(),
         seed,
         policy: None,

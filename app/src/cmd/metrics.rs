@@ -357,6 +357,7 @@ mod tests {
             instruction: plan.instruction.clone(),
             plan,
             robot_kind: "sim".into(),
+            points_source: Some("truth".into()),
             scene: task.name().into(),
             seed: 7,
             policy: Some(PolicyRef {

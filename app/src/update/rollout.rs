@@ -122,6 +122,8 @@ impl AppState {
             instruction: plan.instruction.clone(),
             plan: plan.clone(),
             robot_kind: self.ui.rollout.robot.clone(),
+            // The robot worker names it (the robot's).
+            points_source: None,
             scene: task.name().to_owned(),
             seed: self.seed,
             policy: None,

@@ -1,13 +1,18 @@
-//! Wiring from environment variables: the UR5e backend and the camera source `--robot ur5e`
-//! takes its target points from. The driver and perception crates take typed configuration only.
+//! Wiring from environment variables: the UR5e backend, the camera source `--robot ur5e`
+//! takes its target points from, and where the simulator's come from (`SADP_SIM_POINTS`). The driver and perception crates take typed configuration only.
 //! [`ENVIRONMENT`] is the one table of every variable `sadp-tui` reads that is not an option's
 //! `env=` (those are listed beside their option); `--help` prints it.
 
 pub(crate) mod perception;
+pub(crate) mod sim;
 pub(crate) mod ur5e;
 
 /// Every environment variable read outside clap, with what it does (shown by `--help`).
 pub(crate) const ENVIRONMENT: &[(&str, &str)] = &[
+    (
+        "SADP_SIM_POINTS",
+        "--robot sim: target points from `truth` (default), `camera` (the simulated D435 through perception) or `camera:ideal` (no depth noise)",
+    ),
     (
         "SADP_UR_HOST",
         "--robot ur5e: the controller's address (default 127.0.0.1)",

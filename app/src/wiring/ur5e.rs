@@ -15,6 +15,13 @@ use sadp_ursim::RemoteScenePoints;
 #[error("{0}")]
 pub(crate) struct ConfigError(String);
 
+impl ConfigError {
+    /// An error with this one-line message.
+    pub(crate) fn new(message: String) -> Self {
+        Self(message)
+    }
+}
+
 /// Where [`connect_with`] takes target points from.
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub(crate) enum PointsFrom {

@@ -25,7 +25,8 @@ fn no_camera(kind: &str) -> String {
     format!(
         "--robot {kind} takes its target points from the scene itself (the simulator's, or \
          sadp-ursim's embedded one), not from a camera; the camera pipeline runs with --robot \
-         ur5e and SADP_UR_POINTS=replay:FILE or realsense[:SERIAL] (docs/OPERATOR.md)"
+         sim and SADP_SIM_POINTS=camera, or --robot ur5e and SADP_UR_POINTS=replay:FILE or \
+         realsense[:SERIAL] (docs/OPERATOR.md)"
     )
 }
 
@@ -183,6 +184,7 @@ mod tests {
             instruction: plan.instruction.clone(),
             plan: plan.clone(),
             robot_kind: "sim".into(),
+            points_source: Some("camera".into()),
             scene: TaskId::PutRubbishInBin.name().into(),
             seed: 0,
             policy: None,

@@ -231,6 +231,7 @@ fn handle(rollout: &mut Rollout, cmd: RobotCmd, send: &dyn Fn(Event, bool)) {
         } => {
             meta.policy = rollout.policy_ref();
             meta.robot_kind = rollout.robot_kind();
+            meta.points_source = Some(rollout.points_source());
             let sink = match sink.map(|f| f(&meta)).transpose() {
                 Ok(s) => s,
                 Err(e) => return send(Event::WorkerError(format!("cannot record: {e:#}")), true),

@@ -1,6 +1,9 @@
 //! Perception budget (issue 11): one 640×480 depth frame → 512 sampled target points ≤ 50 ms on
 //! this machine (the paper's perception step takes about 250 ms).
 //!
+//! The simulated camera in the loop (`SADP_SIM_POINTS=camera`): one observation's render of the
+//! cell's D435 at 640×480 with its depth model, and render + the whole pipeline → 512 points.
+//!
 //! `cargo bench -p sadp-perception --bench perception`
 
 #![allow(clippy::unwrap_used)]
@@ -10,13 +13,13 @@ use std::sync::Arc;
 use criterion::{Criterion, criterion_group, criterion_main};
 use sadp_core::{SteppedClock, TaskId};
 use sadp_perception::{
-    CameraPose, CameraTargetPoints, PerceptionConfig, Playback, RecordedSequence, ReplayCamera,
-    segment_frame,
+    CameraExtrinsic, CameraPose, CameraTargetPoints, ObjectIdSegmenter, PerceptionConfig, Playback,
+    RecordedSequence, ReplayCamera, segment_frame,
 };
 use sadp_robot::TargetPointSource;
 use sadp_robot::camera::Camera;
 use sadp_robot::{Robot, SceneSpec};
-use sadp_sim::{SimConfig, SimRobot};
+use sadp_sim::{SIM_CAMERA_SERIAL, SimCameraConfig, SimConfig, SimRobot};
 
 fn bench(c: &mut Criterion) {
     let mut sim = SimRobot::new(SimConfig {
@@ -75,5 +78,52 @@ fn bench(c: &mut Criterion) {
     });
 }
 
-criterion_group!(benches, bench);
+fn sim_camera(c: &mut Criterion) {
+    let mut sim = SimRobot::new(SimConfig::default());
+    let mut camera = sim.cell_camera(SimCameraConfig::d435(true));
+    let scene = SceneSpec {
+        task: TaskId::PutRubbishInBin,
+        seed: 0,
+    };
+    sim.reset(scene).unwrap();
+    c.bench_function("sim D435 640x480: render + depth model", |b| {
+        b.iter(|| camera.capture().unwrap())
+    });
+    let ext = CameraExtrinsic {
+        serial: SIM_CAMERA_SERIAL.into(),
+        base_t_camera: camera.config().camera.extrinsics,
+        date: "2026-12-22T00:00:00Z".into(),
+        residual_mm: 0.0,
+        residual_deg: 0.0,
+    };
+    let ids = camera.clone();
+    let clock = camera.clock();
+    let source = CameraTargetPoints::new(
+        Box::new(camera),
+        CameraPose::Calibrated(ext),
+        clock,
+        PerceptionConfig::default(),
+    )
+    .unwrap()
+    .with_segmenter(Box::new(ObjectIdSegmenter::new(Box::new(move |n| {
+        ids.object_id(n)
+    }))))
+    .forget_picks_on_reset();
+    let mut sim = sim.with_target_points(Box::new(source));
+    sim.reset(scene).unwrap();
+    let objects = ["rubbish".to_string(), "bin".to_string()];
+    sim.set_target_objects(&objects).unwrap();
+    c.bench_function(
+        "sim D435 640x480: observe = render + depth model + pipeline -> 512 points",
+        |b| {
+            b.iter(|| {
+                let obs = sim.observe().unwrap();
+                assert_eq!(obs.target_points.len(), 512);
+                obs
+            })
+        },
+    );
+}
+
+criterion_group!(benches, bench, sim_camera);
 criterion_main!(benches);

@@ -3,7 +3,9 @@
 //! through a supervised Python sidecar ([`RealSenseCamera`]) — the eye-to-hand
 //! [`CameraExtrinsic`], and the target-point pipeline ([`CameraTargetPoints`]): depth → base-frame
 //! points → workspace crop → RANSAC table removal → voxel clustering → operator pick + tracking →
-//! farthest point sampling — and eye-to-hand [`calibration`] through an OpenCV sidecar.
+//! farthest point sampling — and eye-to-hand [`calibration`] through an OpenCV sidecar. On the
+//! simulator's camera ([`sadp_robot::camera`]'s cell pose and D435 depth model) the same pipeline
+//! runs with [`ObjectIdSegmenter`], a stand-in for the segmentation service.
 //! Configuration from environment variables is the app's (`sadp-tui`).
 
 mod bounded;
@@ -12,6 +14,7 @@ mod cloud;
 mod cluster;
 mod error;
 mod extrinsic;
+mod id_segmenter;
 mod plane;
 mod python;
 mod realsense;
@@ -27,6 +30,7 @@ pub use cloud::{PixelCloud, WorkspaceBox, depth_to_base_points};
 pub use cluster::{Cluster, ClusterParams, cluster_cloud};
 pub use error::PerceptionError;
 pub use extrinsic::CameraExtrinsic;
+pub use id_segmenter::{ObjectIdLookup, ObjectIdSegmenter};
 pub use plane::{Plane, PlaneFit, fit_table_plane, remove_plane};
 pub use python::default_python;
 pub use realsense::{RealSenseCamera, RealSenseConfig};

@@ -1,6 +1,6 @@
 //! [`CameraTargetPoints`]: camera frames → the target objects' points in the robot base frame,
 //! the [`TargetPointSource`] the UR5e backend's observations take their points from. A stale or
-//! missing frame, a lost or unpicked target is an error (the rollout pauses with its message),
+//! missing frame, an unpicked target or a lost one (that no segmenter names again) is an error (the rollout pauses with its message),
 //! never old points.
 
 use std::collections::BTreeMap;
@@ -174,11 +174,15 @@ struct Inner {
     latest: Option<(CameraFrame, Segmentation)>,
     view: Option<PerceptionView>,
     scratch: Vec<f32>,
+    /// Forget every pick when the scene is reset ([`CameraTargetPoints::forget_picks_on_reset`]).
+    forget_on_reset: bool,
 }
 
-/// Target points from a camera: the [`TargetPointSource`] for the real robot and for replays.
+/// Target points from a camera: the [`TargetPointSource`] for the real robot, for replays and
+/// for the simulator's camera.
 pub struct CameraTargetPoints {
     inner: Arc<Mutex<Inner>>,
+    points_source: String,
 }
 
 /// A second handle on a [`CameraTargetPoints`] (the TUI lists clusters and takes the operator's
@@ -228,8 +232,25 @@ impl CameraTargetPoints {
                 latest: None,
                 view: None,
                 scratch: Vec::new(),
+                forget_on_reset: false,
             })),
+            points_source: "camera".into(),
         })
+    }
+
+    /// What episodes record as the points' source ([`TargetPointSource::points_source`];
+    /// `camera` unless set: the simulator's ideal camera says `camera:ideal`).
+    pub fn with_points_source(mut self, source: &str) -> Self {
+        self.points_source = source.to_owned();
+        self
+    }
+
+    /// Forgets every pick when the robot resets its scene (the simulator re-arranges its world
+    /// at every reset, so the segmenter picks again on the next frame). A real table is not
+    /// re-arranged by a reset: without this, picks are kept (the operator clears them).
+    pub fn forget_picks_on_reset(self) -> Self {
+        lock(&self.inner).forget_on_reset = true;
+        self
     }
 
     /// Lets `segmenter` pick objects the operator has not picked.
@@ -305,6 +326,30 @@ impl Inner {
             .join("; ")
     }
 
+    /// Asks the segmenter (if any) which cluster of the latest frame shows `object` and picks
+    /// it; whether it named one.
+    fn ask_segmenter(&mut self, object: &str) -> Result<bool, PerceptionError> {
+        let (Some(seg), Some((frame, s))) = (self.segmenter.as_mut(), &self.latest) else {
+            return Ok(false);
+        };
+        let list = s.summaries(frame.intrinsics.width);
+        if let Some(i) = seg.pick(object, frame, &list)?
+            && let Some(c) = list.get(i)
+        {
+            self.tracker.pick(object, c.centroid);
+            return Ok(true);
+        }
+        Ok(false)
+    }
+
+    /// `object`'s cluster in the latest frame, its track moved there.
+    fn follow(&mut self, object: &str) -> Result<usize, PerceptionError> {
+        let Some((_, seg)) = &self.latest else {
+            return Err(PerceptionError::Stale("no frame".into()));
+        };
+        self.tracker.follow(object, &seg.clusters)
+    }
+
     fn points_for(&mut self, objects: &[String]) -> Result<Vec<[f32; 3]>, PerceptionError> {
         if let Err(e) = self.refresh() {
             self.view = None;
@@ -313,15 +358,8 @@ impl Inner {
         let mut selected = BTreeMap::new();
         let mut points = Vec::new();
         for obj in objects {
-            if !self.tracker.has(obj)
-                && let (Some(seg), Some((frame, s))) = (self.segmenter.as_mut(), &self.latest)
-            {
-                let list = s.summaries(frame.intrinsics.width);
-                if let Some(i) = seg.pick(obj, frame, &list)?
-                    && let Some(c) = list.get(i)
-                {
-                    self.tracker.pick(obj, c.centroid);
-                }
+            if !self.tracker.has(obj) {
+                self.ask_segmenter(obj)?;
             }
             if !self.tracker.has(obj) {
                 return Err(PerceptionError::Selection(format!(
@@ -329,10 +367,21 @@ impl Inner {
                     self.listing()
                 )));
             }
+            let i = match self.follow(obj) {
+                Ok(i) => i,
+                // Lost (it moved farther than the tracking limit, or merged with what touches
+                // it): a segmenter, when there is one, names its cluster again.
+                Err(lost) if self.segmenter.is_some() => {
+                    if !self.ask_segmenter(obj)? {
+                        return Err(lost);
+                    }
+                    self.follow(obj)?
+                }
+                Err(e) => return Err(e),
+            };
             let Some((_, seg)) = &self.latest else {
                 return Err(PerceptionError::Stale("no frame".into()));
             };
-            let i = self.tracker.follow(obj, &seg.clusters)?;
             // Objects that touch share a cluster: take its points once.
             if !selected.values().any(|&j| j == i) {
                 points.extend(seg.cluster_points(i));
@@ -376,6 +425,25 @@ impl Inner {
 impl TargetPointSource for CameraTargetPoints {
     fn target_points(&mut self, objects: &[String]) -> Result<Vec<[f32; 3]>, RobotError> {
         Ok(lock(&self.inner).points_for(objects)?)
+    }
+
+    fn points_source(&self) -> &str {
+        &self.points_source
+    }
+
+    /// A camera re-arranges nothing (`Ok(None)`); with [`CameraTargetPoints::forget_picks_on_reset`]
+    /// the picks and the last frame are forgotten.
+    fn reset_scene(
+        &mut self,
+        _scene: sadp_robot::SceneSpec,
+    ) -> Result<Option<[f64; 6]>, RobotError> {
+        let mut g = lock(&self.inner);
+        if g.forget_on_reset {
+            g.tracker.clear();
+            g.latest = None;
+            g.view = None;
+        }
+        Ok(None)
     }
 }
 

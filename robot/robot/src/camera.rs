@@ -58,6 +58,13 @@ pub trait Camera: Send {
     }
 }
 
+/// Where the simulated cell's camera stands ([`PinholeCamera::eye_to_hand_cell`]), base frame (m).
+pub const CELL_CAMERA_EYE: [f64; 3] = [1.05, 0.25, 0.62];
+/// The point the cell's camera looks at, base frame (m).
+pub const CELL_CAMERA_TARGET: [f64; 3] = [0.47, 0.0, 0.05];
+/// The cell camera's roll about its optical axis (degrees).
+pub const CELL_CAMERA_ROLL_DEG: f64 = 1.5;
+
 /// Something the ray caster can hit.
 #[derive(Debug, Clone, Copy)]
 pub struct RenderItem {
@@ -102,6 +109,27 @@ impl PinholeCamera {
             [1.15, 0.0, 0.65],
             [0.45, 0.0, 0.05],
         )
+    }
+
+    /// The simulated cell's eye-to-hand camera, as a calibration would give it: a D435 on a
+    /// tripod in front of the table and to the robot's left — at (1.05, 0.25, 0.62) m in the base
+    /// frame, looking at (0.47, 0, 0.05) m (the middle of the paper's workspace), rolled 1.5°
+    /// about its optical axis (a tripod head is never quite level). The whole workspace
+    /// (`sadp_perception::WorkspaceBox::PAPER`) is in view at 640 × 480, 0.6–1.2 m away.
+    pub fn eye_to_hand_cell(width: u32, height: u32) -> Self {
+        let mut cam = Self::looking_at(
+            Intrinsics::d435_like(width, height),
+            CELL_CAMERA_EYE,
+            CELL_CAMERA_TARGET,
+        );
+        let (s, c) = CELL_CAMERA_ROLL_DEG.to_radians().sin_cos();
+        // R · Rz(roll): the optical frame turned about its own z (forward) axis.
+        for row in &mut cam.extrinsics.rotation {
+            let (x, y) = (row[0], row[1]);
+            row[0] = c * x + s * y;
+            row[1] = -s * x + c * y;
+        }
+        cam
     }
 
     /// Renders `items` and the table (z = 0 plane, id 1) into an aligned RGB-D frame.

@@ -6,6 +6,7 @@
 
 pub mod camera;
 mod demo;
+pub mod depth_model;
 mod error;
 mod judge;
 pub mod kinematics;

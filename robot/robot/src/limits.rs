@@ -185,6 +185,10 @@ impl<R: Robot> Robot for Limited<R> {
     fn success_judge(&mut self) -> Option<&mut dyn SuccessJudge> {
         self.inner.success_judge()
     }
+
+    fn points_source(&self) -> &str {
+        self.inner.points_source()
+    }
 }
 
 impl<R: Robot + SuccessJudge> SuccessJudge for Limited<R> {

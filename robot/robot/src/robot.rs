@@ -96,6 +96,14 @@ pub trait Robot: Send {
     fn success_judge(&mut self) -> Option<&mut dyn SuccessJudge> {
         None
     }
+    /// Where the observations' target points come from, as episodes record it
+    /// (`points_source`, docs/FORMATS.md): `truth` (the scene's own surface samples: the
+    /// simulator's, or `sadp-ursim`'s embedded scene), `camera` (a camera through the perception
+    /// pipeline: a RealSense, a replay, the simulator's D435 model), `camera:ideal` (the
+    /// simulator's camera without its depth model) or `none` (the default: no target points).
+    fn points_source(&self) -> &str {
+        "none"
+    }
 }
 
 /// A boxed robot is a robot (so the one safety wrapper, [`crate::Limited`], wraps whatever
@@ -136,5 +144,8 @@ impl<R: Robot + ?Sized> Robot for Box<R> {
     }
     fn success_judge(&mut self) -> Option<&mut dyn SuccessJudge> {
         (**self).success_judge()
+    }
+    fn points_source(&self) -> &str {
+        (**self).points_source()
     }
 }

@@ -9,6 +9,10 @@ pub trait TargetPointSource: Send {
     /// Points of the named objects in the robot base frame (metres), observed now.
     fn target_points(&mut self, objects: &[String]) -> Result<Vec<[f32; 3]>, RobotError>;
 
+    /// What kind of points these are, as episodes record it ([`crate::Robot::points_source`]):
+    /// `truth` for a scene's own samples, `camera` (or `camera:ideal`) through perception.
+    fn points_source(&self) -> &str;
+
     /// Called by [`crate::Robot::reset`]: a source that owns its world (the emulator's embedded
     /// simulator) re-arranges it for `scene` and returns the joints the arm must start from. A
     /// camera has nothing to re-arrange: `Ok(None)` (the default), and the arm goes to its

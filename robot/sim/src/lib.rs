@@ -7,6 +7,7 @@
 //! front of the robot at +x. Deterministic: rapier runs single-threaded, placements come from a
 //! seeded ChaCha8, so the same scene, seed and actions give bit-identical observations.
 
+mod camera_feed;
 mod judge;
 mod layout;
 mod object;
@@ -14,6 +15,7 @@ mod robot;
 mod scenes;
 mod world;
 
+pub use camera_feed::{SIM_CAMERA_SERIAL, SimCamera, SimCameraConfig};
 pub use judge::{DRAWER_CLOSED_FRACTION, DRAWER_OPEN_FRACTION, LID_CLOSED_ANGLE, LIFT_HEIGHT};
 pub use object::ObjectKind;
 pub use robot::{SimConfig, SimRobot, gripper_down};

@@ -6,6 +6,7 @@
 
 use sadp_core::{Action, Observation, Pose, Subgoal, TaskId, check_finite};
 
+use super::camera_feed::{self, Published, Shared, SimCamera, SimCameraConfig};
 use super::judge;
 use super::object::Part;
 use super::world::{SUBSTEP_DT, World};
@@ -13,7 +14,7 @@ use sadp_robot::camera::{Camera, CameraFrame, PinholeCamera, RenderItem};
 use sadp_robot::kinematics::{Transform, Ur5eKinematics};
 use sadp_robot::{
     ApplyReport, DemoScene, GripperFeedback, ProprioBuilder, Robot, RobotError, RobotStatus,
-    ScenePart, SceneSpec, SceneView, SuccessJudge,
+    ScenePart, SceneSpec, SceneView, SuccessJudge, TargetPointSource,
 };
 
 /// Simulator settings.
@@ -61,6 +62,13 @@ pub struct SimRobot {
     proprio: ProprioBuilder,
     status: RobotStatus,
     camera: PinholeCamera,
+    /// The target objects' names (as `targets`, for a point source that takes names).
+    target_names: Vec<String>,
+    /// The world published to the cell's camera ([`SimRobot::cell_camera`]), if it has one.
+    feed: Option<Shared>,
+    /// Where observations take their target points from instead of the objects' surface
+    /// samples ([`SimRobot::with_target_points`]).
+    points: Option<Box<dyn TargetPointSource>>,
 }
 
 impl SimRobot {
@@ -80,7 +88,45 @@ impl SimRobot {
             proprio: ProprioBuilder::new(),
             status: RobotStatus::Ready,
             camera: PinholeCamera::scene_default(w, h),
+            target_names: Vec::new(),
+            feed: None,
+            points: None,
         }
+    }
+
+    /// The cell's camera as a [`Camera`] of its own (a RealSense beside the arm): it sees the
+    /// world as of the latest reset or observation, through `config`'s optics, pose and depth
+    /// model. Clones see the same world.
+    pub fn cell_camera(&mut self, config: SimCameraConfig) -> SimCamera {
+        let shared: Shared = self.feed.get_or_insert_with(Default::default).clone();
+        self.publish(true);
+        SimCamera::new(shared, config)
+    }
+
+    /// Observations take their target points from `source` (the perception pipeline on
+    /// [`SimRobot::cell_camera`]) instead of the objects' surface samples, as a UR5e's do from
+    /// its camera; a failure there (a lost or unpicked target) is the observation's error.
+    pub fn with_target_points(mut self, source: Box<dyn TargetPointSource>) -> Self {
+        self.points = Some(source);
+        self
+    }
+
+    /// Publishes the world to the cell's camera, if it has one; `restart` (a reset) starts the
+    /// scene's frame count again, so a scene's frames are the same whatever ran before it.
+    fn publish(&self, restart: bool) {
+        let Some(feed) = &self.feed else { return };
+        let items = self.render_items();
+        let mut g = camera_feed::lock(feed);
+        let frames = if restart { 0 } else { g.frames };
+        *g = Published {
+            items,
+            t: self.time,
+            names: self.world.objects.iter().map(|o| o.name).collect(),
+            scene_key: camera_feed::splitmix(
+                ((self.scene.task as u64) << 48) ^ camera_feed::splitmix(self.scene.seed),
+            ),
+            frames,
+        };
     }
 
     fn kinematics(config: &SimConfig) -> Ur5eKinematics {
@@ -244,6 +290,31 @@ impl SimRobot {
         items
     }
 
+    /// The observation now, with `target_points` as its points.
+    fn observe_with(&mut self, target_points: Vec<[f32; 3]>) -> Result<Observation, RobotError> {
+        let (rgb, depth) = if self.config.render {
+            let f = self.camera.render(&self.render_items(), self.time);
+            (Some(f.rgb), Some(f.depth))
+        } else {
+            (None, None)
+        };
+        let obs = Observation {
+            t: self.time,
+            proprio: self.proprio.build(
+                self.world.q,
+                self.world.tcp().to_pose(),
+                self.world.opening,
+            ),
+            target_points,
+            rgb,
+            depth,
+        };
+        obs.validate().map_err(|e| {
+            RobotError::Fault(format!("simulator produced an invalid observation: {e}"))
+        })?;
+        Ok(obs)
+    }
+
     fn target_points(&self) -> Vec<[f32; 3]> {
         let mut out = Vec::new();
         for &i in &self.targets {
@@ -303,6 +374,14 @@ impl Robot for SimRobot {
             .map(|s| (*s).to_owned())
             .collect();
         self.set_target_objects(&names)?;
+        self.publish(true);
+        if let Some(points) = self.points.as_mut() {
+            // The source's world is this one: it forgets what it tracked in the last scene.
+            points.reset_scene(scene)?;
+            // A camera's points are of the objects named next (the plan's): the reset's own
+            // observation carries none, as a UR5e's through its camera.
+            return self.observe_with(Vec::new());
+        }
         Robot::observe(self)
     }
 
@@ -314,31 +393,17 @@ impl Robot for SimRobot {
             idx.push(i);
         }
         self.targets = idx;
+        self.target_names = names.to_vec();
         Ok(())
     }
 
     fn observe(&mut self) -> Result<Observation, RobotError> {
-        let (rgb, depth) = if self.config.render {
-            let f = self.camera.render(&self.render_items(), self.time);
-            (Some(f.rgb), Some(f.depth))
-        } else {
-            (None, None)
+        self.publish(false);
+        let points = match self.points.as_mut() {
+            Some(source) => source.target_points(&self.target_names)?,
+            None => self.target_points(),
         };
-        let obs = Observation {
-            t: self.time,
-            proprio: self.proprio.build(
-                self.world.q,
-                self.world.tcp().to_pose(),
-                self.world.opening,
-            ),
-            target_points: self.target_points(),
-            rgb,
-            depth,
-        };
-        obs.validate().map_err(|e| {
-            RobotError::Fault(format!("simulator produced an invalid observation: {e}"))
-        })?;
-        Ok(obs)
+        self.observe_with(points)
     }
 
     fn apply(&mut self, action: &Action) -> Result<ApplyReport, RobotError> {
@@ -414,6 +479,10 @@ impl Robot for SimRobot {
 
     fn success_judge(&mut self) -> Option<&mut dyn SuccessJudge> {
         Some(self)
+    }
+
+    fn points_source(&self) -> &str {
+        self.points.as_ref().map_or("truth", |p| p.points_source())
     }
 }
 

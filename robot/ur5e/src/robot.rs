@@ -716,6 +716,10 @@ impl Robot for Ur5eRobot {
         Ok(())
     }
 
+    fn points_source(&self) -> &str {
+        self.points.as_ref().map_or("none", |p| p.points_source())
+    }
+
     fn observe(&mut self) -> Result<Observation, RobotError> {
         self.observe_now()
     }

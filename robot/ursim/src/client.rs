@@ -50,6 +50,11 @@ impl TargetPointSource for RemoteScenePoints {
         crate::parse_points_reply(&reply)
     }
 
+    /// The embedded simulator's surface samples of the objects.
+    fn points_source(&self) -> &str {
+        "truth"
+    }
+
     fn reset_scene(&mut self, scene: SceneSpec) -> Result<Option<[f64; 6]>, RobotError> {
         let reply = self.request(&format!("reset {} {}", scene.task, scene.seed))?;
         crate::parse_start_reply(&reply)

@@ -280,6 +280,11 @@ impl TargetPointSource for UrSimPoints {
         points(&self.shared, objects)
     }
 
+    /// The embedded simulator's surface samples of the objects.
+    fn points_source(&self) -> &str {
+        "truth"
+    }
+
     fn reset_scene(&mut self, scene: SceneSpec) -> Result<Option<[f64; 6]>, RobotError> {
         reset(&self.shared, scene)
     }
