@@ -74,6 +74,7 @@ impl DepthModel {
     /// remaining valid pixels get their noise. A noisy depth never becomes ≤ 0 (kept at 1 mm).
     pub fn apply(&self, depth: &mut [f32], width: usize, seed: u64) {
         let mut rng = ChaCha8Rng::seed_from_u64(seed);
+        let mut normal = StandardNormal::default();
         let edges: Vec<bool> = (0..depth.len())
             .map(|i| self.is_edge(depth, width, i))
             .collect();
@@ -86,17 +87,30 @@ impl DepthModel {
                 continue;
             }
             let zf = f64::from(*z);
-            let noisy = zf + self.sigma(zf) * standard_normal(&mut rng);
+            let noisy = zf + self.sigma(zf) * normal.draw(&mut rng);
             *z = noisy.max(0.001) as f32;
         }
     }
 }
 
-/// One draw of N(0, 1) (Box–Muller).
-fn standard_normal(rng: &mut ChaCha8Rng) -> f64 {
-    let u1: f64 = rng.random::<f64>().max(f64::MIN_POSITIVE);
-    let u2: f64 = rng.random::<f64>();
-    (-2.0 * u1.ln()).sqrt() * (std::f64::consts::TAU * u2).cos()
+/// Draws of N(0, 1) by Box–Muller, both values of each pair used.
+#[derive(Default)]
+struct StandardNormal {
+    spare: Option<f64>,
+}
+
+impl StandardNormal {
+    fn draw(&mut self, rng: &mut ChaCha8Rng) -> f64 {
+        if let Some(v) = self.spare.take() {
+            return v;
+        }
+        let u1: f64 = rng.random::<f64>().max(f64::MIN_POSITIVE);
+        let u2: f64 = rng.random::<f64>();
+        let r = (-2.0 * u1.ln()).sqrt();
+        let (s, c) = (std::f64::consts::TAU * u2).sin_cos();
+        self.spare = Some(r * s);
+        r * c
+    }
 }
 
 #[cfg(test)]
