@@ -115,7 +115,7 @@ pub(crate) fn run(global: &GlobalArgs, args: EvalArgs) -> Result<()> {
         .collect::<Result<_>>()?;
     let robot = open_judged(robot_kind)?;
     let kind = robot.kind().to_owned();
-    let points_source = robot.points_source().to_owned();
+    let points = robot.points_source().to_owned();
     let gripper = robot.gripper_feedback();
     // Every task's bundle is chosen and loaded (once per folder) before the first episode.
     let mut pool: HashMap<PathBuf, PolicyRunner> = HashMap::new();
@@ -196,15 +196,9 @@ pub(crate) fn run(global: &GlobalArgs, args: EvalArgs) -> Result<()> {
                     task,
                     seed: scene_seed(seed, e),
                 };
+                let (dir, policy) = (&data_dir, &bundle.policy);
                 let sink = match &store {
-                    Some(_) => Some(record_sink(
-                        &data_dir,
-                        &plan,
-                        scene,
-                        &bundle.policy,
-                        &kind,
-                        &points_source,
-                    )?),
+                    Some(_) => Some(record_sink(dir, &plan, scene, policy, &kind, &points)?),
                     None => None,
                 };
                 rollout.begin(plan.clone(), scene, sink)?;
