@@ -4,6 +4,8 @@ violation; exit status 1 if there is any.
 
 - Crate dependencies, from `cargo metadata`: each sadp crate depends only on the sadp crates its
   row of the crate table allows (normal dependencies; dev-dependencies may add test doubles).
+- Pure rendering: sadp-panes and the sadp crates it depends on reach no plotting crate (plotters,
+  image, fonts, rerun).
 - No file in app/src over 600 lines.
 - No test runs cargo: the Rust and Python tests take the built binaries from `SADP_TEST_BINS`
   (`make test` builds the workspace once).
@@ -43,12 +45,37 @@ ALLOWED: dict[str, set[str]] = {
     "sadp-planner": {"sadp-core"},
     "sadp-policy": {"sadp-core"},
     "sadp-sessions": {"sadp-core", "sadp-schemas"},
+    "sadp-labels": {"sadp-core"},
     "sadp-annotate": {"sadp-core"},
-    "sadp-panes": {"sadp-core", "sadp-annotate"},
+    "sadp-panes": {"sadp-core", "sadp-labels"},
     "sadp-tui": None,  # the binary: anything
     "sadp-e2e": None,
 }
 MAX_APP_LINES = 600
+# Pure rendering: these crates and every sadp crate they depend on reach no plotting or image crate.
+PURE: set[str] = {"sadp-panes"}
+PLOTTING: set[str] = {"plotters", "plotters-bitmap", "image", "ab_glyph", "font-kit", "rerun"}
+
+
+def pure_rendering(metadata: dict) -> list[str]:
+    by_name = {p["name"]: p for p in metadata["packages"]}
+    problems = []
+    for top in sorted(PURE):
+        seen, todo = set(), [top]
+        while todo:
+            name = todo.pop()
+            if name in seen or name not in by_name:
+                continue
+            seen.add(name)
+            for dep in by_name[name]["dependencies"]:
+                if dep["kind"] is not None:
+                    continue
+                if dep["name"] in PLOTTING:
+                    via = "" if name == top else f" (through {name})"
+                    problems.append(f"{top} depends on {dep['name']}{via}: panes are pure rendering, no plotting crate")
+                elif dep["name"] in by_name:
+                    todo.append(dep["name"])
+    return problems
 
 
 def crate_rules(metadata: dict) -> list[str]:
@@ -347,13 +374,13 @@ def main() -> int:
         print(f"cargo metadata failed: {first}")
         return 1
     meta = json.loads(out.stdout)
-    problems = (crate_rules(meta) + app_sizes() + robot_factory() + no_cargo_in_tests()
+    problems = (crate_rules(meta) + pure_rendering(meta) + app_sizes() + robot_factory() + no_cargo_in_tests()
                 + module_cycles(meta, args.verbose))
     for p in problems:
         print(p)
     if not problems:
-        print("architecture: crate dependencies, app file sizes, the one robot factory and module "
-              "graphs are as the map says")
+        print("architecture: crate dependencies, pure panes, app file sizes, the one robot factory and "
+              "module graphs are as the map says")
     return 1 if problems else 0
 
 

@@ -1,26 +1,18 @@
-//! `sadp-annotate`: boundary edits with undo, label validation, continuation metrics (paper
-//! §IV-C), the tau sweep and evaluation reports.
+//! `sadp-annotate`: the reports of annotation and evaluation — continuation metrics (paper
+//! §IV-C), the tau sweep, their PNG figures and the Markdown reports. (The label editor is
+//! `sadp-labels`, which the TUI's panes use without the plotting this crate pulls in.)
 //!
-//! - [`Edit`] / [`Editor`]: invertible edits of a [`sadp_core::LabelSet`] with undo / redo; an
-//!   edit that would make an invalid set is refused and changes nothing.
-//! - [`QuickMark`]: MimicGen-style marking of subgoal ends during playback.
 //! - [`evaluate`], [`tau_sweep`]: Table III metrics over held-out episodes.
 //! - [`plot_tau_sweep`], [`plot_score_timeline`]: PNG figures (Fig. 3, Figs. 4–5).
 //! - [`metrics_report`], [`eval_report`]: Markdown reports with Table III / Table I.
 
-mod edit;
-mod editor;
 mod error;
 mod font;
-mod mark;
 mod metrics;
 mod plots;
 mod report;
 
-pub use edit::{Applied, Edit, snap_target};
-pub use editor::{Editor, SaveRequest};
-pub use error::{EditError, MetricsError, PlotError};
-pub use mark::QuickMark;
+pub use error::{MetricsError, PlotError};
 pub use metrics::{
     Confusion, ContinuationMetrics, EpisodeScores, NEAR_BAND, SegmentOutcome, Timing,
     check_teacher_forced, evaluate, paper_taus, segment_timing, tau_sweep,

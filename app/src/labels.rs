@@ -55,7 +55,7 @@ pub(crate) fn from_marks(plan: &Plan, marks: &[u32], n_frames: u32) -> Result<La
             plan.subgoals.len()
         );
     }
-    let mut marker = sadp_annotate::QuickMark::new(plan.texts()[..=ends.len()].to_vec(), n_frames)
+    let mut marker = sadp_labels::QuickMark::new(plan.texts()[..=ends.len()].to_vec(), n_frames)
         .map_err(|e| anyhow::anyhow!("{e}"))?;
     for &m in &ends {
         marker

@@ -493,6 +493,24 @@ impl Rollout {
         Ok(())
     }
 
+    /// The robot's privileged scene geometry (`Robot::privileged_scene`; the simulator's), for
+    /// the scripted operator; `None` on a real arm.
+    pub(crate) fn privileged_scene(&self) -> Option<&dyn sadp_robot::DemoScene> {
+        self.robot.privileged_scene()
+    }
+
+    /// The scenes the loaded bundle was trained on for `task` (its provenance), if it says.
+    pub(crate) fn policy_trained_scenes(&self, task: sadp_core::TaskId) -> Option<Vec<(u64, u64)>> {
+        self.policy
+            .as_ref()
+            .and_then(|p| p.trained_scenes(task).map(<[_]>::to_vec))
+    }
+
+    /// What the robot observes now, not recorded (the next step records its own observation).
+    pub(crate) fn observe_now(&mut self) -> Result<sadp_core::Observation> {
+        self.robot.observe().context("observing the robot")
+    }
+
     /// The robot's judge (`Robot::success_judge`): the simulator's predicates, or sadp-ursim
     /// --scene's over its control channel; `None` where no judge sees the robot's scene.
     pub(crate) fn judge(&mut self) -> Option<&mut dyn sadp_robot::SuccessJudge> {

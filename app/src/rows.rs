@@ -58,10 +58,15 @@ pub(crate) fn bundle_rows(listing: &Listing) -> Vec<BundleRow> {
     listing
         .bundles
         .iter()
-        .map(|b| BundleRow {
-            id: b.id.clone(),
-            path: b.path.display().to_string(),
-            deployed: b.deployed,
+        .map(|b| {
+            // `sadp-train fit` records the corrections it weighted (docs/FORMATS.md).
+            let report = &b.provenance["data_report"];
+            BundleRow {
+                id: b.id.clone(),
+                path: b.path.display().to_string(),
+                deployed: b.deployed,
+                corrected: report["corrections"]["corrected_episodes"].as_u64(),
+            }
         })
         .collect()
 }

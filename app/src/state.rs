@@ -5,8 +5,8 @@ use std::path::PathBuf;
 use std::sync::Arc;
 use std::sync::mpsc::Sender;
 
-use sadp_annotate::Editor;
 use sadp_core::{Plan, TaskId};
+use sadp_labels::Editor;
 use sadp_panes::ScreenState;
 use sadp_panes::status::Level;
 use sadp_planner::Planner;

@@ -6,4 +6,4 @@
 mod motion;
 mod run;
 
-pub use run::{DemoStep, Demonstration, ExecutorConfig, SETTLE_STEPS, execute};
+pub use run::{DemoStep, Demonstration, ExecutorConfig, SETTLE_STEPS, execute, execute_from};

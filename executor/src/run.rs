@@ -123,6 +123,27 @@ pub fn execute(
     plan: &Plan,
     config: &ExecutorConfig,
 ) -> Result<Demonstration, String> {
+    execute_from(scene, plan, 0, None, config)
+}
+
+/// Runs `plan` from subgoal `from` on, in `scene` as it is now, with `held` the object the
+/// gripper holds (if any) — a scripted operator finishing a task a policy started (the stand-in
+/// for a person taking over; `sadp-tui eval --take-over scripted`). The steps' `subgoal_index`
+/// and `segment_ends` are those of subgoals `from..`, so `Demonstration::labels` is for
+/// `from == 0` only; `check` applies to any.
+pub fn execute_from(
+    scene: &mut dyn DemoScene,
+    plan: &Plan,
+    from: usize,
+    held: Option<&str>,
+    config: &ExecutorConfig,
+) -> Result<Demonstration, String> {
+    if from >= plan.subgoals.len() {
+        return Err(format!(
+            "no subgoal {from} to start from: the plan has {}",
+            plan.subgoals.len()
+        ));
+    }
     let mut rng = ChaCha8Rng::seed_from_u64(config.seed);
     let jitter = Jitter {
         offset: [rng.random_range(-0.01..0.01), rng.random_range(-0.01..0.01)],
@@ -137,9 +158,10 @@ pub fn execute(
     let mut steps = Vec::new();
     let mut segment_ends = Vec::new();
     let mut obs = scene.observe()?;
-    let mut held: Option<String> = None;
+    let mut held: Option<String> = held.map(str::to_owned);
     let last = plan.subgoals.len().saturating_sub(1);
-    for (index, subgoal) in plan.subgoals.iter().enumerate() {
+    for (index, subgoal) in plan.subgoals.iter().enumerate().skip(from) {
+        scene.begin_subgoal(index);
         let tcp = obs.proprio.tcp.position;
         let mut gripper = obs.proprio.gripper.clamp(0.0, 1.0);
         let held_box = held.as_deref().and_then(|h| scene.object_aabb(h));

@@ -165,3 +165,45 @@ fn a_hesitating_demonstration_stops_mid_push_and_records_the_step_on() {
         "each stop records the step on: {steps_on:?}"
     );
 }
+
+/// The scripted operator's takeover: from a state a policy left (here: an arm moved off the
+/// start, the first two subgoals done by the executor and the object held), `execute_from`
+/// finishes the plan and the task succeeds; starting past the plan is refused.
+#[test]
+fn execute_from_finishes_a_task_from_the_state_it_finds() {
+    use sadp_executor::execute_from;
+    let task = TaskId::PutRubbishInBin;
+    let plan = BuiltinPlanner::new().plan(task.instruction(), &[]).unwrap();
+    let mut sim = SimRobot::default();
+    sim.reset(SceneSpec { task, seed: 3 }).unwrap();
+    sim.set_target_objects(&plan.objects).unwrap();
+    // A wandering start: a few steps away from the start pose, gripper half closed.
+    let start = sim.observe().unwrap().proprio.tcp;
+    for k in 1..=5 {
+        let mut p = start.position;
+        p[1] += 0.02 * f64::from(k);
+        p[2] += 0.01 * f64::from(k);
+        let tcp = sadp_core::Pose::new(p, start.orientation).unwrap();
+        sim.apply(&sadp_core::Action::new(tcp, 0.5).unwrap())
+            .unwrap();
+    }
+    let config = ExecutorConfig {
+        seed: 3,
+        ..ExecutorConfig::default()
+    };
+    // The first two subgoals (grasp, lift) as a plan of their own, then the rest from index 2
+    // with the rubbish held.
+    let first_two = Plan {
+        subgoals: plan.subgoals[..2].to_vec(),
+        ..plan.clone()
+    };
+    let part = execute_from(&mut sim, &first_two, 0, None, &config).unwrap();
+    assert_eq!(part.segment_ends.len(), 2, "{:?}", part.failure);
+    let rest = execute_from(&mut sim, &plan, 2, Some("rubbish"), &config).unwrap();
+    assert!(rest.success, "{:?}", rest.failure);
+    assert_eq!(rest.segment_ends.len(), plan.subgoals.len() - 2);
+    assert!(rest.steps.iter().all(|s| s.subgoal_index >= 2));
+    rest.check().unwrap();
+    let past = execute_from(&mut sim, &plan, plan.subgoals.len(), None, &config).unwrap_err();
+    assert!(past.contains("no subgoal"), "{past}");
+}

@@ -21,6 +21,9 @@ pub struct BundleRow {
     pub id: String,
     pub path: String,
     pub deployed: bool,
+    /// Corrected episodes (operator takeovers) it was trained on, from its provenance, when the
+    /// bundle says.
+    pub corrected: Option<u64>,
 }
 
 /// A long job (export or training) in progress.
@@ -106,7 +109,11 @@ pub fn render(state: &QueueState, area: Rect, buf: &mut Buffer) {
             .map(|(i, b)| {
                 let sel = if i == state.selected_bundle { ">" } else { " " };
                 let dep = if b.deployed { " (deployed)" } else { "" };
-                Line::from(format!("{sel} bundle {} {}{dep}", b.id, b.path))
+                let seen = b
+                    .corrected
+                    .map(|c| format!(" · trained on {c} corrected episodes"))
+                    .unwrap_or_default();
+                Line::from(format!("{sel} bundle {} {}{dep}{seen}", b.id, b.path))
             })
             .collect()
     };

@@ -11,7 +11,7 @@ use ratatui::buffer::Buffer;
 use ratatui::layout::Rect;
 use ratatui::style::{Color, Modifier, Style};
 
-use sadp_annotate::{Edit, EditError, Editor, QuickMark};
+use sadp_labels::{Edit, EditError, Editor, QuickMark};
 
 use crate::score_chart::{
     DotColumn, ScorePlot, TAU_COLOR, render_bands, render_plot, tau_cell_row,

@@ -391,11 +391,13 @@ fn queue_pane() {
                 id: "1".into(),
                 path: "policies/default".into(),
                 deployed: true,
+                corrected: None,
             },
             BundleRow {
                 id: "2".into(),
                 path: "policies/run-2".into(),
                 deployed: false,
+                corrected: Some(11),
             },
         ],
         selected_bundle: 1,

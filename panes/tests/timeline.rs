@@ -3,8 +3,8 @@
 
 use ratatui::buffer::Buffer;
 use ratatui::layout::Rect;
-use sadp_annotate::{Edit, Editor};
 use sadp_core::{LabelSet, Segment};
+use sadp_labels::{Edit, Editor};
 use sadp_panes::buffer_to_text;
 use sadp_panes::timeline::{Review, TimelineState, render};
 

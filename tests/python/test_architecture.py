@@ -58,6 +58,17 @@ def test_a_forbidden_crate_dependency_is_reported():
     assert any(p.startswith("only 1 crates under robot/") for p in problems)
 
 
+def test_panes_reaching_a_plotting_crate_are_reported():
+    def pkg(name, *deps, dev=()):
+        return {"name": name, "dependencies": [{"name": d, "kind": None} for d in deps]
+                + [{"name": d, "kind": "dev"} for d in dev]}
+    meta = {"packages": [pkg("sadp-panes", "sadp-core", "sadp-annotate", "ratatui"),
+                         pkg("sadp-annotate", "sadp-core", "plotters"), pkg("sadp-core", "serde", dev=("image",))]}
+    assert ca.pure_rendering(meta) == ["sadp-panes depends on plotters (through sadp-annotate): panes are pure rendering, no plotting crate"]
+    meta["packages"][0] = pkg("sadp-panes", "sadp-core", "ratatui")
+    assert ca.pure_rendering(meta) == []
+
+
 def test_a_backend_opened_outside_the_robot_factory_is_reported(tmp_path):
     src = tmp_path / "app" / "src"
     (src / "cmd").mkdir(parents=True)

@@ -20,10 +20,12 @@ use sadp_core::{SteppedClock, TaskId};
 use sadp_robot::SceneSpec;
 use sadp_sessions::Store;
 
+use super::eval_json::{results_json, write_json};
 use super::eval_record::{Clamps, EpisodeOutcome, episode_notes, record_sink, register};
 use super::eval_scenes::{scene_seed, seen_scenes_note};
 use super::judge::{OracleSwitch, Settle, advance, gripper_opening, judge, open_judged};
 use super::judge::{subgoal_complete, task_succeeded};
+use super::takeover::{Stall, TakeOverArg, Takeover, check_training_side, correct};
 use crate::config::GlobalArgs;
 use crate::policy_choice::{bundles_line, choose};
 use crate::policy_runner::PolicyRunner;
@@ -82,6 +84,15 @@ pub(crate) struct EvalArgs {
     /// open in the TUI or queue for retraining; `--json` names each episode's file.
     #[arg(long)]
     pub(crate) record: bool,
+    /// Correct stalled rollouts (needs --record; training-side scenes only, refused on any other):
+    /// `scripted`, the scripted executor finishes the task from the state the policy left — the
+    /// stand-in for a person taking over (issue 32; the episode's frames after it are the
+    /// operator's, and a rollout that still fails is recorded as rejected).
+    #[arg(long, value_enum, value_name = "OPERATOR", requires = "record")]
+    pub(crate) take_over: Option<TakeOverArg>,
+    /// With --take-over: steps the active subgoal may last before the operator takes over.
+    #[arg(long, default_value_t = 40, value_name = "STEPS")]
+    pub(crate) take_over_after: u32,
 }
 
 /// The bundle that ran a task.
@@ -173,6 +184,8 @@ pub(crate) fn run(global: &GlobalArgs, args: EvalArgs) -> Result<()> {
     let mut results = Vec::with_capacity(tasks.len());
     let mut progress = Vec::with_capacity(tasks.len());
     let mut refused = 0u32;
+    // --take-over: the scenes left out as not training-side (one reason each).
+    let mut skipped: Vec<String> = Vec::new();
     let mut outcomes: Vec<Vec<EpisodeOutcome>> = Vec::with_capacity(tasks.len());
     for (&task, bundle) in tasks.iter().zip(&bundles) {
         if rollout.policy_dir().as_ref() != Some(&bundle.dir) {
@@ -190,12 +203,23 @@ pub(crate) fn run(global: &GlobalArgs, args: EvalArgs) -> Result<()> {
         let mut episodes = Vec::new();
         for &seed in &args.seeds {
             bar.set_message(format!("{} seed {seed}", task.name()));
-            let mut successes = 0;
+            let (mut successes, mut ran) = (0, 0);
             for e in 0..args.episodes {
                 let scene = SceneSpec {
                     task,
                     seed: scene_seed(seed, e),
                 };
+                if args.take_over.is_some() {
+                    // Never run, so never corrected: a scene the bundle was not trained on.
+                    let trained = rollout.policy_trained_scenes(task);
+                    if let Err(e) = check_training_side(task.name(), trained.as_deref(), scene.seed)
+                    {
+                        skipped.push(e.to_string());
+                        bar.inc(1);
+                        continue;
+                    }
+                }
+                ran += 1;
                 let (dir, policy) = (&data_dir, &bundle.policy);
                 let sink = match &store {
                     Some(_) => Some(record_sink(dir, &plan, scene, policy, &kind, &points)?),
@@ -209,6 +233,8 @@ pub(crate) fn run(global: &GlobalArgs, args: EvalArgs) -> Result<()> {
                     rollout.set_tau(bundle_tau);
                 }
                 let mut reached = 0;
+                let mut stall = Stall::new(args.take_over_after);
+                let mut correction: Option<Takeover> = None;
                 let mut oracle = OracleSwitch::default();
                 let (mut settle, mut clamps) = (Settle::default(), Clamps::default());
                 for _ in 0..args.max_steps {
@@ -233,6 +259,16 @@ pub(crate) fn run(global: &GlobalArgs, args: EvalArgs) -> Result<()> {
                         subgoals.push(report.subgoal as u32);
                         clamps.add(&report.clamped);
                     }
+                    if args.take_over.is_some()
+                        && step.is_ok()
+                        && stall.step(rollout.subgoal())
+                        && !rollout.is_done()
+                    {
+                        let t =
+                            correct(&mut rollout, &plan, &mut reached, &mut subgoals, scene.seed)?;
+                        correction = Some(t);
+                        break;
+                    }
                     if let Err(err) = step {
                         // The robot refused the policy's action (unreachable target, limits):
                         // the episode ends as a failure; anything else aborts the evaluation.
@@ -254,6 +290,14 @@ pub(crate) fn run(global: &GlobalArgs, args: EvalArgs) -> Result<()> {
                     }
                 }
                 advance(judge(&mut rollout)?, &plan.subgoals, &mut reached)?;
+                // Out of steps (or refused) without success: the operator finishes it.
+                if args.take_over.is_some()
+                    && correction.is_none()
+                    && !task_succeeded(judge(&mut rollout)?)?
+                {
+                    let t = correct(&mut rollout, &plan, &mut reached, &mut subgoals, scene.seed)?;
+                    correction = Some(t);
+                }
                 reach.add(reached, rollout.subgoal());
                 let success = task_succeeded(judge(&mut rollout)?)?;
                 if success {
@@ -263,6 +307,15 @@ pub(crate) fn run(global: &GlobalArgs, args: EvalArgs) -> Result<()> {
                     Some(store) => register(store, &mut rollout, &plan, &subgoals, success)?,
                     None => None,
                 };
+                if let (Some(store), Some(path)) = (&store, &file) {
+                    super::takeover::review(
+                        store,
+                        path,
+                        args.take_over.is_some(),
+                        success,
+                        correction.as_ref(),
+                    )?;
+                }
                 episodes.push(EpisodeOutcome {
                     seed,
                     scene: scene.seed,
@@ -272,13 +325,14 @@ pub(crate) fn run(global: &GlobalArgs, args: EvalArgs) -> Result<()> {
                     active_at_end: rollout.subgoal(),
                     clamps,
                     file,
+                    takeover: correction.map(|t| t.after_step),
                 });
                 bar.inc(1);
             }
             seeds.push(SeedSuccess {
                 seed,
                 successes,
-                episodes: args.episodes,
+                episodes: ran,
             });
         }
         results.push(TaskSuccess {
@@ -289,9 +343,17 @@ pub(crate) fn run(global: &GlobalArgs, args: EvalArgs) -> Result<()> {
         progress.push(reach);
     }
     bar.finish_with_message("done");
+    if args.take_over.is_some() {
+        super::takeover::no_training_scene(&skipped, total as usize)?;
+    }
     print!("{}", table1(&args.model, &results));
     for (task, episodes) in tasks.iter().zip(&outcomes) {
         for line in episode_notes(task.name(), episodes, store.is_some()) {
+            println!("{line}");
+        }
+        let takeovers = episodes.iter().filter(|e| e.takeover.is_some()).count();
+        if let Some(line) = super::takeover::corrected_line(task.name(), takeovers, episodes.len())
+        {
             println!("{line}");
         }
     }
@@ -365,84 +427,6 @@ fn bundles_text(tasks: &[TaskId], bundles: &[TaskBundle]) -> String {
             .collect::<Vec<_>>()
             .join("; "),
     }
-}
-
-/// The evaluation as JSON (`--json`): the first task's bundle at the top, each task's with it.
-fn results_json(
-    args: &EvalArgs,
-    robot: &str,
-    bundles: &[TaskBundle],
-    refused: u32,
-    results: &[TaskSuccess],
-    progress: &[SubgoalProgress],
-    outcomes: &[Vec<EpisodeOutcome>],
-) -> serde_json::Value {
-    let tasks: Vec<serde_json::Value> = results
-        .iter()
-        .zip(bundles)
-        .enumerate()
-        .map(|(i, (t, b))| {
-            let (mean, std) = t.mean_std();
-            let reach = progress.iter().find(|p| p.task == t.task);
-            let subgoals = reach.map(|p| {
-                p.subgoals
-                    .iter()
-                    .enumerate()
-                    .map(|(k, text)| {
-                        serde_json::json!({
-                            "subgoal": text,
-                            "reached": p.reached[k],
-                            "active_at_end": p.active_at_end[k],
-                        })
-                    })
-                    .collect::<Vec<_>>()
-            });
-            let finished = reach.map(|p| p.active_at_end[p.subgoals.len()]);
-            serde_json::json!({
-                "subgoals": subgoals,
-                "plan_finished": finished,
-                "task": t.task,
-                "policy": b.dir.display().to_string(),
-                "bundle_id": b.policy.id,
-                "bundle_hash": b.policy.hash,
-                "bundle": b.describe,
-                "seeds": t.seeds.iter().map(|s| serde_json::json!({
-                    "seed": s.seed,
-                    "successes": s.successes,
-                    "episodes": s.episodes,
-                    "rate": s.rate(),
-                })).collect::<Vec<_>>(),
-                "mean": mean,
-                "std": std,
-                "episodes": outcomes.get(i).cloned().unwrap_or_default(),
-            })
-        })
-        .collect();
-    let first = bundles.first();
-    serde_json::json!({
-        "model": args.model,
-        "policy": first.map(|b| b.dir.display().to_string()),
-        "bundle_id": first.map(|b| b.policy.id.clone()),
-        "bundle_hash": first.map(|b| b.policy.hash.clone()),
-        "bundle": first.map(|b| b.describe.clone()),
-        "switch": format!("{:?}", args.switch).to_lowercase(),
-        "episodes": args.episodes,
-        "seeds": args.seeds,
-        "max_steps": args.max_steps,
-        "robot": robot,
-        "refused": refused,
-        "scene_seed": "seed * 100000 + episode",
-        "tasks": tasks,
-    })
-}
-
-/// Writes `value` (pretty) to `path`, creating its folder.
-pub(crate) fn write_json(path: &std::path::Path, value: &serde_json::Value) -> Result<()> {
-    if let Some(dir) = path.parent().filter(|d| !d.as_os_str().is_empty()) {
-        std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
-    }
-    let text = serde_json::to_string_pretty(value).context("encoding the JSON results")?;
-    std::fs::write(path, text + "\n").with_context(|| format!("writing {}", path.display()))
 }
 
 #[cfg(test)]
@@ -544,6 +528,7 @@ mod tests {
                 active_at_end: 1,
                 clamps: Clamps::default(),
                 file: Some("episodes/x.mcap".into()),
+                takeover: None,
             }]],
         );
         assert_eq!(v["tasks"][0]["episodes"][0]["scene"], 100_003);

@@ -32,6 +32,8 @@ pub(crate) struct EpisodeOutcome {
     pub(crate) clamps: Clamps,
     /// The recorded episode file (`--record`).
     pub(crate) file: Option<PathBuf>,
+    /// `--take-over`: the step after which the scripted operator took over, if it did.
+    pub(crate) takeover: Option<u32>,
 }
 
 /// How often the safety limits changed a rollout's actions: the clamped steps and the first
@@ -177,6 +179,7 @@ mod tests {
             active_at_end: 4,
             clamps,
             file: None,
+            takeover: None,
         }
     }
 

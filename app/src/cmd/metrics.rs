@@ -218,7 +218,7 @@ pub(crate) fn run(global: &GlobalArgs, args: MetricsArgs) -> Result<()> {
             "notes": prov.notes,
             "tasks": tasks,
         });
-        crate::cmd::eval::write_json(path, &value)?;
+        crate::cmd::eval_json::write_json(path, &value)?;
         println!("json: {}", path.display());
     }
     Ok(())

@@ -3,6 +3,7 @@
 pub(crate) mod arm_scene;
 pub(crate) mod calibrate;
 pub(crate) mod eval;
+pub(crate) mod eval_json;
 pub(crate) mod eval_record;
 pub(crate) mod eval_scenes;
 pub(crate) mod export;
@@ -12,6 +13,7 @@ pub(crate) mod metrics;
 pub(crate) mod predict;
 pub(crate) mod review;
 pub(crate) mod setup;
+pub(crate) mod takeover;
 pub(crate) mod train;
 pub(crate) mod trainer;
 pub(crate) mod warm_start;

@@ -48,7 +48,7 @@ impl AppState {
                     self.error("rename_segment: segments are numbered from 1");
                 } else {
                     self.with_editor(|e| {
-                        e.apply(sadp_annotate::Edit::Rename {
+                        e.apply(sadp_labels::Edit::Rename {
                             segment: i - 1,
                             text: text.clone(),
                         })
@@ -74,7 +74,7 @@ impl AppState {
         None
     }
 
-    fn with_editor(&mut self, f: impl FnOnce(&mut sadp_annotate::Editor) -> Result<String>) {
+    fn with_editor(&mut self, f: impl FnOnce(&mut sadp_labels::Editor) -> Result<String>) {
         let Some((_, editor)) = self.editor.as_mut() else {
             self.warn("no episode open: open one from the episode list");
             return;

@@ -130,7 +130,7 @@ impl AppState {
                 self.ui.episodes.selected = self.ui.episodes.selected.min(n.saturating_sub(1));
             }
             Event::EpisodeLoaded(ep) => {
-                let editor = sadp_annotate::Editor::new(ep.labels.clone(), ep.scores.clone());
+                let editor = sadp_labels::Editor::new(ep.labels.clone(), ep.scores.clone());
                 self.editor = Some((ep.id.clone(), editor));
                 self.ui.annotation.episode = format!("#{} {}", ep.id, ep.task);
                 self.ui.annotation.revision = ep.revision.clone();

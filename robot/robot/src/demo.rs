@@ -20,4 +20,9 @@ pub trait DemoScene: SuccessJudge {
     fn drawer_opening(&self) -> Option<f64>;
     /// Whether the subgoal's completion predicate holds now.
     fn primitive_complete(&self, subgoal: &Subgoal) -> bool;
+    /// The executor starts subgoal `index` of its plan (a scene that records, such as the
+    /// scripted operator's, marks the segment; the default does nothing).
+    fn begin_subgoal(&mut self, index: usize) {
+        let _ = index;
+    }
 }

@@ -186,6 +186,10 @@ impl<R: Robot> Robot for Limited<R> {
         self.inner.success_judge()
     }
 
+    fn privileged_scene(&self) -> Option<&dyn DemoScene> {
+        self.inner.privileged_scene()
+    }
+
     fn points_source(&self) -> &str {
         self.inner.points_source()
     }

@@ -96,6 +96,12 @@ pub trait Robot: Send {
     fn success_judge(&mut self) -> Option<&mut dyn SuccessJudge> {
         None
     }
+    /// The scene's privileged geometry (object boxes, drop points, the drawer, subgoal
+    /// predicates) for the scripted operator that finishes a task from where a policy left it;
+    /// shared, so nothing can move the arm through it. `None` (the default): a real arm.
+    fn privileged_scene(&self) -> Option<&dyn crate::DemoScene> {
+        None
+    }
     /// Where the observations' target points come from, as episodes record it
     /// (`points_source`, docs/FORMATS.md): `truth` (the scene's own surface samples: the
     /// simulator's, or `sadp-ursim`'s embedded scene), `camera` (a camera through the perception
@@ -144,6 +150,9 @@ impl<R: Robot + ?Sized> Robot for Box<R> {
     }
     fn success_judge(&mut self) -> Option<&mut dyn SuccessJudge> {
         (**self).success_judge()
+    }
+    fn privileged_scene(&self) -> Option<&dyn crate::DemoScene> {
+        (**self).privileged_scene()
     }
     fn points_source(&self) -> &str {
         (**self).points_source()

@@ -481,6 +481,10 @@ impl Robot for SimRobot {
         Some(self)
     }
 
+    fn privileged_scene(&self) -> Option<&dyn DemoScene> {
+        Some(self)
+    }
+
     fn points_source(&self) -> &str {
         self.points.as_ref().map_or("truth", |p| p.points_source())
     }

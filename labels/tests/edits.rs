@@ -3,8 +3,8 @@
 #![allow(clippy::unwrap_used)] // test helpers outside #[test] fns
 
 use proptest::prelude::*;
-use sadp_annotate::{Edit, EditError, Editor, QuickMark};
 use sadp_core::{LabelSet, Segment};
+use sadp_labels::{Edit, EditError, Editor, QuickMark};
 
 fn set(ends: &[u32]) -> LabelSet {
     let mut first = 0;
