@@ -20,7 +20,7 @@ use sadp_core::{SteppedClock, TaskId};
 use sadp_robot::SceneSpec;
 use sadp_sessions::Store;
 
-use super::eval_json::{results_json, write_json};
+use super::eval_json::{RunInfo, TaskBundle, results_json, write_json};
 use super::eval_record::{Clamps, EpisodeOutcome, episode_notes, record_sink, register};
 use super::eval_scenes::{scene_seed, seen_scenes_note};
 use super::judge::{OracleSwitch, Settle, advance, gripper_opening, judge, open_judged};
@@ -93,16 +93,6 @@ pub(crate) struct EvalArgs {
     /// With --take-over: steps the active subgoal may last before the operator takes over.
     #[arg(long, default_value_t = 40, value_name = "STEPS")]
     pub(crate) take_over_after: u32,
-}
-
-/// The bundle that ran a task.
-#[derive(Debug, Clone)]
-pub(crate) struct TaskBundle {
-    pub(crate) dir: PathBuf,
-    /// Where it came from (`crate::policy_choice::Choice::label`).
-    pub(crate) label: String,
-    pub(crate) describe: String,
-    pub(crate) policy: sadp_core::PolicyRef,
 }
 
 pub(crate) fn run(global: &GlobalArgs, args: EvalArgs) -> Result<()> {
@@ -401,7 +391,7 @@ pub(crate) fn run(global: &GlobalArgs, args: EvalArgs) -> Result<()> {
     println!("report: {}", path.display());
     if let Some(json) = &args.json {
         let value = results_json(
-            &args,
+            &run_info(&args),
             robot_kind.name(),
             &bundles,
             refused,
@@ -413,6 +403,17 @@ pub(crate) fn run(global: &GlobalArgs, args: EvalArgs) -> Result<()> {
         println!("json: {}", json.display());
     }
     Ok(())
+}
+
+/// `--json`'s description of the run.
+fn run_info(args: &EvalArgs) -> RunInfo<'_> {
+    RunInfo {
+        model: &args.model,
+        switch: format!("{:?}", args.switch).to_lowercase(),
+        episodes: args.episodes,
+        seeds: &args.seeds,
+        max_steps: args.max_steps,
+    }
 }
 
 /// The bundles in the report: one, or per task when they differ.
@@ -513,7 +514,7 @@ mod tests {
         reach.add(2, 2);
         reach.add(1, 2);
         let v = results_json(
-            &e,
+            &run_info(&e),
             "sim",
             std::slice::from_ref(&bundle),
             2,

@@ -1,15 +1,36 @@
 //! `sadp-tui eval --json`: the evaluation as JSON (bundle, switching, per-task per-seed
 //! successes, mean and std, each episode's outcome), for scripts such as sadp-experiments.
 
+use std::path::PathBuf;
+
 use anyhow::{Context, Result};
 use sadp_annotate::{SubgoalProgress, TaskSuccess};
 
-use super::eval::{EvalArgs, TaskBundle};
 use super::eval_record::EpisodeOutcome;
 
+/// The bundle that ran a task.
+#[derive(Debug, Clone)]
+pub(crate) struct TaskBundle {
+    pub(crate) dir: PathBuf,
+    /// Where it came from (`crate::policy_choice::Choice::label`).
+    pub(crate) label: String,
+    pub(crate) describe: String,
+    pub(crate) policy: sadp_core::PolicyRef,
+}
+
 /// The evaluation as JSON (`--json`): the first task's bundle at the top, each task's with it.
+/// What the run was (`--json`'s top level beside the first bundle): `eval`'s options.
+#[derive(Debug, Clone)]
+pub(crate) struct RunInfo<'a> {
+    pub(crate) model: &'a str,
+    pub(crate) switch: String,
+    pub(crate) episodes: u32,
+    pub(crate) seeds: &'a [u64],
+    pub(crate) max_steps: u32,
+}
+
 pub(crate) fn results_json(
-    args: &EvalArgs,
+    args: &RunInfo<'_>,
     robot: &str,
     bundles: &[TaskBundle],
     refused: u32,
@@ -65,7 +86,7 @@ pub(crate) fn results_json(
         "bundle_id": first.map(|b| b.policy.id.clone()),
         "bundle_hash": first.map(|b| b.policy.hash.clone()),
         "bundle": first.map(|b| b.describe.clone()),
-        "switch": format!("{:?}", args.switch).to_lowercase(),
+        "switch": args.switch,
         "episodes": args.episodes,
         "seeds": args.seeds,
         "max_steps": args.max_steps,
