@@ -15,8 +15,8 @@ from packaging.requirements import Requirement
 from packaging.utils import canonicalize_name
 
 ROOT = Path(__file__).resolve().parents[2]
-# Installed without a pin on purpose: the venv's own tools and our editable trainer.
-UNPINNED = {"pip", "setuptools", "wheel", "sadp-train"}
+# Installed without a pin on purpose: the venv's own tools, our editable trainer and experiments runner.
+UNPINNED = {"pip", "setuptools", "wheel", "sadp-train", "sadp-experiments"}
 
 
 def requirements() -> list[Requirement]:
