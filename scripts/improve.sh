@@ -30,6 +30,7 @@ fi
 TASK=$1; BUNDLE=$(realpath "$2"); WORK=$3; ROUNDS=${4:-1}
 BIN=${SADP_TUI:-target/release/sadp-tui}
 [ -x "$BIN" ] || { echo "improve: $BIN is not built (cargo build --release -p sadp-tui)" >&2; exit 1; }
+"$BIN" eval --help | grep -q -- --take-over || { echo "improve: $BIN predates eval --take-over (cargo build --release -p sadp-tui)" >&2; exit 1; }
 [ -f "$BUNDLE/policy.json" ] || { echo "improve: $BUNDLE is not a policy bundle (no policy.json)" >&2; exit 1; }
 ROLLOUTS=${SADP_IMPROVE_ROLLOUTS:-20}
 AFTER=${SADP_IMPROVE_AFTER:-40}
