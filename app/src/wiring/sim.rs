@@ -4,15 +4,12 @@
 //! `camera`: the cell's simulated D435 (640 × 480, its eye-to-hand pose, the D435 depth model:
 //! noise growing with the square of the distance, dropout at depth edges) through the same
 //! perception pipeline a UR5e's camera goes through, the clusters picked by
-//! [`ObjectIdSegmenter`] — a stand-in for a segmentation service that reads the simulator's
+//! [`sadp_perception::ObjectIdSegmenter`] — a stand-in for a segmentation service that reads the simulator's
 //! per-pixel object ids. `camera:ideal`: the same camera and pipeline without the depth model
 //! (visible surfaces only, exact depth). Episodes record which (`points_source`).
 
-use sadp_perception::{
-    CameraExtrinsic, CameraPose, CameraTargetPoints, ObjectIdSegmenter, PerceptionConfig,
-    PerceptionHandle,
-};
-use sadp_sim::{SIM_CAMERA_SERIAL, SimRobot};
+use sadp_perception::{PerceptionHandle, simulated_camera_points};
+use sadp_sim::SimRobot;
 
 use super::ur5e::ConfigError;
 
@@ -87,27 +84,18 @@ pub(crate) fn with_points(
         SimPoints::CameraIdeal => false,
     };
     let camera = robot.cell_camera(sadp_sim::SimCameraConfig::d435(noisy));
-    // The pose as a calibration file gives it, tied to the camera's serial (a real cell's
-    // SADP_CAMERA_CALIBRATION): the pipeline is placed by it, not by the frames.
-    let calibration = CameraExtrinsic {
-        serial: SIM_CAMERA_SERIAL.to_owned(),
-        base_t_camera: camera.config().camera.extrinsics,
-        date: "2026-12-22T00:00:00Z".to_owned(),
-        residual_mm: 0.0,
-        residual_deg: 0.0,
-    };
+    // The pipeline is placed by the camera's pose as a calibration file tied to its serial would
+    // give it (a real cell's SADP_CAMERA_CALIBRATION), not by the frames.
+    let base_t_camera = camera.config().camera.extrinsics;
     let ids = camera.clone();
-    let segmenter = ObjectIdSegmenter::new(Box::new(move |name| ids.object_id(name)));
     let clock = camera.clock();
-    let source = CameraTargetPoints::new(
+    let source = simulated_camera_points(
         Box::new(camera),
-        CameraPose::Calibrated(calibration),
+        base_t_camera,
         clock,
-        PerceptionConfig::default(),
+        Box::new(move |name| ids.object_id(name)),
     )
     .map_err(|e| ConfigError::new(format!("{SIM_POINTS_VAR}={}: {e}", points.name())))?
-    .with_segmenter(Box::new(segmenter))
-    .forget_picks_on_reset()
     .with_points_source(points.name());
     let handle = source.handle();
     Ok((robot.with_target_points(Box::new(source)), Some(handle)))

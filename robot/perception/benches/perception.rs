@@ -13,13 +13,13 @@ use std::sync::Arc;
 use criterion::{Criterion, criterion_group, criterion_main};
 use sadp_core::{SteppedClock, TaskId};
 use sadp_perception::{
-    CameraExtrinsic, CameraPose, CameraTargetPoints, ObjectIdSegmenter, PerceptionConfig, Playback,
-    RecordedSequence, ReplayCamera, segment_frame,
+    CameraPose, CameraTargetPoints, PerceptionConfig, Playback, RecordedSequence, ReplayCamera,
+    segment_frame, simulated_camera_points,
 };
 use sadp_robot::TargetPointSource;
 use sadp_robot::camera::Camera;
 use sadp_robot::{Robot, SceneSpec};
-use sadp_sim::{SIM_CAMERA_SERIAL, SimCameraConfig, SimConfig, SimRobot};
+use sadp_sim::{SimCameraConfig, SimConfig, SimRobot};
 
 fn bench(c: &mut Criterion) {
     let mut sim = SimRobot::new(SimConfig {
@@ -89,26 +89,16 @@ fn sim_camera(c: &mut Criterion) {
     c.bench_function("sim D435 640x480: render + depth model", |b| {
         b.iter(|| camera.capture().unwrap())
     });
-    let ext = CameraExtrinsic {
-        serial: SIM_CAMERA_SERIAL.into(),
-        base_t_camera: camera.config().camera.extrinsics,
-        date: "2026-12-22T00:00:00Z".into(),
-        residual_mm: 0.0,
-        residual_deg: 0.0,
-    };
+    let base_t_camera = camera.config().camera.extrinsics;
     let ids = camera.clone();
     let clock = camera.clock();
-    let source = CameraTargetPoints::new(
+    let source = simulated_camera_points(
         Box::new(camera),
-        CameraPose::Calibrated(ext),
+        base_t_camera,
         clock,
-        PerceptionConfig::default(),
+        Box::new(move |n| ids.object_id(n)),
     )
-    .unwrap()
-    .with_segmenter(Box::new(ObjectIdSegmenter::new(Box::new(move |n| {
-        ids.object_id(n)
-    }))))
-    .forget_picks_on_reset();
+    .unwrap();
     let mut sim = sim.with_target_points(Box::new(source));
     sim.reset(scene).unwrap();
     let objects = ["rubbish".to_string(), "bin".to_string()];

@@ -7,9 +7,42 @@
 //! precision of the mask in the box) shows it. A perfect segmenter, then: what it leaves to the
 //! pipeline (noise, occlusion, clustering, tracking) is what a real one would.
 
+use std::sync::Arc;
+
 use super::PerceptionError;
+use super::extrinsic::CameraExtrinsic;
 use super::select::{ClusterSummary, TargetSegmenter};
-use sadp_robot::camera::CameraFrame;
+use super::target::{CameraPose, CameraTargetPoints, PerceptionConfig};
+use sadp_core::Clock;
+use sadp_robot::camera::{Camera, CameraFrame};
+use sadp_robot::kinematics::Transform;
+
+/// The target-point pipeline on a simulated camera whose pose is known (the simulator's cell
+/// camera): placed by that pose as a calibration file tied to the camera's serial would place it,
+/// picks by the stand-in [`ObjectIdSegmenter`] over `lookup`, forgotten at each scene reset. The
+/// one construction `SADP_SIM_POINTS=camera` (sadp-tui) and the perception bench use.
+pub fn simulated_camera_points(
+    camera: Box<dyn Camera>,
+    base_t_camera: Transform,
+    clock: Arc<dyn Clock>,
+    lookup: ObjectIdLookup,
+) -> Result<CameraTargetPoints, PerceptionError> {
+    let calibration = CameraExtrinsic {
+        serial: camera.serial().unwrap_or_default(),
+        base_t_camera,
+        date: "2026-12-22T00:00:00Z".to_owned(),
+        residual_mm: 0.0,
+        residual_deg: 0.0,
+    };
+    Ok(CameraTargetPoints::new(
+        camera,
+        CameraPose::Calibrated(calibration),
+        clock,
+        PerceptionConfig::default(),
+    )?
+    .with_segmenter(Box::new(ObjectIdSegmenter::new(lookup)))
+    .forget_picks_on_reset())
+}
 
 /// Names a scene object's id in the frames' `object_ids` (`None`: not an object of the scene).
 pub type ObjectIdLookup = Box<dyn Fn(&str) -> Option<u16> + Send>;

@@ -30,7 +30,7 @@ pub use cloud::{PixelCloud, WorkspaceBox, depth_to_base_points};
 pub use cluster::{Cluster, ClusterParams, cluster_cloud};
 pub use error::PerceptionError;
 pub use extrinsic::CameraExtrinsic;
-pub use id_segmenter::{ObjectIdLookup, ObjectIdSegmenter};
+pub use id_segmenter::{ObjectIdLookup, ObjectIdSegmenter, simulated_camera_points};
 pub use plane::{Plane, PlaneFit, fit_table_plane, remove_plane};
 pub use python::default_python;
 pub use realsense::{RealSenseCamera, RealSenseConfig};
