@@ -75,6 +75,25 @@ impl Workspace {
         self.dir.path().join("snapshots")
     }
 
+    /// `sadp-tui --store DATA` with nothing taken from the environment that chooses assets, a
+    /// policy, a store, a robot, Rerun or the log filter; the caller adds arguments (and a folder
+    /// to run in) and runs it.
+    pub fn tui(&self) -> Command {
+        let mut cmd = Command::new(sadp_tui());
+        cmd.arg("--store").arg(self.data());
+        for var in [
+            "SADP_ASSETS",
+            "SADP_POLICY",
+            "SADP_STORE",
+            "SADP_ROBOT",
+            "SADP_RERUN",
+            "RUST_LOG",
+        ] {
+            cmd.env_remove(var);
+        }
+        cmd
+    }
+
     /// Writes `script` and runs it headless with extra arguments; returns the process output.
     /// The robot is `$SADP_E2E_ROBOT`, by default `sim` (`kinematic` also works: these tests check
     /// the workstation's flows and files, not manipulation).

@@ -5,10 +5,10 @@
 //! instead of running scripted hold steps.
 
 use std::path::{Path, PathBuf};
-use std::process::{Command, Output};
+use std::process::Output;
 
 use sadp_core::FrameSource;
-use sadp_e2e::{Workspace, assert_ok, sadp_tui, workspace_root};
+use sadp_e2e::{Workspace, assert_ok, workspace_root};
 use sadp_sessions::EpisodeReader;
 
 const ROLLOUT: &str = r#"
@@ -62,15 +62,10 @@ fn edit_policy_json(dir: &Path, edit: impl FnOnce(&mut serde_json::Value)) {
 /// `sadp-tui --store DATA --assets SITE ARGS…` (in SITE), nothing taken from the
 /// environment's SADP_*.
 fn tui(ws: &Workspace, cwd: &Path, args: &[&str]) -> Output {
-    Command::new(sadp_tui())
-        .arg("--store")
-        .arg(ws.data())
+    ws.tui()
         .arg("--assets")
         .arg(cwd)
         .args(args)
-        .env_remove("SADP_POLICY")
-        .env_remove("SADP_STORE")
-        .env_remove("SADP_ROBOT")
         .current_dir(cwd)
         .output()
         .expect("run sadp-tui")

@@ -4,32 +4,34 @@
 //! every frame, its review is accepted, and the export counts it as a correction. Evaluation
 //! scenes are refused in one line, and the option needs --record.
 
-use std::process::{Command, Output};
+use std::process::Output;
 
 use sadp_core::FrameSource;
-use sadp_e2e::{Workspace, assert_ok, sadp_tui, workspace_root};
+use sadp_e2e::{Workspace, assert_ok, workspace_root};
 use sadp_sessions::{EpisodeReader, ReviewState, Store};
 
 fn tui(ws: &Workspace, args: &[&str]) -> Output {
-    let mut cmd = Command::new(sadp_tui());
-    cmd.arg("--store").arg(ws.data()).args(args);
-    for var in [
-        "SADP_ASSETS",
-        "SADP_POLICY",
-        "SADP_STORE",
-        "SADP_ROBOT",
-        "SADP_RERUN",
-    ] {
-        cmd.env_remove(var);
-    }
-    cmd.output().expect("sadp-tui runs")
+    ws.tui().args(args).output().expect("sadp-tui runs")
 }
 
-fn bundle() -> String {
-    workspace_root()
+/// `eval` of the shipped PutRubbishInBin bundle on one episode of eval seed `seeds`, then `rest`.
+fn eval(ws: &Workspace, seeds: &str, rest: &[&str]) -> Output {
+    let policy = workspace_root()
         .join("policies/put_rubbish_in_bin")
         .display()
-        .to_string()
+        .to_string();
+    let head = [
+        "eval",
+        "--task",
+        "put_rubbish_in_bin",
+        "--policy",
+        &policy,
+        "--episodes",
+        "1",
+        "--seeds",
+        seeds,
+    ];
+    tui(ws, &[&head[..], rest].concat())
 }
 
 #[test]
@@ -37,20 +39,11 @@ fn a_stalled_rollout_on_a_training_scene_is_finished_by_the_scripted_operator() 
     let ws = Workspace::new();
     let json = ws.dir.path().join("eval.json");
     let json_s = json.display().to_string();
-    let policy = bundle();
     // Three steps on one subgoal count as a stall here, so the operator takes over at once.
-    let out = tui(
+    let out = eval(
         &ws,
+        "0",
         &[
-            "eval",
-            "--task",
-            "put_rubbish_in_bin",
-            "--policy",
-            &policy,
-            "--episodes",
-            "1",
-            "--seeds",
-            "0",
             "--record",
             "--take-over",
             "scripted",
@@ -130,42 +123,12 @@ fn a_stalled_rollout_on_a_training_scene_is_finished_by_the_scripted_operator() 
 #[test]
 fn evaluation_scenes_are_never_corrected_and_the_option_needs_record() {
     let ws = Workspace::new();
-    let policy = bundle();
-    let out = tui(
-        &ws,
-        &[
-            "eval",
-            "--task",
-            "put_rubbish_in_bin",
-            "--policy",
-            &policy,
-            "--episodes",
-            "1",
-            "--seeds",
-            "7",
-            "--record",
-            "--take-over",
-            "scripted",
-        ],
-    );
+    let out = eval(&ws, "7", &["--record", "--take-over", "scripted"]);
     assert!(!out.status.success());
     let stderr = String::from_utf8_lossy(&out.stderr);
     assert!(stderr.contains("training-side scenes only"), "{stderr}");
     assert_eq!(stderr.trim().lines().count(), 1, "one line: {stderr}");
-    let out = tui(
-        &ws,
-        &[
-            "eval",
-            "--task",
-            "put_rubbish_in_bin",
-            "--policy",
-            &policy,
-            "--seeds",
-            "0",
-            "--take-over",
-            "scripted",
-        ],
-    );
+    let out = eval(&ws, "0", &["--take-over", "scripted"]);
     assert!(!out.status.success());
     let stderr = String::from_utf8_lossy(&out.stderr);
     assert!(stderr.contains("--record"), "{stderr}");

@@ -13,10 +13,10 @@
 
 use std::ffi::OsStr;
 use std::path::{Path, PathBuf};
-use std::process::{Command, Output};
+use std::process::Output;
 
 use sadp_core::FrameSource;
-use sadp_e2e::{Workspace, assert_ok, sadp_tui, workspace_root};
+use sadp_e2e::{Workspace, assert_ok, workspace_root};
 use sadp_sessions::{EpisodeId, EpisodeReader, QueueState, ReviewState, Store};
 
 const TASK: &str = "open_drawer";
@@ -68,13 +68,9 @@ impl Loop {
     /// `sadp-tui --store DATA ARGS…` from the workspace root, with no policy or store taken
     /// from the environment.
     fn tui<S: AsRef<OsStr>>(&self, args: &[S]) -> Output {
-        Command::new(sadp_tui())
-            .arg("--store")
-            .arg(self.ws.data())
+        self.ws
+            .tui()
             .args(args)
-            .env_remove("SADP_POLICY")
-            .env_remove("SADP_STORE")
-            .env_remove("SADP_ROBOT")
             .current_dir(workspace_root())
             .output()
             .expect("run sadp-tui")

@@ -38,21 +38,8 @@ fn entries(dir: &Path) -> Vec<String> {
 
 /// `sadp-tui --store DATA ARGS…` in `cwd`, with no asset, store or log setting inherited.
 fn tui(ws: &Workspace, cwd: &Path, args: &[&str], rust_log: Option<&str>) -> Output {
-    let mut cmd = Command::new(sadp_tui());
-    cmd.arg("--store")
-        .arg(ws.data())
-        .args(args)
-        .current_dir(cwd);
-    for var in [
-        "SADP_ASSETS",
-        "SADP_POLICY",
-        "SADP_STORE",
-        "SADP_ROBOT",
-        "SADP_RERUN",
-        "RUST_LOG",
-    ] {
-        cmd.env_remove(var);
-    }
+    let mut cmd = ws.tui();
+    cmd.args(args).current_dir(cwd);
     if let Some(filter) = rust_log {
         cmd.env("RUST_LOG", filter);
     }

@@ -185,6 +185,8 @@ pub(crate) fn run(global: &GlobalArgs, args: EvalArgs) -> Result<()> {
             rollout.set_policy(pool.remove(&bundle.dir));
         }
         let bundle_tau = rollout.tau();
+        // --take-over: the scenes this bundle was trained on (its training side).
+        let trained = rollout.policy_trained_scenes(task);
         let plan = sadp_planner::plan_for_task(task, task.instruction())
             .with_context(|| format!("the built-in plan of {}", task.name()))?;
         let mut seeds = Vec::with_capacity(args.seeds.len());
@@ -201,7 +203,6 @@ pub(crate) fn run(global: &GlobalArgs, args: EvalArgs) -> Result<()> {
                 };
                 if args.take_over.is_some() {
                     // Never run, so never corrected: a scene the bundle was not trained on.
-                    let trained = rollout.policy_trained_scenes(task);
                     if let Err(e) = check_training_side(task.name(), trained.as_deref(), scene.seed)
                     {
                         skipped.push(e.to_string());
@@ -280,16 +281,14 @@ pub(crate) fn run(global: &GlobalArgs, args: EvalArgs) -> Result<()> {
                     }
                 }
                 advance(judge(&mut rollout)?, &plan.subgoals, &mut reached)?;
+                let mut success = task_succeeded(judge(&mut rollout)?)?;
                 // Out of steps (or refused) without success: the operator finishes it.
-                if args.take_over.is_some()
-                    && correction.is_none()
-                    && !task_succeeded(judge(&mut rollout)?)?
-                {
+                if args.take_over.is_some() && correction.is_none() && !success {
                     let t = correct(&mut rollout, &plan, &mut reached, &mut subgoals, scene.seed)?;
                     correction = Some(t);
+                    success = task_succeeded(judge(&mut rollout)?)?;
                 }
                 reach.add(reached, rollout.subgoal());
-                let success = task_succeeded(judge(&mut rollout)?)?;
                 if success {
                     successes += 1;
                 }
@@ -297,14 +296,8 @@ pub(crate) fn run(global: &GlobalArgs, args: EvalArgs) -> Result<()> {
                     Some(store) => register(store, &mut rollout, &plan, &subgoals, success)?,
                     None => None,
                 };
-                if let (Some(store), Some(path)) = (&store, &file) {
-                    super::takeover::review(
-                        store,
-                        path,
-                        args.take_over.is_some(),
-                        success,
-                        correction.as_ref(),
-                    )?;
+                if let (Some(store), Some(path), Some(_)) = (&store, &file, args.take_over) {
+                    super::takeover::review(store, path, success, correction.as_ref())?;
                 }
                 episodes.push(EpisodeOutcome {
                     seed,

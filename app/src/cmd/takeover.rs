@@ -254,13 +254,9 @@ pub(crate) fn held_at(plan: &Plan, from: usize) -> Option<&str> {
 pub(crate) fn review(
     store: &sadp_sessions::Store,
     path: &Path,
-    take_over: bool,
     success: bool,
     correction: Option<&Takeover>,
 ) -> Result<()> {
-    if !take_over {
-        return Ok(());
-    }
     let Some(ep) = store
         .episode_by_path(path)
         .with_context(|| format!("finding {} in the store", path.display()))?
