@@ -40,10 +40,16 @@ fn shipped(task: &str) -> bool {
 
 /// `eval --robot ur5e` against `emu` with one variable changed: it must fail; its last line and
 /// its whole log.
-fn refused_eval(ws: &Workspace, emu: &Emulator, (key, value): (&str, &str)) -> (String, String) {
+fn refused_eval(
+    ws: &Workspace,
+    emu: &Emulator,
+    (key, value): (&str, &str),
+    extra: &[&str],
+) -> (String, String) {
     let mut cmd = tui(ws);
     cmd.args(["--robot", "ur5e", "eval", "--task", "put_rubbish_in_bin"])
-        .args(["--episodes", "1", "--seeds", "1", "--max-steps", "2"]);
+        .args(["--episodes", "1", "--seeds", "1", "--max-steps", "2"])
+        .args(extra);
     let mut cmd = emu.with_env(cmd);
     cmd.env(key, value);
     let out = output(cmd);
@@ -82,7 +88,7 @@ fn eval_on_ursim_runs_task_after_task_and_refuses_a_command_only_gripper() {
 
     // The shipped bundles were trained on the fingers' measured opening: a gripper on a
     // digital output reports only its command, and the bundle is refused in one line.
-    let (last, log) = refused_eval(&ws, &emu, ("SADP_UR_GRIPPER", "digital"));
+    let (last, log) = refused_eval(&ws, &emu, ("SADP_UR_GRIPPER", "digital"), &[]);
     assert!(
         last.contains("observation.gripper") && last.contains("SADP_UR_GRIPPER=robotiq"),
         "{log}"
@@ -90,9 +96,22 @@ fn eval_on_ursim_runs_task_after_task_and_refuses_a_command_only_gripper() {
 
     // Target points that are not the emulator's scene: nothing judges the rollout, refused in
     // one line before the first episode.
-    let (last, log) = refused_eval(&ws, &emu, ("SADP_UR_POINTS", "none"));
+    let (last, log) = refused_eval(&ws, &emu, ("SADP_UR_POINTS", "none"), &[]);
     assert!(
         last.contains("no judge sees this robot's scene") && last.contains("SADP_UR_POINTS=ursim"),
+        "{log}"
+    );
+
+    // The scripted operator needs the simulator's object poses: refused before the first
+    // episode through the arm, even with the emulator's judge.
+    let (last, log) = refused_eval(
+        &ws,
+        &emu,
+        ("SADP_UR_POINTS", "ursim"),
+        &["--record", "--take-over", "scripted"],
+    );
+    assert!(
+        last.contains("needs the simulator's privileged scene"),
         "{log}"
     );
 }

@@ -159,6 +159,9 @@ pub(crate) fn run(global: &GlobalArgs, args: EvalArgs) -> Result<()> {
     };
     let mut rollout = Rollout::new(robot, ticker, RerunLog::off());
     judge(&mut rollout)?; // a robot no judge sees: one line before the first episode
+    if args.take_over.is_some() {
+        super::takeover::check_scene(&rollout)?; // likewise a robot the operator cannot see
+    }
     let data_dir = global.data_dir();
     let store = args
         .record

@@ -51,6 +51,16 @@ impl Stall {
     }
 }
 
+/// Refuses a robot whose scene the scripted operator cannot see (a real arm, sadp-ursim).
+pub(crate) fn check_scene(rollout: &Rollout) -> Result<()> {
+    if rollout.privileged_scene().is_none() {
+        bail!(
+            "--take-over scripted needs the simulator's privileged scene (object poses); this robot has none (--robot sim)"
+        );
+    }
+    Ok(())
+}
+
 /// What the scripted operator did.
 #[derive(Debug, Clone, PartialEq)]
 pub(crate) struct Takeover {
@@ -75,11 +85,7 @@ pub(crate) fn take_over(
     held: Option<&str>,
     seed: u64,
 ) -> Result<Takeover> {
-    if rollout.privileged_scene().is_none() {
-        bail!(
-            "--take-over scripted needs the simulator's privileged scene (object poses); this robot has none"
-        );
-    }
+    check_scene(rollout)?;
     let after_step = rollout.step_count();
     rollout.set_operator(true)?;
     rollout.operator_event(&format!(
