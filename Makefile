@@ -21,9 +21,9 @@ export HF_HUB_OFFLINE := 1
 export TRANSFORMERS_OFFLINE := 1
 TEXT_ENCODER := models/text-encoder
 
-.PHONY: default-policy task-policies experiments setup apt venv lock text-encoder run test test-rust test-python bench bench-policy bench-fsync fuzz soak fmt clippy install
+.PHONY: default-policy task-policies experiments setup apt venv venv-lerobot lock text-encoder run test test-rust test-python bench bench-policy bench-fsync fuzz soak fmt clippy install
 
-setup: apt venv text-encoder
+setup: apt venv venv-lerobot text-encoder
 
 apt:
 	@missing=""; for p in $(APT_PACKAGES); do dpkg -s $$p >/dev/null 2>&1 || missing="$$missing $$p"; done; \
@@ -43,6 +43,28 @@ $(STAMPS)/venv: requirements.txt constraints.txt $(wildcard train/pyproject.toml
 	@if [ -f train/pyproject.toml ]; then $(PY) -m pip install -q -c constraints.txt -e train; fi
 	$(PY) -m pip install -q -c constraints.txt -e scripts
 	@mkdir -p $(STAMPS) && touch $@
+
+# LeRobot's dataset API (lerobot-dataset 0.4.4, for `sadp-tui export --lerobot` and `sadp-tui
+# import lerobot`) in a venv of its own: its pins (huggingface-hub < 0.36, datasets < 4.2) conflict
+# with the main venv's. Every package at its lerobot/constraints.txt version, installed without
+# resolving; torch's CUDA libraries are the main venv's, linked (lerobot/constraints.txt says why).
+LEROBOT_VENV := .venv-lerobot
+LEROBOT_PY := $(LEROBOT_VENV)/bin/python
+venv-lerobot: $(LEROBOT_VENV)/.stamp
+
+$(LEROBOT_VENV)/.stamp: lerobot/constraints.txt lerobot/pyproject.toml $(STAMPS)/venv
+	@py=$(LEROBOT_PY); test -x $$py || py=$(PYTHON); \
+	v=$$($$py -c 'import sys; print("%d.%d" % sys.version_info[:2])') || exit 1; \
+	case " $(PY_SUPPORTED) " in *" $$v "*) ;; *) echo "make setup: $$py is Python $$v; the LeRobot venv (lerobot/constraints.txt) supports CPython $(PY_SUPPORTED): make setup PYTHON=python3.11 (remove $(LEROBOT_VENV) first if it was made with $$v)" >&2; exit 1;; esac
+	@test -x $(LEROBOT_PY) || $(PYTHON) -m venv $(LEROBOT_VENV)
+	$(LEROBOT_PY) -m pip install -q --no-deps -r lerobot/constraints.txt
+	$(LEROBOT_PY) -m pip install -q --no-deps --no-build-isolation -e lerobot
+	@sp=$$($(LEROBOT_PY) -c 'import sysconfig; print(sysconfig.get_paths()["purelib"])'); \
+	main=$$($(PY) -c 'import sysconfig; print(sysconfig.get_paths()["purelib"])')/nvidia; \
+	test -d $$main || { echo "make setup: $$main not found: torch in $(LEROBOT_VENV) loads the main venv's CUDA libraries (make venv first)" >&2; exit 1; }; \
+	ln -sfn "$$(realpath --relative-to=$$sp $$main)" $$sp/nvidia
+	$(LEROBOT_PY) -c 'import ledataset.datasets.lerobot_dataset, sadp_lerobot.cli'
+	@touch $@
 
 # Refresh constraints.txt: the newest versions requirements.txt allows, installed into the venv
 # and frozen (then `make test`, and commit constraints.txt).

@@ -1,0 +1,3 @@
+from sadp_lerobot.cli import main
+
+raise SystemExit(main())
