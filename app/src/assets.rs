@@ -24,6 +24,8 @@ pub(crate) const POLICIES: &str = "policies";
 pub(crate) const TEXT_ENCODER: &str = "models/text-encoder";
 /// The Python environment inside a root (`make setup`; `sadp-tui setup` links it).
 pub(crate) const VENV: &str = ".venv";
+/// The LeRobot venv inside a root (`make setup`): lerobot-dataset's pins conflict with `.venv`'s.
+pub(crate) const LEROBOT_VENV: &str = ".venv-lerobot";
 /// Environment variable of `--assets`.
 pub(crate) const ASSETS_ENV: &str = "SADP_ASSETS";
 
@@ -157,6 +159,13 @@ impl Assets {
     pub(crate) fn sadp_train(&self) -> PathBuf {
         self.find(&format!("{VENV}/bin/sadp-train"))
             .unwrap_or_else(|| PathBuf::from("sadp-train"))
+    }
+
+    /// LeRobot's dataset API (`sadp-tui export --lerobot`, `import lerobot`): the first root's
+    /// `.venv-lerobot/bin/sadp-lerobot` (a venv of its own, `make setup`), else PATH.
+    pub(crate) fn sadp_lerobot(&self) -> PathBuf {
+        self.find(&format!("{LEROBOT_VENV}/bin/sadp-lerobot"))
+            .unwrap_or_else(|| PathBuf::from("sadp-lerobot"))
     }
 
     /// libonnxruntime: `$ORT_DYLIB_PATH`, else the onnxruntime wheel in the first root's

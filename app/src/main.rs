@@ -54,6 +54,9 @@ enum Command {
     Metrics(cmd::metrics::MetricsArgs),
     /// Export the retraining queue as a training set (safetensors + manifest).
     Export(cmd::export::ExportArgs),
+    /// Import episodes recorded elsewhere into the store (a LeRobot v3.0 dataset), ready to
+    /// annotate.
+    Import(cmd::lerobot::ImportArgs),
     /// Bulk review: accept unreviewed labelled episodes and queue accepted ones for export.
     Review(cmd::review::ReviewArgs),
     /// Train a policy bundle on an exported training set with sadp-train and register it.
@@ -98,6 +101,7 @@ fn main() {
         Some(Command::Eval(args)) => cmd::eval::run(&cli.global, args),
         Some(Command::Metrics(args)) => cmd::metrics::run(&cli.global, args),
         Some(Command::Export(args)) => cmd::export::run(&cli.global, args),
+        Some(Command::Import(args)) => cmd::lerobot::run_import(&cli.global, args),
         Some(Command::Train(args)) => cmd::train::run(&cli.global, args),
         Some(Command::Review(args)) => cmd::review::run(&cli.global, args),
         Some(Command::Calibrate(args)) => cmd::calibrate::run(&cli.global, args),

@@ -2,7 +2,8 @@
 //! entry's latest label revision, texts embedded by the ONNX text encoder, written to
 //! `--out DIR` as `dataset.safetensors` + `manifest.json`; the entries move to `exported`.
 //! `--zarr FILE` then converts it to DP3's zarr layout with `sadp-train export-zarr` (run the way
-//! `train` runs the trainer: `super::trainer`).
+//! `train` runs the trainer: `super::trainer`); `--lerobot DIR` writes it as a LeRobot v3.0
+//! dataset with `sadp-lerobot export` (`super::lerobot`).
 
 use std::path::{Path, PathBuf};
 use std::process::Command;
@@ -33,6 +34,11 @@ pub(crate) struct ExportArgs {
     /// export-zarr` (the assets' .venv, or $SADP_TRAIN). FILE must not exist.
     #[arg(long, value_name = "FILE")]
     pub(crate) zarr: Option<PathBuf>,
+    /// Also write the training set as a LeRobot v3.0 dataset (observation.state, action,
+    /// observation.points, subgoal columns; docs/FORMATS.md) through LeRobot's own API, with
+    /// `sadp-lerobot export` (the assets' .venv-lerobot, or $SADP_LEROBOT). DIR must not exist.
+    #[arg(long, value_name = "DIR")]
+    pub(crate) lerobot: Option<PathBuf>,
 }
 
 pub(crate) fn run(global: &GlobalArgs, args: ExportArgs) -> Result<()> {
@@ -41,6 +47,13 @@ pub(crate) fn run(global: &GlobalArgs, args: ExportArgs) -> Result<()> {
         Some(path) => Some(zarr_target(
             path,
             &super::trainer::executable(global, None),
+        )?),
+        None => None,
+    };
+    let lerobot = match &args.lerobot {
+        Some(dir) => Some(super::lerobot::export_target(
+            dir,
+            &super::lerobot::executable(global),
         )?),
         None => None,
     };
@@ -112,6 +125,22 @@ pub(crate) fn run(global: &GlobalArgs, args: ExportArgs) -> Result<()> {
                 path.display()
             )
         })?;
+    }
+    if let Some((dir, exe)) = lerobot {
+        super::trainer::run(
+            super::lerobot::export_command(&exe, &report.dir, &dir),
+            "lerobot {bar:30} {pos}/{len} frames · {msg} {eta}",
+        )
+        .with_context(|| {
+            format!(
+                "the training set is in {} (its entries exported), but the LeRobot dataset was not \
+                 written; rerun `sadp-lerobot export {} --out {}`",
+                report.dir.display(),
+                report.dir.display(),
+                dir.display()
+            )
+        })?;
+        println!("LeRobot v3.0 dataset in {}", dir.display());
     }
     Ok(())
 }

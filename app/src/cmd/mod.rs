@@ -9,6 +9,8 @@ pub(crate) mod eval_scenes;
 pub(crate) mod export;
 pub(crate) mod generate;
 pub(crate) mod judge;
+pub(crate) mod lerobot;
+pub(crate) mod lerobot_episode;
 pub(crate) mod metrics;
 pub(crate) mod predict;
 pub(crate) mod review;

@@ -1,5 +1,6 @@
 //! The venv's `sadp-train` (the Python trainer) as a subprocess — one mechanism for every command
-//! that needs it: `train` runs `sadp-train fit`, `export --zarr` runs `sadp-train export-zarr`.
+//! that needs it: `train` runs `sadp-train fit`, `export --zarr` runs `sadp-train export-zarr`
+//! (and `export --lerobot` / `import lerobot` run `sadp-lerobot` the same way).
 //! Where the executable is, its JSON-lines progress (`--progress jsonl`) drawn as a bar, its
 //! stderr passed through, and its failure as one line (the trainer's own `sadp-train: …` line).
 
@@ -71,18 +72,26 @@ pub(crate) fn run(mut cmd: Command, template: &str) -> Result<()> {
             }
         }
     }
-    let status = child.wait().context("waiting for sadp-train")?;
+    // sadp-train, sadp-lerobot: each fails with one `<name>: <Error>: …` line.
+    let name = exe
+        .file_name()
+        .map(|n| n.to_string_lossy().into_owned())
+        .filter(|n| n.starts_with("sadp-"))
+        .unwrap_or_else(|| "sadp-train".into());
+    let status = child
+        .wait()
+        .with_context(|| format!("waiting for {name}"))?;
     bar.finish_and_clear();
     let last = tail.join().unwrap_or_default();
     if !status.success() {
         let why = last
             .iter()
             .rev()
-            .find(|l| l.starts_with("sadp-train:"))
+            .find(|l| l.starts_with(&format!("{name}:")))
             .or(last.last())
             .cloned()
             .unwrap_or_default();
-        bail!("sadp-train exited with {status}: {why}");
+        bail!("{name} exited with {status}: {why}");
     }
     Ok(())
 }
