@@ -2,7 +2,7 @@
 //! ([`crate::assets`]): `policies/` and `models/text-encoder` are copied from a checkout (after
 //! its `make setup`) into the data folder (or `--to DIR`, e.g. `<prefix>/share/sadp` for `make
 //! install`), and `.venv` is linked to the checkout's Python environment (the sidecars' and the
-//! trainer's interpreter, and libonnxruntime; a venv cannot be moved). Each asset is copied into
+//! trainer's interpreter, and libonnxruntime; a venv cannot be moved), `.venv-lerobot` likewise. Each asset is copied into
 //! a temporary folder beside its place and renamed into it, so an interrupted setup leaves no
 //! half-copied asset behind.
 
@@ -11,7 +11,7 @@ use std::path::{Path, PathBuf};
 use anyhow::{Context, Result, bail};
 use indicatif::{ProgressBar, ProgressStyle};
 
-use crate::assets::{POLICIES, TEXT_ENCODER, VENV};
+use crate::assets::{LEROBOT_VENV, POLICIES, TEXT_ENCODER, VENV};
 use crate::config::GlobalArgs;
 
 /// Options of `sadp-tui setup`.
@@ -96,6 +96,9 @@ fn install(from: &Path, to: &Path, force: bool) -> Result<Vec<(&'static str, Out
         done.push((rel, copy_asset(&from.join(rel), &to.join(rel), force)?));
     }
     done.push((VENV, link_venv(&from.join(VENV), &to.join(VENV), force)?));
+    // sadp-lerobot (`export --lerobot`, `import lerobot`) lives in a venv of its own.
+    let (src, dst) = (from.join(LEROBOT_VENV), to.join(LEROBOT_VENV));
+    done.push((LEROBOT_VENV, link_venv(&src, &dst, force)?));
     Ok(done)
 }
 
@@ -216,6 +219,8 @@ mod tests {
         write(&root.join("models/text-encoder/model.onnx"), "graph");
         write(&root.join(".venv/bin/python"), "#!/bin/sh\n");
         write(&root.join(".venv/bin/sadp-train"), "#!/bin/sh\n");
+        write(&root.join(".venv-lerobot/bin/python"), "#!/bin/sh\n");
+        write(&root.join(".venv-lerobot/bin/sadp-lerobot"), "#!/bin/sh\n");
     }
 
     #[test]
@@ -236,6 +241,7 @@ mod tests {
                 ),
                 (TEXT_ENCODER, Outcome::Copied { files: 2, bytes: 7 }),
                 (VENV, Outcome::Linked),
+                (LEROBOT_VENV, Outcome::Linked),
             ]
         );
         assert_eq!(
@@ -257,6 +263,10 @@ mod tests {
         assert_eq!(assets.policies(), data.join("policies"));
         assert_eq!(assets.text_encoder()?, data.join("models/text-encoder"));
         assert_eq!(assets.sadp_train(), data.join(".venv/bin/sadp-train"));
+        assert_eq!(
+            assets.sadp_lerobot(),
+            data.join(".venv-lerobot/bin/sadp-lerobot")
+        );
         Ok(())
     }
 
