@@ -66,6 +66,11 @@ pub(crate) struct EvalArgs {
     /// Robot backend; the simulator judges success [default: the global --robot].
     #[arg(long, value_enum)]
     pub(crate) robot: Option<RobotKind>,
+    /// Continuation threshold of predicted switching for every task, in [0, 1] [default: each
+    /// bundle's `tau`, policy.json]. What `scripts/calibrate-tau.sh` sweeps on validation scenes;
+    /// refused with `--switch oracle`, which switches on no score.
+    #[arg(long, value_name = "TAU")]
+    pub(crate) tau: Option<f32>,
     /// Step limit per rollout (paper: 150 on the real robot).
     #[arg(long, default_value_t = 150)]
     pub(crate) max_steps: u32,
@@ -100,6 +105,7 @@ pub(crate) fn run(global: &GlobalArgs, args: EvalArgs) -> Result<()> {
     if args.episodes == 0 || args.seeds.is_empty() {
         bail!("--episodes and --seeds must not be empty");
     }
+    check_tau(args.tau, args.switch)?;
     let Some(mut source) = global.policy_source() else {
         bail!("eval runs a policy bundle, and --no-policy loads none");
     };
@@ -145,7 +151,11 @@ pub(crate) fn run(global: &GlobalArgs, args: EvalArgs) -> Result<()> {
         bundles.push(TaskBundle {
             dir: choice.dir.clone(),
             label: choice.label(),
-            describe: runner.describe(),
+            describe: match args.tau {
+                Some(t) => format!("{}; --tau {t:.2}", runner.describe()),
+                None => runner.describe(),
+            },
+            tau: (args.switch == SwitchArg::Predicted).then(|| args.tau.unwrap_or(runner.tau())),
             policy: runner.policy_ref(),
         });
     }
@@ -187,7 +197,7 @@ pub(crate) fn run(global: &GlobalArgs, args: EvalArgs) -> Result<()> {
             }
             rollout.set_policy(pool.remove(&bundle.dir));
         }
-        let bundle_tau = rollout.tau();
+        let bundle_tau = bundle.tau.unwrap_or(0.0);
         // --take-over: the scenes this bundle was trained on (its training side).
         let trained = rollout.policy_trained_scenes(task);
         let plan = sadp_planner::plan_for_task(task, task.instruction())
@@ -401,6 +411,17 @@ pub(crate) fn run(global: &GlobalArgs, args: EvalArgs) -> Result<()> {
     Ok(())
 }
 
+/// `--tau` is a threshold in [0, 1], and only predicted switching has one.
+fn check_tau(tau: Option<f32>, switch: SwitchArg) -> Result<()> {
+    match tau {
+        Some(t) if !(0.0..=1.0).contains(&t) => bail!("--tau {t}: the threshold must be in [0, 1]"),
+        Some(_) if switch == SwitchArg::Oracle => {
+            bail!("--tau is the threshold of predicted switching; --switch oracle uses none")
+        }
+        _ => Ok(()),
+    }
+}
+
 /// `--json`'s description of the run.
 fn run_info(args: &EvalArgs) -> RunInfo<'_> {
     RunInfo {
@@ -505,6 +526,7 @@ mod tests {
                 id: "b".into(),
                 hash: "abc".into(),
             },
+            tau: Some(0.3),
         };
         let mut reach = SubgoalProgress::new("open_drawer", vec!["grasp".into(), "pull".into()]);
         reach.add(2, 2);
@@ -537,6 +559,7 @@ mod tests {
         assert_eq!(v["bundle_hash"], "abc");
         assert_eq!(v["tasks"][0]["policy"], "policies/open_drawer");
         assert_eq!(v["tasks"][0]["bundle_hash"], "abc");
+        assert_eq!(v["tasks"][0]["tau"].as_f64().map(|t| t as f32), Some(0.3));
         let mut other = bundle.clone();
         other.dir = "policies/default".into();
         other.label = "policies/default (multi-task fallback)".into();
@@ -565,6 +588,38 @@ mod tests {
         let back: serde_json::Value =
             serde_json::from_str(&std::fs::read_to_string(&path).unwrap()).unwrap();
         assert_eq!(back, v);
+    }
+
+    #[test]
+    fn tau_overrides_predicted_switching_only_and_must_be_a_threshold() {
+        let (_, e) = parse(&["--task", "open_drawer", "--tau", "0.4"]);
+        assert_eq!(e.tau, Some(0.4));
+        assert!(check_tau(e.tau, e.switch).is_ok());
+        assert!(check_tau(None, SwitchArg::Oracle).is_ok());
+        for (tau, switch, says) in [
+            (
+                1.5,
+                SwitchArg::Predicted,
+                "--tau 1.5: the threshold must be in [0, 1]",
+            ),
+            (-0.1, SwitchArg::Predicted, "must be in [0, 1]"),
+            (f32::NAN, SwitchArg::Predicted, "must be in [0, 1]"),
+            (0.3, SwitchArg::Oracle, "--switch oracle uses none"),
+        ] {
+            let err = check_tau(Some(tau), switch).unwrap_err().to_string();
+            assert!(err.contains(says) && !err.contains('\n'), "{err}");
+        }
+        // Refused before any bundle loads or robot opens.
+        let (g, e) = parse(&[
+            "--task",
+            "open_drawer",
+            "--switch",
+            "oracle",
+            "--tau",
+            "0.3",
+        ]);
+        let err = format!("{:#}", run(&g, e).unwrap_err());
+        assert!(err.contains("--switch oracle uses none"), "{err}");
     }
 
     #[test]

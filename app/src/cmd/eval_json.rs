@@ -16,6 +16,8 @@ pub(crate) struct TaskBundle {
     pub(crate) label: String,
     pub(crate) describe: String,
     pub(crate) policy: sadp_core::PolicyRef,
+    /// The threshold predicted switching ran with (`--tau`, else the bundle's); none for oracle.
+    pub(crate) tau: Option<f32>,
 }
 
 /// The evaluation as JSON (`--json`): the first task's bundle at the top, each task's with it.
@@ -67,6 +69,7 @@ pub(crate) fn results_json(
                 "bundle_id": b.policy.id,
                 "bundle_hash": b.policy.hash,
                 "bundle": b.describe,
+                "tau": b.tau,
                 "seeds": t.seeds.iter().map(|s| serde_json::json!({
                     "seed": s.seed,
                     "successes": s.successes,
