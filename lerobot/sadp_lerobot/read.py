@@ -7,7 +7,8 @@ the intermediate `sadp-tui import lerobot` turns into episode files:
                                     sadp (its meta/sadp.json entry, or null)
     WORK/episode-NNNNNN.safetensors proprio F32 [n, 20], action F32 [n, 8], t F64 [n] (the frame's
                                     timestamp), source U8 [n], points F32 [n, P, 3] when the
-                                    dataset has observation.points
+                                    dataset has observation.points, rgb U8 [n, H, W, 3] when it
+                                    has the image feature observation.images.rgb
 
 A feature sadp needs that is missing or has the wrong dtype or shape refuses the dataset with one
 line naming it; features sadp has no place for are left out and named in `warnings`."""
@@ -58,7 +59,10 @@ def check_features(features: dict) -> list[str]:
             raise SadpLerobotError(f"feature `{name}` is {features[name].get('dtype')} {_shape(features[name])}: sadp needs one integer per frame")
     if F.SUBGOAL in features and features[F.SUBGOAL].get("dtype") != "string":
         raise SadpLerobotError(f"feature `{F.SUBGOAL}` is {features[F.SUBGOAL].get('dtype')}: sadp needs the subgoal's text (string)")
-    left_out = sorted(set(features) - OURS - LEROBOT_COLUMNS)
+    ours = OURS | ({F.IMAGE} if features.get(F.IMAGE, {}).get("dtype") == "image" else set())
+    if F.IMAGE in ours and (len(_shape(features[F.IMAGE])) != 3 or 3 not in (_shape(features[F.IMAGE])[0], _shape(features[F.IMAGE])[2])):
+        raise SadpLerobotError(f"feature `{F.IMAGE}` has shape {_shape(features[F.IMAGE])}: sadp needs an RGB image")
+    left_out = sorted(set(features) - ours - LEROBOT_COLUMNS)
     return [f"feature `{name}` ({features[name].get('dtype')}) is not imported: sadp has no place for it" for name in left_out]
 
 
@@ -88,6 +92,20 @@ def _column(batch, name: str, dtype=None):
         return None
     a = np.asarray(batch.column(name).to_pylist(), dtype=dtype)
     return a.reshape(len(a)) if a.ndim == 2 and a.shape[1] == 1 else a
+
+
+def _rgb(cell, episode: int) -> np.ndarray:
+    """An image cell (datasets' Image: {bytes, path}) as (height, width, 3) uint8."""
+    import io
+
+    from PIL import Image
+
+    data = cell.get("bytes") if isinstance(cell, dict) else None
+    if data is None and isinstance(cell, dict) and cell.get("path"):
+        data = Path(cell["path"]).read_bytes()
+    if data is None:
+        raise SadpLerobotError(f"episode {episode}: a frame without its `{F.IMAGE}` image")
+    return np.asarray(Image.open(io.BytesIO(data)).convert("RGB"), np.uint8)
 
 
 def read(root: Path, out: Path) -> dict:
@@ -138,6 +156,8 @@ def read(root: Path, out: Path) -> dict:
         tensors["source"] = (source if source is not None else np.ones(n)).astype(np.uint8)
         if F.POINTS in b.column_names:
             tensors["points"] = np.ascontiguousarray(_column(b, F.POINTS, np.float32))
+        if F.IMAGE in b.column_names and ds.features[F.IMAGE]["dtype"] == "image":
+            tensors["rgb"] = np.stack([_rgb(cell, e) for cell in b.column(F.IMAGE).to_pylist()])
         file = f"episode-{e:06d}.safetensors"
         save_file(tensors, str(out / file))
         sadp = None

@@ -152,3 +152,66 @@ def test_the_lerobot_venv_shares_the_main_venvs_torch_version():
     # torch in .venv-lerobot loads the main venv's CUDA libraries (lerobot/constraints.txt).
     assert lerobot["torch"] == main["torch"]
     assert lerobot["lerobot-dataset"] == "0.4.4"
+
+
+MAKE_FOREIGN = """
+import sys, numpy as np
+from ledataset.datasets.lerobot_dataset import LeRobotDataset
+rng = np.random.default_rng(0)
+ds = LeRobotDataset.create("other/cam", fps=10, root=sys.argv[1], use_videos=False, robot_type="ur5e", features={
+    "observation.state": {"dtype": "float32", "shape": (20,), "names": None},
+    "action": {"dtype": "float32", "shape": (8,), "names": None},
+    "observation.points": {"dtype": "float32", "shape": (16, 3), "names": None},
+    "observation.images.rgb": {"dtype": "image", "shape": (6, 8, 3), "names": ["height", "width", "channels"]},
+    "observation.velocity": {"dtype": "float32", "shape": (3,), "names": None},
+    "subgoal_index": {"dtype": "int64", "shape": (1,), "names": None},
+    "subgoal": {"dtype": "string", "shape": (1,), "names": None},
+})
+n = 7
+state = rng.normal(size=(n, 20)).astype(np.float32)
+state[:, 15:19] = [1, 0, 0, 0]
+action = rng.normal(size=(n, 8)).astype(np.float32)
+points = rng.normal(size=(n, 16, 3)).astype(np.float32)
+rgb = rng.integers(0, 256, size=(n, 6, 8, 3), dtype=np.uint8)
+for i in range(n):
+    k = int(i >= 4)
+    ds.add_frame({"task": "open the drawer", "observation.state": state[i], "action": action[i],
+                  "observation.points": points[i], "observation.images.rgb": rgb[i],
+                  "observation.velocity": np.zeros(3, np.float32), "subgoal_index": np.array([k]),
+                  "subgoal": ["grasp the drawer handle", "pull the drawer open"][k]})
+ds.save_episode()
+ds.finalize()
+np.savez(sys.argv[2], state=state, action=action, rgb=rgb)
+"""
+
+READ_IMAGES = """
+import io, json, sys, numpy as np
+from PIL import Image
+from ledataset.datasets.lerobot_dataset import LeRobotDataset
+ds = LeRobotDataset("sadp/ds", root=sys.argv[1])
+t = ds.hf_dataset.with_format("arrow")[:]
+rgb = np.stack([np.asarray(Image.open(io.BytesIO(c["bytes"]))) for c in t.column("observation.images.rgb").to_pylist()])
+state = np.asarray(t.column("observation.state").to_pylist(), np.float32)
+want = np.load(sys.argv[2])
+print(json.dumps({"feature": ds.features["observation.images.rgb"]["dtype"], "shape": list(rgb.shape),
+                  "rgb": bool(np.array_equal(rgb, want["rgb"])), "state": bool(np.array_equal(state, want["state"]))}))
+"""
+
+
+def test_a_foreign_dataset_with_images_imports_and_exports_its_camera_images(tmp_path):
+    made = lerobot_python(MAKE_FOREIGN, str(tmp_path / "cam"), str(tmp_path / "want.npz"))
+    assert made.returncode == 0, made.stderr
+    store = tmp_path / "store"
+    out = tui(store, "import", "lerobot", str(tmp_path / "cam"), "--task", "open_drawer")
+    assert "imported 1 episodes (7 frames, 1 labelled)" in out.stdout, out.stdout
+    assert "feature `observation.velocity` (float32) is not imported" in out.stderr, out.stderr
+    tui(store, "review", "--accept-unreviewed", "--queue")
+    tui(store, "export", "--out", str(tmp_path / "set"), "--test-encoder", "8", "--lerobot", str(tmp_path / "ds"))
+    m = manifest(tmp_path / "set")
+    assert [(s["text"], s["first"], s["last"]) for s in m["episodes"][0]["segments"]] == [
+        ("grasp the drawer handle", 0, 3), ("pull the drawer open", 4, 6)]
+    assert m["episodes"][0]["task"] == "open_drawer"
+    got = lerobot_python(READ_IMAGES, str(tmp_path / "ds"), str(tmp_path / "want.npz"))
+    assert got.returncode == 0, got.stderr
+    result = json.loads(got.stdout.strip().splitlines()[-1])
+    assert result == {"feature": "image", "shape": [7, 6, 8, 3], "rgb": True, "state": True}

@@ -7,8 +7,8 @@ use std::path::Path;
 
 use anyhow::{Context, Result, anyhow, bail};
 use sadp_core::{
-    EpisodeMeta, Frame, FrameSource, LabelSet, Plan, Pose, Primitive, RECORDER_VERSION, Segment,
-    Subgoal, TaskId,
+    EpisodeMeta, Frame, FrameSource, LabelSet, Plan, Pose, Primitive, RECORDER_VERSION, RgbImage,
+    Segment, Subgoal, TaskId,
 };
 use sadp_sessions::{EpisodeWriter, EventLevel, StepRecord, Store};
 use serde::Deserialize;
@@ -61,6 +61,8 @@ pub(crate) struct ReadEpisode {
     action: Vec<[f32; 8]>,
     points: Vec<Vec<[f32; 3]>>,
     source: Vec<FrameSource>,
+    /// The frame's camera image (`observation.images.rgb`), when the dataset has one.
+    rgb: Vec<Option<RgbImage>>,
 }
 
 /// What writing one episode did.
@@ -158,7 +160,8 @@ impl ReadEpisode {
             .collect();
         let points = match st.tensor("points") {
             Ok(_) => {
-                let (shape, data) = tensor(&st, "points", safetensors::Dtype::F32)?;
+                let (shape, data) =
+                    tensor(&st, "points", safetensors::Dtype::F32).with_context(what)?;
                 if shape.len() != 3 || shape[0] != n || shape[2] != 3 {
                     bail!(
                         "{}: tensor `points` has shape {shape:?}, expected [{n}, P, 3]",
@@ -171,6 +174,29 @@ impl ReadEpisode {
                     .collect::<Result<_>>()?
             }
             Err(_) => vec![Vec::new(); n],
+        };
+        let rgb = match st.tensor("rgb") {
+            Ok(_) => {
+                let (shape, data) =
+                    tensor(&st, "rgb", safetensors::Dtype::U8).with_context(what)?;
+                if shape.len() != 4 || shape[0] != n || shape[3] != 3 {
+                    bail!(
+                        "{}: tensor `rgb` has shape {shape:?}, expected [{n}, H, W, 3]",
+                        what()
+                    );
+                }
+                let (height, width) = (shape[1], shape[2]);
+                data.chunks_exact((height * width * 3).max(1))
+                    .map(|pixels| {
+                        Some(RgbImage {
+                            width: width as u32,
+                            height: height as u32,
+                            data: pixels.to_vec(),
+                        })
+                    })
+                    .collect()
+            }
+            Err(_) => vec![None; n],
         };
         if n == 0 {
             bail!("episode {}: no frames", ep.index);
@@ -224,6 +250,7 @@ impl ReadEpisode {
             action,
             points,
             source,
+            rgb,
         })
     }
 
@@ -251,10 +278,10 @@ fn plan_and_subgoals(
         .as_ref()
         .and_then(|v| Plan::from_json(&v.to_string()).ok())
         .filter(|p| p.instruction == ep.task);
-    if let Some(plan) = recorded {
-        if let Some(index) = subgoal_indices(&plan, &segments, n) {
-            return Ok((plan, index));
-        }
+    if let Some(plan) = recorded
+        && let Some(index) = subgoal_indices(&plan, &segments, n)
+    {
+        return Ok((plan, index));
     }
     let objects: Vec<String> = match task {
         Some(task) => task
@@ -346,7 +373,7 @@ pub(crate) fn write_episode(
             },
             target_points: ep.points[i].clone(),
             tcp,
-            rgb: None,
+            rgb: ep.rgb[i].clone(),
         })?;
     }
     let finished = writer.finish(None)?;
