@@ -47,7 +47,8 @@ $(STAMPS)/venv: requirements.txt constraints.txt $(wildcard train/pyproject.toml
 # LeRobot's dataset API (lerobot-dataset 0.4.4, for `sadp-tui export --lerobot` and `sadp-tui
 # import lerobot`) in a venv of its own: its pins (huggingface-hub < 0.36, datasets < 4.2) conflict
 # with the main venv's. Every package at its lerobot/constraints.txt version, installed without
-# resolving; torch's CUDA libraries are the main venv's, linked (lerobot/constraints.txt says why).
+# resolving; torch's CUDA libraries are the main venv's, linked (lerobot/constraints.txt says why;
+# where the main venv has none, torch must import without them, which the last line checks).
 LEROBOT_VENV := .venv-lerobot
 LEROBOT_PY := $(LEROBOT_VENV)/bin/python
 venv-lerobot: $(LEROBOT_VENV)/.stamp
@@ -61,8 +62,7 @@ $(LEROBOT_VENV)/.stamp: lerobot/constraints.txt lerobot/pyproject.toml $(STAMPS)
 	$(LEROBOT_PY) -m pip install -q --no-deps --no-build-isolation -e lerobot
 	@sp=$$($(LEROBOT_PY) -c 'import sysconfig; print(sysconfig.get_paths()["purelib"])'); \
 	main=$$($(PY) -c 'import sysconfig; print(sysconfig.get_paths()["purelib"])')/nvidia; \
-	test -d $$main || { echo "make setup: $$main not found: torch in $(LEROBOT_VENV) loads the main venv's CUDA libraries (make venv first)" >&2; exit 1; }; \
-	ln -sfn "$$(realpath --relative-to=$$sp $$main)" $$sp/nvidia
+	if test -d $$main; then ln -sfn "$$(realpath --relative-to=$$sp $$main)" $$sp/nvidia; fi
 	$(LEROBOT_PY) -c 'import ledataset.datasets.lerobot_dataset, sadp_lerobot.cli'
 	@touch $@
 
