@@ -22,10 +22,10 @@ pub(crate) mod warm_start;
 pub(crate) mod workstation;
 
 /// Takes the data folder's writer lock for `command` (one writer per data folder, docs/
-/// RELIABILITY.md): the workstation, `generate`, `review` and `export` hold it while they run;
-/// `metrics`, `eval`, `train`, `calibrate` and `setup` run beside a writer without it. A second
-/// writer is refused with one line naming the holder; the kernel drops the lock when the
-/// process ends, however it ends.
+/// RELIABILITY.md): the workstation, `generate`, `review`, `export` and `import` hold it while
+/// they run; `metrics`, `eval`, `train`, `calibrate` and `setup` run beside a writer without it.
+/// A second writer is refused with one line naming the holder; the kernel drops the lock when
+/// the process ends, however it ends.
 pub(crate) fn lock_data_folder(
     global: &crate::config::GlobalArgs,
     command: &str,
