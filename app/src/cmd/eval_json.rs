@@ -69,7 +69,8 @@ pub(crate) fn results_json(
                 "bundle_id": b.policy.id,
                 "bundle_hash": b.policy.hash,
                 "bundle": b.describe,
-                "tau": b.tau,
+                // The f32 as written (0.3, not its f64 widening 0.30000001192092896).
+                "tau": b.tau.and_then(|t| t.to_string().parse::<f64>().ok()),
                 "seeds": t.seeds.iter().map(|s| serde_json::json!({
                     "seed": s.seed,
                     "successes": s.successes,
