@@ -82,6 +82,10 @@ pub(crate) const ENVIRONMENT: &[(&str, &str)] = &[
         "SADP_TRAIN",
         "train, export --zarr: the sadp-train executable (train --sadp-train)",
     ),
+    (
+        "SADP_LEROBOT",
+        "export --lerobot, import lerobot: the sadp-lerobot executable (default: the assets' .venv-lerobot)",
+    ),
     ("SADP_FONT", "the TrueType font of metrics plots"),
     (
         "RUST_LOG",
