@@ -229,7 +229,23 @@ pub(crate) fn run(global: &GlobalArgs, args: EvalArgs) -> Result<()> {
                     Some(_) => Some(record_sink(dir, &plan, scene, policy, &kind, &points)?),
                     None => None,
                 };
-                rollout.begin(plan.clone(), scene, sink)?;
+                if let Err(err) = rollout.begin(plan.clone(), scene, sink) {
+                    if !perception_failed(&err) {
+                        return Err(err);
+                    }
+                    // The camera shows no target at the start (no cluster named, none in view):
+                    // that episode fails, as a target lost later in it does.
+                    bar.suspend(|| {
+                        tracing::warn!(
+                            "{} seed {seed} episode {e}: ended as a failure before its first step: {err:#}",
+                            task.name()
+                        )
+                    });
+                    reach.add(0, 0);
+                    episodes.push(EpisodeOutcome::not_started(seed, scene.seed));
+                    bar.inc(1);
+                    continue;
+                }
                 let mut subgoals: Vec<u32> = Vec::new();
                 if args.switch == SwitchArg::Oracle {
                     rollout.set_tau(0.0);
@@ -409,6 +425,16 @@ pub(crate) fn run(global: &GlobalArgs, args: EvalArgs) -> Result<()> {
         println!("json: {}", json.display());
     }
     Ok(())
+}
+
+/// Whether `err` is perception's (no target points): an episode's failure, not the run's.
+fn perception_failed(err: &anyhow::Error) -> bool {
+    err.chain().any(|c| {
+        matches!(
+            c.downcast_ref::<sadp_robot::RobotError>(),
+            Some(sadp_robot::RobotError::Perception(_))
+        )
+    })
 }
 
 /// `--tau` is a threshold in [0, 1], and only predicted switching has one.

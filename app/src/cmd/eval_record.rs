@@ -36,6 +36,23 @@ pub(crate) struct EpisodeOutcome {
     pub(crate) takeover: Option<u32>,
 }
 
+impl EpisodeOutcome {
+    /// An episode that failed before its first step (perception showed no target).
+    pub(crate) fn not_started(seed: u64, scene: u64) -> Self {
+        Self {
+            seed,
+            scene,
+            success: false,
+            steps: 0,
+            reached: Some(0),
+            active_at_end: 0,
+            clamps: Clamps::default(),
+            file: None,
+            takeover: None,
+        }
+    }
+}
+
 /// How often the safety limits changed a rollout's actions: the clamped steps and the first
 /// step's notes (`--json`'s `clamps`).
 #[derive(Debug, Clone, Default, PartialEq, serde::Serialize)]

@@ -182,3 +182,21 @@ fn refuses_unknown_tasks_and_robots_without_a_success_predicate() {
     let err = format!("{:#}", run(&g, e).unwrap_err());
     assert!(err.contains("no success predicate"), "{err}");
 }
+
+#[test]
+fn only_a_perception_failure_at_an_episodes_start_fails_just_that_episode() {
+    let lost = anyhow::Error::from(sadp_robot::RobotError::Perception(
+        "target selection: pick the cluster showing \"drawer\"".into(),
+    ))
+    .context("first observation");
+    assert!(perception_failed(&lost));
+    let dropped = anyhow::Error::from(sadp_robot::RobotError::Connection {
+        endpoint: "127.0.0.1:30004".into(),
+        reason: "reset by peer".into(),
+    })
+    .context("first observation");
+    assert!(!perception_failed(&dropped), "a dropped robot aborts the run");
+    assert!(!perception_failed(&anyhow::anyhow!("a bundle that refuses the plan")));
+    let o = EpisodeOutcome::not_started(7, 700_003);
+    assert_eq!((o.success, o.steps, o.reached, o.file), (false, 0, Some(0), None));
+}
