@@ -195,8 +195,16 @@ fn only_a_perception_failure_at_an_episodes_start_fails_just_that_episode() {
         reason: "reset by peer".into(),
     })
     .context("first observation");
-    assert!(!perception_failed(&dropped), "a dropped robot aborts the run");
-    assert!(!perception_failed(&anyhow::anyhow!("a bundle that refuses the plan")));
+    assert!(
+        !perception_failed(&dropped),
+        "a dropped robot aborts the run"
+    );
+    assert!(!perception_failed(&anyhow::anyhow!(
+        "a bundle that refuses the plan"
+    )));
     let o = EpisodeOutcome::not_started(7, 700_003);
-    assert_eq!((o.success, o.steps, o.reached, o.file), (false, 0, Some(0), None));
+    assert_eq!(
+        (o.success, o.steps, o.reached, o.file),
+        (false, 0, Some(0), None)
+    );
 }
