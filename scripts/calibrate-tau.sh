@@ -16,6 +16,8 @@
 #   SADP_CALIBRATE_SEEDS  eval seeds of the validation scenes [4,5]
 #   SADP_CALIBRATE_EPISODES  episodes per seed [20]
 #   SADP_CALIBRATE_WRITE  0: print the sweep and the choice, leave the bundle as it is [1]
+#   SADP_CALIBRATE_ROBOT  the robot the sweep runs on: sim, or ur5e (the SADP_UR_* environment,
+#                         e.g. sadp-ursim --powered --scene TASK; ~12 min per candidate) [sim]
 #   SADP_TUI              the sadp-tui binary [target/release/sadp-tui]
 set -euo pipefail
 cd "$(dirname "$0")/.."
@@ -28,6 +30,7 @@ BIN=${SADP_TUI:-target/release/sadp-tui}
 TAUS=${SADP_CALIBRATE_TAUS:-0.2,0.3,0.4,0.5,0.6}
 SEEDS=${SADP_CALIBRATE_SEEDS:-4,5}
 EPISODES=${SADP_CALIBRATE_EPISODES:-20}
+ROBOT=${SADP_CALIBRATE_ROBOT:-sim}
 [ -x "$BIN" ] || { echo "calibrate-tau: $BIN is not built (cargo build --release -p sadp-tui)" >&2; exit 1; }
 "$BIN" eval --help | grep -q -- '--tau <TAU>' || { echo "calibrate-tau: $BIN predates eval --tau (cargo build --release -p sadp-tui)" >&2; exit 1; }
 [ -f "$BUNDLE/policy.json" ] || { echo "calibrate-tau: $BUNDLE is not a policy bundle (no policy.json)" >&2; exit 1; }
@@ -35,9 +38,9 @@ work=$(mktemp -d)
 trap 'rm -rf "$work"' EXIT
 IFS=, read -r -a taus <<< "$TAUS"
 for tau in "${taus[@]}"; do
-  "$BIN" --store "$work/store" eval --task "$TASK" --policy "$BUNDLE" --tau "$tau" --seeds "$SEEDS" \
+  "$BIN" --store "$work/store" --robot "$ROBOT" eval --task "$TASK" --policy "$BUNDLE" --tau "$tau" --seeds "$SEEDS" \
     --episodes "$EPISODES" --out "$work/report" --json "$work/tau-$tau.json" > "$work/tau-$tau.log" 2>&1 \
-    || { echo "calibrate-tau: eval --tau $tau failed:" >&2; tail -3 "$work/tau-$tau.log" >&2; exit 1; }
+    || { echo "calibrate-tau: eval --tau $tau failed: $(grep -m1 -E '^(error|sadp-tui):' "$work/tau-$tau.log" || tail -1 "$work/tau-$tau.log")" >&2; exit 1; }
 done
 python3 - "$BUNDLE/policy.json" "$TASK" "$SEEDS" "$EPISODES" "${SADP_CALIBRATE_WRITE:-1}" "$work" "${taus[@]}" <<'PY'
 import datetime, json, sys

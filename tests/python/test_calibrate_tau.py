@@ -13,9 +13,10 @@ ROOT = Path(__file__).resolve().parents[2]
 SCRIPT = ROOT / "scripts" / "calibrate-tau.sh"
 
 
-def calibrate(bundle: Path, taus: str, write: str = "1", task: str = "open_drawer"):
+def calibrate(bundle: Path, taus: str, write: str = "1", task: str = "open_drawer", robot: str = "sim"):
     env = dict(os.environ, SADP_TUI=str(artifact("sadp-tui")), SADP_CALIBRATE_TAUS=taus,
-               SADP_CALIBRATE_SEEDS="4", SADP_CALIBRATE_EPISODES="2", SADP_CALIBRATE_WRITE=write)
+               SADP_CALIBRATE_SEEDS="4", SADP_CALIBRATE_EPISODES="2", SADP_CALIBRATE_WRITE=write,
+               SADP_CALIBRATE_ROBOT=robot)
     env.pop("SADP_STORE", None)
     return subprocess.run([str(SCRIPT), task, str(bundle)], cwd=ROOT, env=env, capture_output=True,
                           text=True, timeout=900)
@@ -68,4 +69,10 @@ def test_a_folder_without_a_bundle_and_a_bad_tau_are_refused_in_one_line(tmp_pat
     shutil.copytree(ROOT / "policies" / "open_drawer", bundle)
     run = calibrate(bundle, "0.2,1.5")
     assert run.returncode == 1
-    assert "eval --tau 1.5 failed" in run.stderr and "the threshold must be in [0, 1]" in run.stderr
+    assert run.stderr.strip().count("\n") == 0, run.stderr
+    assert "eval --tau 1.5 failed: sadp-tui: --tau 1.5: the threshold must be in [0, 1]" in run.stderr
+    untouched = (bundle / "policy.json").read_bytes()
+    run = calibrate(bundle, "0.2", robot="mars")
+    assert run.returncode == 1 and run.stderr.strip().count("\n") == 0
+    assert "eval --tau 0.2 failed: error: invalid value 'mars'" in run.stderr
+    assert (bundle / "policy.json").read_bytes() == untouched
