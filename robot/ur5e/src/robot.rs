@@ -630,6 +630,14 @@ impl Ur5eRobot {
         }
         self.power_up()?;
         self.stop.clear();
+        // The URCap's socket goes down with the controller's (a dropped link, a restart): a
+        // gripper that no longer answers is connected (and activated) again.
+        if self.config.gripper == GripperConfig::Robotiq
+            && self.robotiq.as_mut().is_none_or(|g| g.get("STA").is_err())
+        {
+            let addr = SocketAddr::new(self.config.host, self.config.ports.gripper);
+            self.robotiq = Some(RobotiqGripper::connect(addr, self.config.connect_timeout)?);
+        }
         let link_dead =
             self.link.stop.load(Ordering::SeqCst) || link::lock(&self.link).fault.is_some();
         if link_dead {

@@ -11,7 +11,7 @@ use std::time::Duration;
 
 use sadp_core::{Action, Pose};
 use sadp_robot::{Recovery, Robot, RobotStatus};
-use sadp_ur5e::{DashboardClient, RtdeClient, RtdeError, Ur5eConfig, Ur5eRobot};
+use sadp_ur5e::{DashboardClient, GripperConfig, RtdeClient, RtdeError, Ur5eConfig, Ur5eRobot};
 use sadp_ursim::{Fault, Malformation, UrSim};
 use ur5e_common::{config, dist, sim, wait_for};
 
@@ -78,6 +78,35 @@ fn dropped_socket_mid_stream_stops_and_recovers() {
     assert!(last_stop.contains("watchdog"), "{last_stop}");
     assert!(matches!(robot.status(), RobotStatus::Fault { .. }));
     recover_and_move(&sim, &mut robot);
+}
+
+/// The Robotiq URCap's socket is dropped with the others: recovery connects to it again, and the
+/// gripper reports and obeys as before.
+#[test]
+fn dropped_sockets_reconnect_the_robotiq_gripper_on_recover() {
+    let sim = sim();
+    let mut cfg = config(&sim);
+    cfg.gripper = GripperConfig::Robotiq;
+    let mut robot = Ur5eRobot::connect(cfg).unwrap();
+    let open = robot.observe().unwrap().proprio.gripper;
+    assert!(open > 0.9, "starts open: {open}");
+    let line = fault_mid_motion(&sim, &mut robot, Fault::DropConnections);
+    assert!(line.contains("lost"), "{line}");
+    robot
+        .recover(Recovery::default())
+        .expect("recovers, the gripper's socket included");
+    assert_eq!(robot.status(), RobotStatus::Ready);
+    assert!(robot.observe().unwrap().proprio.gripper > 0.9);
+    let mut close = target(&mut robot, [0.0, 0.0, 0.0]);
+    close.gripper = 0.0;
+    for _ in 0..20 {
+        robot.apply(&close).expect("steps after recovery");
+    }
+    let shut = robot.observe().unwrap().proprio.gripper;
+    assert!(
+        shut < 0.1,
+        "the fingers close on command after recovery: {shut}"
+    );
 }
 
 #[test]
