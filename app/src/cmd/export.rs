@@ -111,59 +111,56 @@ pub(crate) fn run(global: &GlobalArgs, args: ExportArgs) -> Result<()> {
         report.manifest.dataset_sha256,
         report.export
     );
+    let set = &report.dir;
     if let Some((path, exe)) = zarr {
-        super::trainer::run(
-            zarr_command(&exe, &report.dir, &path),
+        let rerun = format!(
+            "sadp-train export-zarr {} --out {}",
+            set.display(),
+            path.display()
+        );
+        write_also(
+            zarr_command(&exe, set, &path),
             "zarr {bar:30} {pos}/{len} frames {eta}",
-        )
-        .with_context(|| {
-            format!(
-                "the training set is in {} (its entries exported), but the zarr store was not written; \
-                 rerun `sadp-train export-zarr {} --out {}`",
-                report.dir.display(),
-                report.dir.display(),
-                path.display()
-            )
-        })?;
+            set,
+            "the zarr store",
+            &rerun,
+        )?;
     }
     if let Some((dir, exe)) = lerobot {
-        super::trainer::run(
-            super::lerobot::export_command(&exe, &report.dir, &dir),
+        let rerun = format!(
+            "sadp-lerobot export {} --out {}",
+            set.display(),
+            dir.display()
+        );
+        write_also(
+            super::lerobot::export_command(&exe, set, &dir),
             "lerobot {bar:30} {pos}/{len} frames · {msg} {eta}",
-        )
-        .with_context(|| {
-            format!(
-                "the training set is in {} (its entries exported), but the LeRobot dataset was not \
-                 written; rerun `sadp-lerobot export {} --out {}`",
-                report.dir.display(),
-                report.dir.display(),
-                dir.display()
-            )
-        })?;
+            set,
+            "the LeRobot dataset",
+            &rerun,
+        )?;
         println!("LeRobot v3.0 dataset in {}", dir.display());
     }
     Ok(())
 }
 
+/// Runs a writer of another format (a sidecar, `super::trainer::run`) on the exported set; its
+/// failure says that the set is there, its entries exported, and the command that writes `what`.
+fn write_also(cmd: Command, template: &str, set: &Path, what: &str, rerun: &str) -> Result<()> {
+    super::trainer::run(cmd, template).with_context(|| {
+        format!(
+            "the training set is in {} (its entries exported), but {what} was not written; \
+             rerun `{rerun}`",
+            set.display()
+        )
+    })
+}
+
 /// The zarr store to write and the executable to write it with, refused in one line when the
 /// store exists, its folder does not, or the executable is a path that is not there.
 fn zarr_target(path: &Path, exe: &Path) -> Result<(PathBuf, PathBuf)> {
-    if path.exists() {
-        bail!(
-            "--zarr {}: already exists (a zarr export is never overwritten)",
-            path.display()
-        );
-    }
-    let parent = path.parent().filter(|p| !p.as_os_str().is_empty());
-    if let Some(dir) = parent.filter(|d| !d.is_dir()) {
-        bail!("--zarr {}: no folder {}", path.display(), dir.display());
-    }
-    if exe.components().count() > 1 && !exe.is_file() {
-        bail!(
-            "--zarr needs sadp-train, and {} does not exist (run `make setup`, or set SADP_TRAIN)",
-            exe.display()
-        );
-    }
+    super::trainer::check_fresh_output("--zarr", "zarr", path)?;
+    super::trainer::check_executable("--zarr", "sadp-train", super::trainer::SADP_TRAIN_ENV, exe)?;
     Ok((path.to_path_buf(), exe.to_path_buf()))
 }
 

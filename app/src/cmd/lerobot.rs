@@ -27,35 +27,20 @@ pub(crate) fn executable(global: &GlobalArgs) -> PathBuf {
         .unwrap_or_else(|| global.assets().sadp_lerobot())
 }
 
-/// Refuses an executable given as a path that is not there (a bare name is looked up on PATH).
+/// `super::trainer::check_executable` for sadp-lerobot.
 fn check_executable(flag: &str, exe: &Path) -> Result<()> {
-    if exe.components().count() > 1 && !exe.is_file() {
-        bail!(
-            "{flag} needs sadp-lerobot (LeRobot's dataset API in .venv-lerobot), and {} does not exist \
-             (run `make setup`, or set {SADP_LEROBOT_ENV})",
-            exe.display()
-        );
-    }
-    Ok(())
+    super::trainer::check_executable(
+        flag,
+        "sadp-lerobot (LeRobot's dataset API in .venv-lerobot)",
+        SADP_LEROBOT_ENV,
+        exe,
+    )
 }
 
 /// The dataset folder `export --lerobot` writes and the executable that writes it, refused in one
 /// line when the folder exists, its parent does not, or the executable is missing.
 pub(crate) fn export_target(dir: &Path, exe: &Path) -> Result<(PathBuf, PathBuf)> {
-    if dir.exists() {
-        bail!(
-            "--lerobot {}: already exists (a LeRobot export is never overwritten)",
-            dir.display()
-        );
-    }
-    let parent = dir.parent().filter(|p| !p.as_os_str().is_empty());
-    if let Some(folder) = parent.filter(|d| !d.is_dir()) {
-        bail!(
-            "--lerobot {}: no folder {}",
-            dir.display(),
-            folder.display()
-        );
-    }
+    super::trainer::check_fresh_output("--lerobot", "LeRobot", dir)?;
     check_executable("--lerobot", exe)?;
     Ok((dir.to_path_buf(), exe.to_path_buf()))
 }

@@ -29,6 +29,34 @@ pub(crate) fn executable(global: &GlobalArgs, explicit: Option<&Path>) -> PathBu
         .unwrap_or_else(|| global.assets().sadp_train())
 }
 
+/// An output a sidecar writes after the export (`flag` names the option, `what` the kind of
+/// export): refused in one line when `path` exists (never overwritten) or its folder does not.
+pub(crate) fn check_fresh_output(flag: &str, what: &str, path: &Path) -> Result<()> {
+    if path.exists() {
+        bail!(
+            "{flag} {}: already exists (a {what} export is never overwritten)",
+            path.display()
+        );
+    }
+    let parent = path.parent().filter(|p| !p.as_os_str().is_empty());
+    if let Some(dir) = parent.filter(|d| !d.is_dir()) {
+        bail!("{flag} {}: no folder {}", path.display(), dir.display());
+    }
+    Ok(())
+}
+
+/// Refuses a sidecar executable given as a path that is not there (a bare name is looked up on
+/// PATH): `{flag} needs {needs}, and … does not exist (run make setup, or set {env})`.
+pub(crate) fn check_executable(flag: &str, needs: &str, env: &str, exe: &Path) -> Result<()> {
+    if exe.components().count() > 1 && !exe.is_file() {
+        bail!(
+            "{flag} needs {needs}, and {} does not exist (run `make setup`, or set {env})",
+            exe.display()
+        );
+    }
+    Ok(())
+}
+
 /// Runs `cmd` (a sadp-train command line with `--progress jsonl`) to its end: step events move a
 /// bar drawn with `template` (indicatif), other events are printed above it, other stdout lines
 /// pass through. A non-zero exit is an error naming the trainer's `sadp-train: …` line.
