@@ -197,7 +197,6 @@ pub(crate) fn run(global: &GlobalArgs, args: EvalArgs) -> Result<()> {
             }
             rollout.set_policy(pool.remove(&bundle.dir));
         }
-        let bundle_tau = bundle.tau.unwrap_or(0.0);
         // --take-over: the scenes this bundle was trained on (its training side).
         let trained = rollout.policy_trained_scenes(task);
         let plan = sadp_planner::plan_for_task(task, task.instruction())
@@ -247,11 +246,8 @@ pub(crate) fn run(global: &GlobalArgs, args: EvalArgs) -> Result<()> {
                     continue;
                 }
                 let mut subgoals: Vec<u32> = Vec::new();
-                if args.switch == SwitchArg::Oracle {
-                    rollout.set_tau(0.0);
-                } else {
-                    rollout.set_tau(bundle_tau);
-                }
+                // Oracle switching: tau 0, no score is below it (`bundle.tau` is None).
+                rollout.set_tau(bundle.tau.unwrap_or(0.0));
                 let mut reached = 0;
                 let mut stall = Stall::new(args.take_over_after);
                 let mut correction: Option<Takeover> = None;

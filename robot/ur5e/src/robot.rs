@@ -246,8 +246,7 @@ impl Ur5eRobot {
             polyscope,
         };
         if robot.config.gripper == GripperConfig::Robotiq {
-            let addr = SocketAddr::new(robot.config.host, robot.config.ports.gripper);
-            robot.robotiq = Some(RobotiqGripper::connect(addr, robot.config.connect_timeout)?);
+            robot.connect_robotiq()?;
         }
         robot.power_up()?;
         robot.open_link()?;
@@ -635,8 +634,7 @@ impl Ur5eRobot {
         if self.config.gripper == GripperConfig::Robotiq
             && self.robotiq.as_mut().is_none_or(|g| g.get("STA").is_err())
         {
-            let addr = SocketAddr::new(self.config.host, self.config.ports.gripper);
-            self.robotiq = Some(RobotiqGripper::connect(addr, self.config.connect_timeout)?);
+            self.connect_robotiq()?;
         }
         let link_dead =
             self.link.stop.load(Ordering::SeqCst) || link::lock(&self.link).fault.is_some();
@@ -644,6 +642,13 @@ impl Ur5eRobot {
             self.open_link()?;
         }
         self.start_program()
+    }
+
+    /// Connects to (and activates) the Robotiq gripper through the URCap's server.
+    fn connect_robotiq(&mut self) -> Result<(), RobotError> {
+        let addr = SocketAddr::new(self.config.host, self.config.ports.gripper);
+        self.robotiq = Some(RobotiqGripper::connect(addr, self.config.connect_timeout)?);
+        Ok(())
     }
 
     fn observe_now(&mut self) -> Result<Observation, RobotError> {
