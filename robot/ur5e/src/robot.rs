@@ -627,15 +627,16 @@ impl Ur5eRobot {
                     .wait_until(Duration::from_millis(50), |s| s.packages > n);
             }
         }
-        self.power_up()?;
-        self.stop.clear();
         // The URCap's socket goes down with the controller's (a dropped link, a restart): a
-        // gripper that no longer answers is connected (and activated) again.
+        // gripper that no longer answers is connected (and activated) again,
+        // before the stop is cleared: a gripper that cannot be reached leaves it in force.
         if self.config.gripper == GripperConfig::Robotiq
             && self.robotiq.as_mut().is_none_or(|g| g.get("STA").is_err())
         {
             self.connect_robotiq()?;
         }
+        self.power_up()?;
+        self.stop.clear();
         let link_dead =
             self.link.stop.load(Ordering::SeqCst) || link::lock(&self.link).fault.is_some();
         if link_dead {
